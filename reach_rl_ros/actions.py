@@ -1,0 +1,99 @@
+"""Continuous action formation: eqs. 2–4, motor noise and the random retry at constraints.
+
+Random numbers come from :class:`NormalStreams`, one private stream per learner, so a learner's
+run depends only on its own seed and never on which other learners share its batch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import ActionConfig
+
+
+class NormalStreams:
+    """Per-learner buffers of standard normal vectors, refilled from each learner's Generator."""
+
+    def __init__(self, rngs: list[np.random.Generator], dims: int, block: int = 512) -> None:
+        self._rngs = rngs
+        self._dims = dims
+        self._block = block
+        self._buffer = np.stack([rng.standard_normal((block, dims)) for rng in rngs])
+        self._next = np.zeros(len(rngs), dtype=np.int64)
+
+    def draw(self, learners: np.ndarray) -> np.ndarray:
+        """One normal vector (dims,) for each learner in ``learners`` (no repeats)."""
+        out = self._buffer[learners, self._next[learners]]
+        self._next[learners] += 1
+        exhausted = learners[self._next[learners] == self._block]
+        for b in exhausted:
+            self._buffer[b] = self._rngs[b].standard_normal((self._block, self._dims))
+            self._next[b] = 0
+        return out
+
+
+def unit_rows(vectors: np.ndarray) -> np.ndarray:
+    norms = np.sqrt(np.einsum("nd,nd->n", vectors, vectors))
+    return vectors / np.maximum(norms, 1e-300)[:, None]
+
+
+def action_deltas(q: np.ndarray) -> np.ndarray:
+    """Eq. 2: Δ_j = Q_j(s, increase) − Q_j(s, decrease), for q of shape (n, dims, 2)."""
+    return q[..., 0] - q[..., 1]
+
+
+def normalised_steps(deltas: np.ndarray, step_length: float, fallback: np.ndarray,
+                     counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 3: direction sign(Δ), amplitude |Δ|/‖Δ‖, scaled to ``step_length``.
+
+    Where Δ is all zero (nothing learned yet, or no kernel active) the direction is the
+    ``fallback`` (random) vector instead. Returns the steps and the mask of fallbacks.
+    """
+    norms = np.sqrt(np.einsum("nd,nd->n", deltas, deltas))
+    explore = (norms <= 0.0) | (counts <= 0)
+    safe = np.where(explore, 1.0, norms)
+    direction = np.where(explore[:, None], unit_rows(fallback), deltas / safe[:, None])
+    return step_length * direction, explore
+
+
+def smooth(current: np.ndarray, previous: np.ndarray, c: float) -> np.ndarray:
+    """Eq. 4: Δ_final = c·Δ_current + (1 − c)·Δ_previous."""
+    return c * current + (1.0 - c) * previous
+
+
+def motor_noise(steps: np.ndarray, normals: np.ndarray, config: ActionConfig) -> np.ndarray:
+    """≈ noise_fraction of the movement amplitude, added to each step."""
+    if config.noise_fraction == 0.0:
+        return np.zeros_like(steps)
+    if config.noise_model == "per_component":
+        return config.noise_fraction * np.abs(steps) * normals
+    dims = steps.shape[1]
+    norms = np.sqrt(np.einsum("nd,nd->n", steps, steps))
+    # E‖N(0, I_d)‖ = sqrt(2)·Γ((d+1)/2)/Γ(d/2); for d = 4 that is 1.880, for d = 2 1.2533.
+    mean_norm = {1: 0.7979, 2: 1.2533, 3: 1.5958, 4: 1.8800}.get(dims, np.sqrt(dims))
+    return (config.noise_fraction * norms / mean_norm)[:, None] * normals
+
+
+def retry_inside(states: np.ndarray, proposals: np.ndarray, low: np.ndarray, high: np.ndarray,
+                 learners: np.ndarray, streams: NormalStreams, step_length: float,
+                 max_retries: int) -> tuple[np.ndarray, np.ndarray]:
+    """Replace proposals outside [low, high] by random steps from the state until inside.
+
+    Returns the accepted postures and, per row, the number of retries it needed. A row that
+    exhausts ``max_retries`` stays where it was (a zero step), which is always allowed.
+    """
+    result = proposals.copy()
+    retries = np.zeros(len(states), dtype=np.int64)
+    outside = np.any((result < low) | (result > high), axis=1)
+    attempt = 0
+    while outside.any():
+        rows = np.flatnonzero(outside)
+        if attempt >= max_retries:
+            result[rows] = states[rows]
+            break
+        step = step_length * unit_rows(streams.draw(learners[rows]))
+        result[rows] = states[rows] + step
+        retries[rows] += 1
+        outside[rows] = np.any((result[rows] < low) | (result[rows] > high), axis=1)
+        attempt += 1
+    return result, retries

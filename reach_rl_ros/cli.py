@@ -1,0 +1,231 @@
+"""The ``reach-rl`` command: experiments, sweeps of the paper's figures, and plots.
+
+    reach-rl experiment --reward D --punishment 35 --repeats 50 --jobs 2 --out results.json
+    reach-rl sweep --figure fig6cd --repeats 50 --jobs 2 --out-dir results/
+    reach-rl plot results.json --out results.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from .config import ConfigError, ExperimentConfig, parse_value
+from .experiment import add_oracle, default_jobs, run_condition
+from .figures import FIGURES, figure_conditions
+
+
+def _floats(text: str, count: int, name: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError as exc:
+        raise ConfigError(f"{name} must be {count} comma-separated numbers, got {text!r}") from exc
+    if len(values) != count:
+        raise ConfigError(f"{name} must be {count} comma-separated numbers, got {text!r}")
+    return values
+
+
+def load_config_file(path: str) -> dict[str, Any]:
+    """A YAML (or JSON) file of sections, as written in config/experiment.yaml."""
+    text = Path(path).read_text()
+    if path.endswith(".json"):
+        data = json.loads(text)
+    else:
+        import yaml
+
+        data = yaml.safe_load(text) or {}
+    if "reach_rl_ros" in data:  # also accept the ROS-style top level of our YAML files
+        data = data["reach_rl_ros"]
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of config sections")
+    return data
+
+
+def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
+    base = ExperimentConfig()
+    if getattr(args, "config", None):
+        base = ExperimentConfig.from_dict(load_config_file(args.config))
+    overrides: dict[str, Any] = {}
+    if args.env is not None:
+        overrides["env"] = args.env
+    if args.reward is not None:
+        overrides["reward.structure"] = args.reward
+    if args.punishment is not None:
+        overrides["reward.punishment_max"] = args.punishment
+    for name in ("train_trials", "test_trials", "repeats", "seed"):
+        value = getattr(args, name)
+        if value is not None:
+            overrides[f"protocol.{name}"] = value
+    if args.goal is not None:
+        overrides["paper_arm.target"] = _floats(args.goal, 3, "--goal")
+    if args.start is not None:
+        overrides["paper_arm.start_deg"] = _floats(args.start, 4, "--start")
+    for item in args.set or []:
+        if "=" not in item:
+            raise ConfigError(f"--set takes key=value, got {item!r}")
+        key, value = item.split("=", 1)
+        overrides[key.strip()] = parse_value(value.strip())
+    return base.with_overrides(overrides)
+
+
+def _add_condition_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", help="YAML/JSON file of config sections (see config/)")
+    p.add_argument("--env", choices=["paper-arm"], default=None)
+    p.add_argument("--reward", default=None,
+                   help="reward structure: A, B, C, D, D_const, D_away, E")
+    p.add_argument("--punishment", type=float, default=None,
+                   help="maximal constraint punishment (0 = none)")
+    p.add_argument("--train-trials", dest="train_trials", type=int, default=None)
+    p.add_argument("--test-trials", dest="test_trials", type=int, default=None)
+    p.add_argument("--repeats", type=int, default=None)
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--goal", default=None, help="target centre x,y,z")
+    p.add_argument("--start", default=None, help="start posture a1,p1,a2,p2 in degrees")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="any config field, e.g. learning.discount=0.8 (repeatable)")
+    p.add_argument("--jobs", type=int, default=default_jobs())
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _progress(total: int, label: str, quiet: bool) -> Any:
+    if quiet:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=label, unit="repeat", file=sys.stderr)
+
+
+def _print_summary(label: str, summary: dict[str, Any]) -> None:
+    def fmt(v: float, spec: str = ".1f") -> str:
+        return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
+
+    print(f"{label}: test steps {fmt(summary['test_mean_steps'])} ± "
+          f"{fmt(summary['test_steps_sd'])} (optimal {fmt(summary['optimal_steps'])}, "
+          f"×{fmt(summary['steps_over_optimal'], '.2f')}), "
+          f"test success {fmt(100 * summary['test_success_rate'])} %, "
+          f"first success (median trial) {fmt(summary['first_success_trial_median'], '.0f')}, "
+          f"diverged {summary['diverged_repeats']}/{summary['repeats']}")
+
+
+def cmd_experiment(args: argparse.Namespace) -> int:
+    config = config_from_args(args)
+    bar = _progress(config.protocol.repeats, "repeats", args.quiet)
+    result = run_condition(config, jobs=args.jobs, progress=bar.update if bar else None,
+                           trace_first=args.trace)
+    if bar:
+        bar.close()
+    if args.oracle:
+        add_oracle(result, config)
+    _print_summary(f"{config.reward.structure} p={config.reward.punishment_max:g}",
+                   result["summary"])
+    t = result["timing"]
+    print(f"{t['steps']} steps in {t['wall_seconds']:.1f} s wall "
+          f"({t['steps'] / max(t['compute_seconds'], 1e-9):.0f} steps/s per process)")
+    if args.out:
+        write_json(args.out, result)
+        print(f"wrote {args.out}")
+    return 0
+
+
+def write_json(path: str, data: Any) -> None:
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(data, allow_nan=True))
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    base = config_from_args(args)
+    names = list(FIGURES) if args.figure == "all" else [args.figure]
+    out_dir = Path(args.out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        conditions = figure_conditions(name, base)
+        entries = []
+        for label, config in conditions:
+            bar = _progress(config.protocol.repeats, f"{name} {label}", args.quiet)
+            result = run_condition(config, jobs=args.jobs, progress=bar.update if bar else None)
+            if bar:
+                bar.close()
+            file = out_dir / f"{name}_{label}.json"
+            write_json(str(file), result)
+            _print_summary(f"{name} {label}", result["summary"])
+            entries.append({"label": label, "file": file.name, "summary": result["summary"],
+                            "timing": result["timing"]})
+        write_json(str(out_dir / f"{name}.json"),
+                   {"schema": "reach_rl_ros.sweep/1", "figure": name,
+                    "caption": FIGURES[name]["caption"], "conditions": entries})
+        print(f"wrote {out_dir / (name + '.json')}")
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from .plots import plot_file
+
+    for path in args.files:
+        out = args.out if args.out and len(args.files) == 1 else str(Path(path).with_suffix(".png"))
+        plot_file(path, out, repeat=args.repeat)
+        print(f"wrote {out}")
+    return 0
+
+
+def defaults_yaml() -> str:
+    """The default configuration as YAML, one key per config field (config/experiment.yaml)."""
+    import yaml
+
+    header = ("# reach-rl experiment defaults: one section per config dataclass, one key per\n"
+              "# field (reach_rl_ros/config.py documents each). Regenerate with\n"
+              "#   python -m reach_rl_ros.cli defaults > config/experiment.yaml\n")
+    return header + yaml.safe_dump(ExperimentConfig().to_dict(), sort_keys=False,
+                                   default_flow_style=False)
+
+
+def cmd_defaults(args: argparse.Namespace) -> int:
+    sys.stdout.write(defaults_yaml())
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="reach-rl", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    exp = sub.add_parser("experiment", help="one condition of the paper's protocol")
+    _add_condition_options(exp)
+    exp.add_argument("--out", help="write the JSON result here")
+    exp.add_argument("--oracle", action="store_true",
+                     help="also run the noisy straight-line oracle")
+    exp.add_argument("--trace", action="store_true",
+                     help="record the postures of repeat 0 in every trial")
+    exp.set_defaults(func=cmd_experiment)
+    sw = sub.add_parser("sweep", help="the conditions of one of the paper's figures")
+    _add_condition_options(sw)
+    sw.add_argument("--figure", choices=[*FIGURES, "all"], required=True)
+    sw.add_argument("--out-dir", dest="out_dir", default="results")
+    sw.set_defaults(func=cmd_sweep)
+    pl = sub.add_parser("plot", help="figures from result files")
+    pl.add_argument("files", nargs="+")
+    pl.add_argument("--out")
+    pl.add_argument("--repeat", type=int, default=0, help="which repeat's trials to draw")
+    pl.set_defaults(func=cmd_plot)
+    de = sub.add_parser("defaults", help="print the default configuration as YAML")
+    de.set_defaults(func=cmd_defaults)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except ConfigError as exc:
+        print(f"reach-rl: invalid configuration: {exc}", file=sys.stderr)
+        return 2
+    except (OSError, ValueError) as exc:
+        print(f"reach-rl: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

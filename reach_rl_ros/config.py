@@ -1,0 +1,322 @@
+"""Configuration dataclasses, one per component, validated on construction.
+
+Every field here is mirrored one-to-one by a YAML parameter (see ``config/``) and by the
+``--set section.field=value`` option of the ``reach-rl`` command. Invalid values raise
+:class:`ConfigError` naming the offending field, so a typo never turns into a silent run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+UNITS_PER_TURN = 10000.0
+"""The paper maps 0–360° of every angle onto 0–10000 kernel-space units."""
+
+
+class ConfigError(ValueError):
+    """A configuration value is out of range, of the wrong type, or unknown."""
+
+
+def _finite(name: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise ConfigError(f"{name} must be a finite number, got {value!r}")
+
+
+def _in_range(name: str, value: float, low: float, high: float, *, low_open: bool = False,
+              high_open: bool = False) -> None:
+    _finite(name, value)
+    too_low = value <= low if low_open else value < low
+    too_high = value >= high if high_open else value > high
+    if too_low or too_high:
+        lo = "(" if low_open else "["
+        hi = ")" if high_open else "]"
+        raise ConfigError(f"{name} must be in {lo}{low}, {high}{hi}, got {value!r}")
+
+
+def _positive_int(name: str, value: int, minimum: int = 1) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+def _choice(name: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ConfigError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+
+
+def _vector(name: str, value: Any, length: int) -> tuple[float, ...]:
+    try:
+        items = tuple(float(v) for v in value)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{name} must be a list of {length} numbers, got {value!r}") from exc
+    if len(items) != length:
+        raise ConfigError(f"{name} must have {length} values, got {len(items)}")
+    for i, v in enumerate(items):
+        _finite(f"{name}[{i}]", v)
+    return items
+
+
+@dataclass(frozen=True)
+class KernelConfig:
+    """Binary spherical receptive fields in a cube of ``space_size`` units per axis."""
+
+    count: int = 10000
+    diameter_min: float = 1382.0
+    diameter_max: float = 3358.0
+    space_size: float = UNITS_PER_TURN
+    cell_size: float = 2000.0
+    """Edge of the grid cells used to find active kernels without testing all of them."""
+    index: str = "grid"
+    """grid: the cell index; brute_force: test every kernel (the reference; same results)."""
+
+    def __post_init__(self) -> None:
+        _positive_int("kernels.count", self.count)
+        _choice("kernels.index", self.index, ("grid", "brute_force"))
+        _in_range("kernels.space_size", self.space_size, 0.0, math.inf, low_open=True)
+        _in_range("kernels.diameter_min", self.diameter_min, 0.0, math.inf, low_open=True)
+        _in_range("kernels.diameter_max", self.diameter_max, self.diameter_min, math.inf)
+        _in_range("kernels.cell_size", self.cell_size, self.space_size / 64, self.space_size)
+
+
+@dataclass(frozen=True)
+class ActionConfig:
+    """Continuous action formation (eqs. 2–4), motor noise and constraint retry."""
+
+    step_length: float = 250.0
+    """Length of the normalised step in kernel units (250 units = 9°)."""
+    smoothing: float = 0.6
+    """c of eq. 4: weight of the current step against the previous one."""
+    noise_fraction: float = 0.07
+    noise_model: str = "isotropic"
+    """isotropic: Gaussian vector whose mean norm is noise_fraction of the step;
+    per_component: each component gets noise_fraction of its own amplitude."""
+    smooth_with: str = "executed"
+    """Which step eq. 4 remembers: the executed one (after noise and retry) or the intended one."""
+    max_retries: int = 1000
+
+    def __post_init__(self) -> None:
+        _in_range("action.step_length", self.step_length, 0.0, math.inf, low_open=True)
+        _in_range("action.smoothing", self.smoothing, 0.0, 1.0, low_open=True)
+        _in_range("action.noise_fraction", self.noise_fraction, 0.0, 1.0)
+        _choice("action.noise_model", self.noise_model, ("isotropic", "per_component"))
+        _choice("action.smooth_with", self.smooth_with, ("executed", "intended"))
+        _positive_int("action.max_retries", self.max_retries)
+
+
+@dataclass(frozen=True)
+class LearningConfig:
+    """The eq. 5 update."""
+
+    learning_rate: float = 0.7
+    discount: float = 0.7
+    update_rule: str = "per_kernel"
+    """per_kernel: eq. 5 as printed (each active kernel moves by its own θᵏ);
+    mean: every active kernel moves by the error of the mean Q(s) (linear-FA gradient)."""
+    bootstrap_at_touch: bool = False
+    """Whether the touching step still adds γ·Q(s′); off treats the touch as terminal."""
+
+    def __post_init__(self) -> None:
+        _in_range("learning.learning_rate", self.learning_rate, 0.0, 1.0, low_open=True)
+        _in_range("learning.discount", self.discount, 0.0, 1.0, high_open=True)
+        _choice("learning.update_rule", self.update_rule, ("per_kernel", "mean"))
+        if not isinstance(self.bootstrap_at_touch, bool):
+            raise ConfigError(f"learning.bootstrap_at_touch must be true or false, got "
+                              f"{self.bootstrap_at_touch!r}")
+
+
+REWARD_STRUCTURES = ("A", "B", "C", "D", "D_const", "D_away", "E")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward structures A–E and the constraint punishment (paper §2.2.1, Figs. 3, 5, 6)."""
+
+    structure: str = "D"
+    slope: float = 0.25
+    """Distance reward r = slope·max(0, distance_offset − x); Fig. 5's values fix the offset 3."""
+    distance_offset: float = 3.0
+    touch_reward: float = 1.0
+    touch_bonus: bool = True
+    """Whether touching pays touch_reward (off: the structure's own reward, Fig. 5 C's first
+    column). Structure B never pays it."""
+    constant_reward: float = 0.3
+    """The reward of every approaching step in the D_const variant."""
+    away_threshold: float = 0.0
+    """D_away punishes a step that increases the distance by more than this."""
+    differential_gain: float = 5.0
+    """E: r = clip(gain·(x − x′)/x₀, 0, 1), x₀ the start distance."""
+    punishment_max: float = 0.0
+    """Constraint punishment at a border (0 switches it off); the paper uses 1–100."""
+    punishment_zone: float = 0.05
+    """Fraction of the field width from a border at which the punishment starts (1/20)."""
+    punishment_mode: str = "per_angle"
+    """per_angle: each angle's units get r − p_j for its own border; shared: all get r − max p_j."""
+
+    def __post_init__(self) -> None:
+        _choice("reward.structure", self.structure, REWARD_STRUCTURES)
+        _in_range("reward.slope", self.slope, 0.0, math.inf)
+        _in_range("reward.distance_offset", self.distance_offset, 0.0, math.inf)
+        _in_range("reward.touch_reward", self.touch_reward, 0.0, math.inf)
+        if not isinstance(self.touch_bonus, bool):
+            raise ConfigError(f"reward.touch_bonus must be true or false, got {self.touch_bonus!r}")
+        _in_range("reward.constant_reward", self.constant_reward, 0.0, math.inf)
+        _in_range("reward.away_threshold", self.away_threshold, 0.0, math.inf)
+        _in_range("reward.differential_gain", self.differential_gain, 0.0, math.inf)
+        _in_range("reward.punishment_max", self.punishment_max, 0.0, math.inf)
+        _in_range("reward.punishment_zone", self.punishment_zone, 0.0, 0.5, low_open=True)
+        _choice("reward.punishment_mode", self.punishment_mode, ("per_angle", "shared"))
+
+
+@dataclass(frozen=True)
+class PathLimitConfig:
+    """The variable path-length limit of eq. 7 and the undo of failed trials."""
+
+    initial: int = 1000
+    success_factor: float = 2.5
+    failure_increment: int = 20
+    undo_failed: bool = True
+
+    def __post_init__(self) -> None:
+        _positive_int("path_limit.initial", self.initial)
+        _in_range("path_limit.success_factor", self.success_factor, 1.0, math.inf)
+        _positive_int("path_limit.failure_increment", self.failure_increment, minimum=0)
+        if not isinstance(self.undo_failed, bool):
+            raise ConfigError("path_limit.undo_failed must be true or false")
+
+
+def _deg_to_units(values: tuple[float, ...]) -> tuple[float, ...]:
+    return tuple(v / 360.0 * UNITS_PER_TURN for v in values)
+
+
+@dataclass(frozen=True)
+class PaperArmConfig:
+    """The paper's two-segment arm: azimuth and elevation per joint, 0–360° each."""
+
+    segment_lengths: tuple[float, float] = (1.0, 1.0)
+    start_deg: tuple[float, float, float, float] = (200.0, 200.0, 200.0, 200.0)
+    """Start posture (α1, φ1, α2, φ2) in degrees."""
+    target: tuple[float, float, float] = (-0.6, -1.0, -1.2)
+    target_radius: float = 0.42
+    touch_detection: str = "endpoint"
+    """endpoint: the hand is inside the sphere after a step; swept: the straight hand path of
+    the step crosses the sphere."""
+
+    def __post_init__(self) -> None:
+        lengths = _vector("paper_arm.segment_lengths", self.segment_lengths, 2)
+        for i, v in enumerate(lengths):
+            _in_range(f"paper_arm.segment_lengths[{i}]", v, 0.0, math.inf, low_open=True)
+        start = _vector("paper_arm.start_deg", self.start_deg, 4)
+        for i, v in enumerate(start):
+            _in_range(f"paper_arm.start_deg[{i}]", v, 0.0, 360.0)
+        target = _vector("paper_arm.target", self.target, 3)
+        object.__setattr__(self, "segment_lengths", lengths)
+        object.__setattr__(self, "start_deg", start)
+        object.__setattr__(self, "target", target)
+        _in_range("paper_arm.target_radius", self.target_radius, 0.0, math.inf, low_open=True)
+        _choice("paper_arm.touch_detection", self.touch_detection, ("endpoint", "swept"))
+
+    @property
+    def start_units(self) -> tuple[float, ...]:
+        return _deg_to_units(self.start_deg)
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """The paper's protocol: training trials, then test trials, N repeats."""
+
+    train_trials: int = 20
+    test_trials: int = 100
+    repeats: int = 50
+    seed: int = 0
+    learn_during_test: bool = True
+    """The paper's wording suggests learning goes on during the 100 test trials."""
+
+    def __post_init__(self) -> None:
+        _positive_int("protocol.train_trials", self.train_trials, minimum=0)
+        _positive_int("protocol.test_trials", self.test_trials, minimum=0)
+        if self.train_trials + self.test_trials == 0:
+            raise ConfigError("protocol: train_trials + test_trials must be at least 1")
+        _positive_int("protocol.repeats", self.repeats)
+        _positive_int("protocol.seed", self.seed, minimum=0)
+        if not isinstance(self.learn_during_test, bool):
+            raise ConfigError("protocol.learn_during_test must be true or false")
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """Everything one condition of an experiment needs."""
+
+    env: str = "paper-arm"
+    kernels: KernelConfig = field(default_factory=KernelConfig)
+    action: ActionConfig = field(default_factory=ActionConfig)
+    learning: LearningConfig = field(default_factory=LearningConfig)
+    reward: RewardConfig = field(default_factory=lambda: RewardConfig(punishment_max=35.0))
+    path_limit: PathLimitConfig = field(default_factory=PathLimitConfig)
+    paper_arm: PaperArmConfig = field(default_factory=PaperArmConfig)
+    protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
+
+    def __post_init__(self) -> None:
+        _choice("env", self.env, ("paper-arm",))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ExperimentConfig:
+        """Build from nested plain data (JSON/YAML), rejecting unknown keys by name."""
+        sections = {f.name: f for f in dataclasses.fields(cls)}
+        kwargs: dict[str, Any] = {}
+        for key, value in data.items():
+            if key not in sections:
+                raise ConfigError(f"unknown config section {key!r}; known: {', '.join(sections)}")
+            default = getattr(cls(), key)
+            if dataclasses.is_dataclass(default):
+                if not isinstance(value, dict):
+                    raise ConfigError(f"{key} must be a mapping, got {value!r}")
+                kwargs[key] = _build_section(type(default), key, value)
+            else:
+                kwargs[key] = value
+        return cls(**kwargs)
+
+    def with_overrides(self, overrides: dict[str, Any]) -> ExperimentConfig:
+        """Return a copy with ``{"section.field": value}`` overrides applied."""
+        data = self.to_dict()
+        for dotted, value in overrides.items():
+            parts = dotted.split(".")
+            if len(parts) == 1 and parts[0] in data and not isinstance(data[parts[0]], dict):
+                data[parts[0]] = value
+                continue
+            if len(parts) != 2 or parts[0] not in data or not isinstance(data[parts[0]], dict):
+                raise ConfigError(f"unknown setting {dotted!r}; use section.field, e.g. "
+                                  "reward.structure")
+            section, name = parts
+            if name not in data[section]:
+                raise ConfigError(f"unknown setting {dotted!r}; {section} has "
+                                  f"{', '.join(data[section])}")
+            data[section][name] = value
+        return ExperimentConfig.from_dict(data)
+
+
+def _build_section(cls: type, section: str, values: dict[str, Any]) -> Any:
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in values:
+        if key not in names:
+            raise ConfigError(f"unknown setting {section}.{key}; known: {', '.join(sorted(names))}")
+    return cls(**values)
+
+
+def parse_value(text: str) -> Any:
+    """Parse a ``--set`` value: numbers, booleans, comma lists, else the string itself."""
+    lowered = text.strip().lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    if "," in text:
+        return [parse_value(part) for part in text.split(",")]
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            continue
+    return text

@@ -1,0 +1,191 @@
+"""The paper's protocol: N repeats of (train trials, then test trials), summarised honestly.
+
+Repeat i of a condition is seeded with ``(seed, i)`` and owns its kernel layout and random
+stream, so results do not depend on ``--jobs`` or on how repeats are grouped into batches.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from .config import ExperimentConfig
+from .envs import PaperArm
+from .envs.base import Environment
+from .session import LearnerBatch, TrialRecords
+
+SCHEMA = "reach_rl_ros.experiment/1"
+
+
+def make_env(config: ExperimentConfig) -> Environment:
+    if config.env == "paper-arm":
+        return PaperArm(config.paper_arm)
+    raise ValueError(f"unknown environment {config.env!r}")
+
+
+def run_chunk(config: ExperimentConfig, repeats: list[int],
+              trace_first: bool = False) -> dict[str, Any]:
+    """Run some repeats of one condition in one lock-stepped batch (one process)."""
+    env = make_env(config)
+    p = config.protocol
+    batch = LearnerBatch(env, [(p.seed, i) for i in repeats], config.kernels, config.action,
+                         config.learning, config.reward, config.path_limit)
+    learn = np.concatenate([np.ones(p.train_trials, dtype=bool),
+                            np.full(p.test_trials, p.learn_during_test)])
+    started = time.perf_counter()
+    rec = batch.run(p.train_trials + p.test_trials, learn=learn,
+                    trace_learner=0 if trace_first else None)
+    seconds = time.perf_counter() - started
+    return {"repeats": repeats, "records": rec, "seconds": seconds}
+
+
+def _chunks(repeats: int, size: int) -> list[list[int]]:
+    return [list(range(i, min(repeats, i + size))) for i in range(0, repeats, size)]
+
+
+def run_condition(config: ExperimentConfig, jobs: int = 1, chunk_size: int = 25,
+                  progress: Callable[[int], None] | None = None,
+                  trace_first: bool = False) -> dict[str, Any]:
+    """Run every repeat of a condition, on ``jobs`` processes, and summarise it."""
+    chunks = _chunks(config.protocol.repeats, chunk_size)
+    started = time.perf_counter()
+    if jobs <= 1 or len(chunks) == 1:
+        parts = []
+        for i, ch in enumerate(chunks):
+            parts.append(run_chunk(config, ch, trace_first and i == 0))
+            if progress:
+                progress(len(ch))
+    else:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(chunks))) as pool:
+            futures = [pool.submit(run_chunk, config, ch, trace_first and i == 0)
+                       for i, ch in enumerate(chunks)]
+            parts = []
+            for fut, ch in zip(futures, chunks):
+                parts.append(fut.result())
+                if progress:
+                    progress(len(ch))
+    wall = time.perf_counter() - started
+    records = merge_records([part["records"] for part in parts])
+    paths = parts[0]["records"].paths if trace_first else {}
+    result = {
+        "schema": SCHEMA,
+        "config": config.to_dict(),
+        "runs": runs_as_json(records, config),
+        "summary": summarise(records, config),
+        "timing": {
+            "wall_seconds": wall,
+            "compute_seconds": sum(part["seconds"] for part in parts),
+            "jobs": jobs,
+            "steps": int(records.steps.sum()),
+        },
+    }
+    if paths:
+        result["trace"] = {str(t): path.tolist() for t, path in paths.items()}
+    return result
+
+
+def merge_records(parts: list[TrialRecords]) -> TrialRecords:
+    return TrialRecords(
+        steps=np.concatenate([p.steps for p in parts]),
+        reached=np.concatenate([p.reached for p in parts]),
+        path_limit=np.concatenate([p.path_limit for p in parts]),
+        returns=np.concatenate([p.returns for p in parts]),
+        retries=np.concatenate([p.retries for p in parts]),
+        learned=np.concatenate([p.learned for p in parts]),
+    )
+
+
+def runs_as_json(rec: TrialRecords, config: ExperimentConfig) -> list[dict[str, Any]]:
+    p = config.protocol
+    phases = ["train"] * p.train_trials + ["test"] * p.test_trials
+    runs = []
+    for i in range(rec.steps.shape[0]):
+        runs.append({
+            "repeat": i,
+            "seed": [p.seed, i],
+            "trials": [
+                {"trial": t + 1, "phase": phases[t], "steps": int(rec.steps[i, t]),
+                 "reached": bool(rec.reached[i, t]), "path_limit": int(rec.path_limit[i, t]),
+                 "return": float(rec.returns[i, t])}
+                for t in range(rec.steps.shape[1])
+            ],
+        })
+    return runs
+
+
+def _stats(values: np.ndarray) -> dict[str, float]:
+    if values.size == 0:
+        return {"mean": math.nan, "sd": math.nan, "median": math.nan}
+    return {"mean": float(values.mean()), "sd": float(values.std()),
+            "median": float(np.median(values))}
+
+
+_SHORTEST_CACHE: dict[str, Any] = {}
+
+
+def shortest_path_for(config: ExperimentConfig) -> Any:
+    """The nearest touching posture of the condition's task (cached per task)."""
+    from .optimal import nearest_touching_posture
+
+    env = make_env(config)
+    key = repr((config.env, config.paper_arm))
+    if key not in _SHORTEST_CACHE:
+        _SHORTEST_CACHE[key] = nearest_touching_posture(env, env.target, env.radius)
+    return _SHORTEST_CACHE[key]
+
+
+def summarise(rec: TrialRecords, config: ExperimentConfig) -> dict[str, Any]:
+    """The numbers the paper reports, plus what it leaves out (sd, medians, divergences)."""
+    p = config.protocol
+    train = slice(0, p.train_trials)
+    test = slice(p.train_trials, p.train_trials + p.test_trials)
+    test_steps, test_reached = rec.steps[:, test], rec.reached[:, test]
+    success_steps = test_steps[test_reached]
+    per_repeat_success = test_reached.mean(axis=1) if p.test_trials else np.zeros(0)
+    per_repeat_steps = np.array([row[ok].mean() for row, ok in zip(test_steps, test_reached)
+                                 if ok.any()])
+    first = []
+    for row in rec.reached:
+        hits = np.flatnonzero(row)
+        first.append(hits[0] + 1 if hits.size else math.nan)
+    first = np.array(first, dtype=float)
+    shortest = shortest_path_for(config)
+    optimal = shortest.steps(config.action.step_length)
+    test_mean = float(success_steps.mean()) if success_steps.size else math.nan
+    return {
+        "repeats": int(rec.steps.shape[0]),
+        "test_mean_steps": test_mean,
+        "test_steps_sd": float(success_steps.std()) if success_steps.size else math.nan,
+        "test_median_steps": float(np.median(success_steps)) if success_steps.size else math.nan,
+        "test_mean_steps_all_trials": float(test_steps.mean()) if p.test_trials else math.nan,
+        "test_success_rate": float(test_reached.mean()) if p.test_trials else math.nan,
+        "test_success_rate_per_repeat": _stats(per_repeat_success),
+        "test_mean_steps_per_repeat": _stats(per_repeat_steps),
+        "train_success_rate": float(rec.reached[:, train].mean()) if p.train_trials else math.nan,
+        "first_success_trial_median": float(np.nanmedian(first)) if np.isfinite(first).any()
+        else math.nan,
+        "never_succeeded": int(np.sum(~np.isfinite(first))),
+        "diverged_repeats": int(np.sum(per_repeat_success < 0.5)),
+        "optimal_steps": optimal,
+        "steps_over_optimal": test_mean / optimal if optimal > 0 else math.nan,
+        "shortest_path_units": shortest.distance,
+    }
+
+
+def add_oracle(result: dict[str, Any], config: ExperimentConfig) -> None:
+    """Add the noisy straight-line oracle's numbers to a result's summary."""
+    from .optimal import straight_line_oracle
+
+    shortest = shortest_path_for(config)
+    result["summary"]["oracle"] = straight_line_oracle(make_env(config), shortest.posture,
+                                                      config.action)
+
+
+def default_jobs() -> int:
+    return max(1, min(len(os.sched_getaffinity(0)), 8))

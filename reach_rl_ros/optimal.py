@@ -1,0 +1,113 @@
+"""The physical limit of a reaching task: the shortest path and a noisy straight-line oracle.
+
+Step counts only mean something against the shortest possible path in the learner's own
+space: ``optimal_steps`` is the straight-line distance (in kernel units) from the start to the
+nearest posture whose hand touches the target, divided by the step length. The oracle walks
+that line with the learner's own smoothing, noise and retry rule, which shows what the
+movement model alone costs on top of it.
+
+This module uses scipy (SLSQP for the constrained nearest-posture search); the learning core
+does not depend on it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .actions import NormalStreams, motor_noise, retry_inside, smooth, unit_rows
+from .config import ActionConfig
+from .envs.base import Environment
+
+
+@dataclass(frozen=True)
+class ShortestPath:
+    posture: np.ndarray
+    """The touching posture nearest to the start (kernel units)."""
+    distance: float
+    """Its distance from the start (kernel units)."""
+
+    def steps(self, step_length: float) -> float:
+        return self.distance / step_length
+
+
+def nearest_touching_posture(env: Environment, target: np.ndarray, radius: float,
+                             samples: int = 20000, starts: int = 24,
+                             seed: int = 12345) -> ShortestPath:
+    """min ‖s − start‖ subject to ‖hand(s) − target‖ ≤ radius and the joint bounds."""
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(seed)
+    start = np.asarray(env.start, dtype=float)
+    if env.distance(start[None])[0] <= radius:
+        return ShortestPath(posture=start.copy(), distance=0.0)
+    scale = float(np.max(env.high - env.low))
+    lows, highs = env.low, env.high
+    candidates = rng.uniform(lows, highs, size=(samples, env.dims))
+    # Pull random postures toward the start so that near solutions are well represented too.
+    mix = rng.uniform(0.0, 1.0, size=(samples, 1))
+    candidates = np.vstack([candidates, start + mix * (candidates - start)])
+    dist = env.distance(candidates)
+    near = candidates[dist <= radius * 1.5]
+    if near.shape[0] == 0:
+        near = candidates[np.argsort(dist)[:starts]]
+    order = np.argsort(np.linalg.norm(near - start, axis=1))[:starts]
+
+    def objective(x: np.ndarray) -> float:
+        return float(np.sum((x - start) ** 2)) / scale**2
+
+    def gradient(x: np.ndarray) -> np.ndarray:
+        return 2.0 * (x - start) / scale**2
+
+    def touching(x: np.ndarray) -> float:
+        return (radius**2 - float(env.distance(x[None])[0]) ** 2) * 100.0
+
+    best: ShortestPath | None = None
+    bounds = list(zip(lows, highs))
+    for x0 in near[order]:
+        res = minimize(objective, x0, jac=gradient, method="SLSQP", bounds=bounds,
+                       constraints=[{"type": "ineq", "fun": touching}],
+                       options={"maxiter": 300, "ftol": 1e-12})
+        x = np.clip(res.x, lows, highs)
+        if env.distance(x[None])[0] > radius * (1 + 1e-6):
+            continue
+        d = float(np.linalg.norm(x - start))
+        if best is None or d < best.distance:
+            best = ShortestPath(posture=x, distance=d)
+    if best is None:
+        raise ValueError("no posture touching the target was found: is it within reach?")
+    return best
+
+
+def straight_line_oracle(env: Environment, goal_posture: np.ndarray, action: ActionConfig,
+                         trials: int = 200, limit: int = 1000, seed: int = 7) -> dict[str, float]:
+    """Walk straight at the nearest touching posture with the learner's movement model."""
+    streams = NormalStreams([np.random.default_rng([seed, i]) for i in range(trials)], env.dims)
+    live = np.arange(trials)
+    state = np.tile(np.asarray(env.start, dtype=float), (trials, 1))
+    hand = env.hand(state)
+    previous = np.zeros_like(state)
+    steps = np.zeros(trials, dtype=np.int64)
+    reached = np.zeros(trials, dtype=bool)
+    while live.size:
+        s = state[live]
+        towards = goal_posture - s
+        current = action.step_length * unit_rows(towards)
+        intended = smooth(current, previous[live], action.smoothing)
+        proposal = s + intended + motor_noise(intended, streams.draw(live), action)
+        new, _ = retry_inside(s, proposal, env.low, env.high, live, streams,
+                              action.step_length, action.max_retries)
+        previous[live] = (new - s) if action.smooth_with == "executed" else intended
+        new_hand, _, touched = env.measure(new, hand[live])
+        state[live], hand[live] = new, new_hand
+        steps[live] += 1
+        reached[live] |= touched
+        done = touched | (steps[live] >= limit)
+        live = live[~done]
+    ok = steps[reached]
+    return {
+        "mean_steps": float(ok.mean()) if ok.size else float("nan"),
+        "sd_steps": float(ok.std()) if ok.size else float("nan"),
+        "success_rate": float(reached.mean()),
+    }

@@ -1,0 +1,109 @@
+"""Figures in the paper's form, drawn from result files (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def trial_bars(ax: Any, steps: np.ndarray, reached: np.ndarray, train_trials: int,
+               title: str) -> None:
+    """Fig. 4: steps per trial, black where the goal was reached, grey where the limit ran out."""
+    trials = np.arange(1, steps.size + 1)
+    colours = np.where(reached, "black", "0.7")
+    ax.bar(trials, steps, width=0.85, color=colours)
+    ax.set_yscale("log")
+    ax.axvline(train_trials + 0.5, color="tab:red", lw=1, ls="--")
+    ax.text(train_trials + 1, ax.get_ylim()[1] * 0.6, "test →", color="tab:red", fontsize=8)
+    ax.set_xlabel("trial")
+    ax.set_ylabel("steps (log)")
+    ax.set_title(title, fontsize=10)
+
+
+def plot_experiment(result: dict[str, Any], out: str, repeat: int = 0) -> None:
+    plt = _pyplot()
+    runs = result["runs"]
+    if not 0 <= repeat < len(runs):
+        raise ValueError(f"repeat {repeat} not in the file (it has {len(runs)})")
+    train = result["config"]["protocol"]["train_trials"]
+    steps = np.array([[t["steps"] for t in run["trials"]] for run in runs], dtype=float)
+    reached = np.array([[t["reached"] for t in run["trials"]] for run in runs])
+    s = result["summary"]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 3.6), gridspec_kw={"width_ratios": [3, 2]})
+    trial_bars(a, steps[repeat], reached[repeat], train, f"repeat {repeat}: steps per trial")
+    ok = np.where(reached, steps, np.nan)
+    trials = np.arange(1, steps.shape[1] + 1)
+    with np.errstate(all="ignore"):
+        median = np.nanmedian(ok, axis=0) if np.isfinite(ok).any() else np.full(trials.size,
+                                                                               np.nan)
+        lo, hi = np.nanpercentile(ok, [25, 75], axis=0)
+    b.fill_between(trials, lo, hi, color="0.85", label="25–75 % (successful trials)")
+    b.plot(trials, median, color="black", lw=1.2, label="median steps")
+    b.axhline(s["optimal_steps"], color="tab:blue", ls=":", label="optimal_steps")
+    b.plot(trials, 100 * reached.mean(axis=0), color="tab:green", lw=1, label="success %")
+    b.set_yscale("log")
+    b.axvline(train + 0.5, color="tab:red", lw=1, ls="--")
+    b.set_xlabel("trial")
+    b.set_title(f"all {len(runs)} repeats", fontsize=10)
+    b.legend(fontsize=7, loc="upper right")
+    cfg = result["config"]["reward"]
+    fig.suptitle(f"reward {cfg['structure']}, punishment {cfg['punishment_max']:g}: test "
+                 f"{s['test_mean_steps']:.1f} steps (optimal {s['optimal_steps']:.1f}), "
+                 f"{100 * s['test_success_rate']:.1f} % success", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def plot_sweep(index: dict[str, Any], out: str) -> None:
+    """Figs. 5/6: mean test steps ± sd, and test success %, one bar per condition."""
+    plt = _pyplot()
+    conds = index["conditions"]
+    labels = [c["label"] for c in conds]
+    mean = np.array([c["summary"]["test_mean_steps"] for c in conds], dtype=float)
+    sd = np.array([c["summary"]["test_steps_sd"] for c in conds], dtype=float)
+    succ = np.array([100 * c["summary"]["test_success_rate"] for c in conds], dtype=float)
+    optimal = np.array([c["summary"]["optimal_steps"] for c in conds], dtype=float)
+    x = np.arange(len(conds))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(max(7, 1.1 * len(conds) + 3), 3.4))
+    a.bar(x, mean, yerr=sd, color="0.45", capsize=3)
+    a.plot(x, optimal, "b_", ms=18, mew=2, label="optimal_steps")
+    a.set_ylabel("test steps to goal (mean ± sd)")
+    a.set_xticks(x, labels, rotation=30, fontsize=8)
+    a.legend(fontsize=7)
+    b.bar(x, succ, color="0.45")
+    b.set_ylim(0, 100)
+    b.set_ylabel("test trials reaching the goal (%)")
+    b.set_xticks(x, labels, rotation=30, fontsize=8)
+    fig.suptitle(f"{index['figure']}: {index['caption']}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def plot_file(path: str, out: str, repeat: int = 0) -> None:
+    data = json.loads(Path(path).read_text())
+    schema = data.get("schema", "")
+    if schema.startswith("reach_rl_ros.experiment"):
+        plot_experiment(data, out, repeat)
+    elif schema.startswith("reach_rl_ros.sweep"):
+        plot_sweep(data, out)
+    else:
+        raise ValueError(f"{path}: not a reach-rl result file (schema {schema!r})")
+
+
+def is_nan(value: Any) -> bool:
+    return isinstance(value, float) and math.isnan(value)

@@ -1,0 +1,97 @@
+"""The Q field of eq. 1 with the eq. 5 update and an exact undo journal.
+
+Weights θᵏ_j(a) are stored per global kernel id (see :class:`~reach_rl_ros.kernels.GridIndex`)
+as a row of ``2·dims`` numbers: column ``2j`` is "increase angle j", ``2j + 1`` "decrease".
+
+The journal keeps, for every row written since a learner's trial began, its value before the
+first write; undoing a failed trial copies those rows back, so weights return bit for bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kernels import ActiveSet
+
+INCREASE, DECREASE = 0, 1
+
+
+class QField:
+    """Weights and Q values for a batch of learners sharing one id space."""
+
+    def __init__(self, n_learners: int, n_kernels: int, dims: int) -> None:
+        self.n_learners = n_learners
+        self.n_kernels = n_kernels
+        self.dims = dims
+        rows = n_learners * n_kernels
+        self.weights = np.zeros((rows, 2 * dims))
+        self._backup = np.zeros_like(self.weights)
+        self._dirty = np.zeros(rows, dtype=bool)
+
+    def q_values(self, active: ActiveSet) -> np.ndarray:
+        """Eq. 1: the mean weight over active kernels, Q (n, dims, 2); 0 where none is active."""
+        n = active.counts.size
+        sums = np.zeros((n, 2 * self.dims))
+        nonempty = active.counts > 0
+        if active.ids.size:
+            # Per-row segment sums: a row's value never depends on the other rows of the batch.
+            sums[nonempty] = np.add.reduceat(self.weights[active.ids], active.starts[nonempty])
+        q = sums / np.maximum(active.counts, 1)[:, None]
+        return q.reshape(n, self.dims, 2)
+
+    def update(self, active: ActiveSet, columns: np.ndarray, targets: np.ndarray,
+               learning_rate: float, reference: np.ndarray | None = None,
+               rows_learning: np.ndarray | None = None) -> None:
+        """Eq. 5 for the kernels active in s: θ ← θ + μ(target − θ) on the chosen columns.
+
+        ``columns`` (n, dims) names the unit learning along each angle (2j or 2j + 1),
+        ``targets`` (n, dims) holds r + γ·Q(s′). With ``reference`` (n, dims) the error is taken
+        against it (the mean Q(s)) instead of each kernel's own weight. ``rows_learning`` (n,)
+        masks rows that do not learn on this step.
+        """
+        rows, kernel_ids = active.rows, active.ids
+        if rows_learning is not None:
+            keep = rows_learning[rows]
+            rows, kernel_ids = rows[keep], kernel_ids[keep]
+        if rows.size == 0:
+            return
+        self._journal(kernel_ids)
+        r = kernel_ids[:, None]
+        c = columns[rows]
+        old = self.weights[r, c]
+        base = old if reference is None else reference[rows]
+        self.weights[r, c] = old + learning_rate * (targets[rows] - base)
+
+    def _journal(self, kernel_ids: np.ndarray) -> None:
+        fresh = kernel_ids[~self._dirty[kernel_ids]]
+        self._backup[fresh] = self.weights[fresh]
+        self._dirty[fresh] = True
+
+    def _range(self, learner: int) -> slice:
+        return slice(learner * self.n_kernels, (learner + 1) * self.n_kernels)
+
+    def commit(self, learner: int) -> None:
+        """Keep what this learner learned in its trial."""
+        self._dirty[self._range(learner)] = False
+
+    def rollback(self, learner: int) -> int:
+        """Undo every write of this learner since its last commit; returns rows restored."""
+        span = self._range(learner)
+        rows = np.flatnonzero(self._dirty[span]) + span.start
+        self.weights[rows] = self._backup[rows]
+        self._dirty[rows] = False
+        return int(rows.size)
+
+    def learner_weights(self, learner: int) -> np.ndarray:
+        """A copy of one learner's weights as (kernels, dims, 2)."""
+        return self.weights[self._range(learner)].reshape(self.n_kernels, self.dims, 2).copy()
+
+    def set_learner_weights(self, learner: int, weights: np.ndarray) -> None:
+        expected = (self.n_kernels, self.dims, 2)
+        weights = np.asarray(weights, dtype=float)
+        if weights.shape != expected:
+            raise ValueError(f"weights must have shape {expected}, got {weights.shape}")
+        if not np.all(np.isfinite(weights)):
+            raise ValueError("weights must be finite")
+        self.weights[self._range(learner)] = weights.reshape(self.n_kernels, 2 * self.dims)
+        self._dirty[self._range(learner)] = False
