@@ -6,6 +6,8 @@ run depends only on its own seed and never on which other learners share its bat
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .config import ActionConfig
@@ -61,6 +63,11 @@ def smooth(current: np.ndarray, previous: np.ndarray, c: float) -> np.ndarray:
     return c * current + (1.0 - c) * previous
 
 
+def mean_normal_norm(dims: int) -> float:
+    """E‖N(0, I_d)‖ = √2·Γ((d+1)/2)/Γ(d/2): 1.2533 for d = 2, 1.8800 for d = 4."""
+    return math.sqrt(2.0) * math.exp(math.lgamma((dims + 1) / 2) - math.lgamma(dims / 2))
+
+
 def motor_noise(steps: np.ndarray, normals: np.ndarray, config: ActionConfig) -> np.ndarray:
     """≈ noise_fraction of the movement amplitude, added to each step."""
     if config.noise_fraction == 0.0:
@@ -69,8 +76,7 @@ def motor_noise(steps: np.ndarray, normals: np.ndarray, config: ActionConfig) ->
         return config.noise_fraction * np.abs(steps) * normals
     dims = steps.shape[1]
     norms = np.sqrt(np.einsum("nd,nd->n", steps, steps))
-    # E‖N(0, I_d)‖ = sqrt(2)·Γ((d+1)/2)/Γ(d/2); for d = 4 that is 1.880, for d = 2 1.2533.
-    mean_norm = {1: 0.7979, 2: 1.2533, 3: 1.5958, 4: 1.8800}.get(dims, np.sqrt(dims))
+    mean_norm = mean_normal_norm(dims)
     return (config.noise_fraction * norms / mean_norm)[:, None] * normals
 
 

@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import sys
@@ -15,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import ConfigError, ExperimentConfig, parse_value
-from .experiment import add_oracle, default_jobs, run_condition
+from .experiment import add_oracle, default_jobs, run_condition, swapped
 from .figures import FIGURES, figure_conditions
 
 
@@ -69,7 +70,10 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
             raise ConfigError(f"--set takes key=value, got {item!r}")
         key, value = item.split("=", 1)
         overrides[key.strip()] = parse_value(value.strip())
-    return base.with_overrides(overrides)
+    config = base.with_overrides(overrides)
+    if getattr(args, "swap", False):
+        config = swapped(config)
+    return config
 
 
 def _add_condition_options(p: argparse.ArgumentParser) -> None:
@@ -85,6 +89,9 @@ def _add_condition_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--goal", default=None, help="target centre x,y,z")
     p.add_argument("--start", default=None, help="start posture a1,p1,a2,p2 in degrees")
+    p.add_argument("--swap", action="store_true",
+                   help="exchange start and goal (start at the touching posture nearest to the "
+                        "start, target where the start puts the hand)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="any config field, e.g. learning.discount=0.8 (repeatable)")
     p.add_argument("--jobs", type=int, default=default_jobs())
@@ -137,27 +144,74 @@ def write_json(path: str, data: Any) -> None:
     out.write_text(json.dumps(data, allow_nan=True))
 
 
+def grid_conditions(base: ExperimentConfig, grid: list[str]
+                    ) -> list[tuple[str, ExperimentConfig]]:
+    """The cartesian product of ``--grid key=v1,v2,...`` options, applied to ``base``."""
+    axes: list[tuple[str, list[Any]]] = []
+    for item in grid:
+        if "=" not in item:
+            raise ConfigError(f"--grid takes key=v1,v2,..., got {item!r}")
+        key, values = item.split("=", 1)
+        parsed = [parse_value(v.strip()) for v in values.split("|" if "|" in values else ",")]
+        axes.append((key.strip(), parsed))
+    out = []
+    for combo in itertools.product(*[values for _, values in axes]):
+        overrides = {key: value for (key, _), value in zip(axes, combo)}
+        label = "_".join(f"{key.split('.')[-1]}={value}" for key, value in overrides.items())
+        out.append((label.replace("/", "-").replace(" ", ""), base.with_overrides(overrides)))
+    return out
+
+
+def vary_conditions(base: ExperimentConfig, vary: list[str]
+                    ) -> list[tuple[str, ExperimentConfig]]:
+    """The base condition, then each ``--vary key=v1,v2`` value changed alone."""
+    out = [("default", base)]
+    for item in vary:
+        for label, config in grid_conditions(base, [item]):
+            if config != base:
+                out.append((label, config))
+    return out
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     base = config_from_args(args)
-    names = list(FIGURES) if args.figure == "all" else [args.figure]
+    if args.grid or args.vary:
+        names = [args.name or "grid"]
+    elif args.figure:
+        names = list(FIGURES) if args.figure == "all" else [args.figure]
+    else:
+        raise ConfigError("sweep needs --figure or --grid")
     out_dir = Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in names:
-        conditions = figure_conditions(name, base)
+        if args.vary:
+            conditions = vary_conditions(base, args.vary)
+            caption = "one at a time: " + "; ".join(args.vary)
+        elif args.grid:
+            conditions = grid_conditions(base, args.grid)
+            caption = "grid: " + "; ".join(args.grid)
+        else:
+            conditions = figure_conditions(name, base)
+            caption = FIGURES[name]["caption"]
         entries = []
         for label, config in conditions:
-            bar = _progress(config.protocol.repeats, f"{name} {label}", args.quiet)
-            result = run_condition(config, jobs=args.jobs, progress=bar.update if bar else None)
-            if bar:
-                bar.close()
             file = out_dir / f"{name}_{label}.json"
-            write_json(str(file), result)
+            previous = json.loads(file.read_text()) if args.resume and file.exists() else None
+            if previous is not None and previous.get("config") == config.to_dict():
+                result = previous  # same condition already run: resume a long sweep
+            else:
+                bar = _progress(config.protocol.repeats, f"{name} {label}", args.quiet)
+                result = run_condition(config, jobs=args.jobs,
+                                       progress=bar.update if bar else None)
+                if bar:
+                    bar.close()
+                write_json(str(file), result)
             _print_summary(f"{name} {label}", result["summary"])
             entries.append({"label": label, "file": file.name, "summary": result["summary"],
                             "timing": result["timing"]})
         write_json(str(out_dir / f"{name}.json"),
-                   {"schema": "reach_rl_ros.sweep/1", "figure": name,
-                    "caption": FIGURES[name]["caption"], "conditions": entries})
+                   {"schema": "reach_rl_ros.sweep/1", "figure": name, "caption": caption,
+                    "command": " ".join(["reach-rl", *sys.argv[1:]]), "conditions": entries})
         print(f"wrote {out_dir / (name + '.json')}")
     return 0
 
@@ -169,6 +223,41 @@ def cmd_plot(args: argparse.Namespace) -> int:
         out = args.out if args.out and len(args.files) == 1 else str(Path(path).with_suffix(".png"))
         plot_file(path, out, repeat=args.repeat)
         print(f"wrote {out}")
+    return 0
+
+
+def _cell(value: Any, spec: str) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "–"
+    return format(value, spec)
+
+
+def markdown_table(index: dict[str, Any]) -> str:
+    """A sweep index as the Markdown table the docs quote."""
+    lines = ["| condition | test steps mean ± sd | median | × optimal | test success % | "
+             "per-repeat success % (min) | first good trial (median) | diverged |",
+             "|---|---|---|---|---|---|---|---|"]
+    for c in index["conditions"]:
+        s = c["summary"]
+        per = s["test_success_rate_per_repeat"]
+        lines.append(
+            f"| {c['label']} | {_cell(s['test_mean_steps'], '.1f')} ± "
+            f"{_cell(s['test_steps_sd'], '.1f')} | {_cell(s['test_median_steps'], '.0f')} | "
+            f"{_cell(s['steps_over_optimal'], '.2f')} | "
+            f"{_cell(100 * s['test_success_rate'], '.1f')} | "
+            f"{_cell(100 * per['mean'], '.1f')} ({_cell(100 * per.get('min', math.nan), '.0f')})"
+            f" | {_cell(s.get('first_good_trial_median', math.nan), '.0f')} | "
+            f"{s['diverged_repeats']}/{s['repeats']} |")
+    return "\n".join(lines) + "\n"
+
+
+def cmd_table(args: argparse.Namespace) -> int:
+    for path in args.files:
+        index = json.loads(Path(path).read_text())
+        if not str(index.get("schema", "")).startswith("reach_rl_ros.sweep"):
+            raise ValueError(f"{path}: not a sweep index file")
+        print(f"`{index.get('command', '')}`\n")
+        sys.stdout.write(markdown_table(index))
     return 0
 
 
@@ -201,7 +290,15 @@ def build_parser() -> argparse.ArgumentParser:
     exp.set_defaults(func=cmd_experiment)
     sw = sub.add_parser("sweep", help="the conditions of one of the paper's figures")
     _add_condition_options(sw)
-    sw.add_argument("--figure", choices=[*FIGURES, "all"], required=True)
+    sw.add_argument("--figure", choices=[*FIGURES, "all"])
+    sw.add_argument("--grid", action="append", metavar="KEY=V1,V2",
+                    help="sweep a config field over values (repeatable: cartesian product; "
+                         "separate list values with |, e.g. paper_arm.target=0,1,1|1,0,1)")
+    sw.add_argument("--vary", action="append", metavar="KEY=V1,V2",
+                    help="change one config field at a time from the base (repeatable)")
+    sw.add_argument("--name", help="name of a --grid sweep's files (default grid)")
+    sw.add_argument("--resume", action="store_true",
+                    help="reuse result files of identical conditions from an earlier run")
     sw.add_argument("--out-dir", dest="out_dir", default="results")
     sw.set_defaults(func=cmd_sweep)
     pl = sub.add_parser("plot", help="figures from result files")
@@ -209,6 +306,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--out")
     pl.add_argument("--repeat", type=int, default=0, help="which repeat's trials to draw")
     pl.set_defaults(func=cmd_plot)
+    ta = sub.add_parser("table", help="Markdown table of sweep index files")
+    ta.add_argument("files", nargs="+")
+    ta.set_defaults(func=cmd_table)
     de = sub.add_parser("defaults", help="print the default configuration as YAML")
     de.set_defaults(func=cmd_defaults)
     return parser

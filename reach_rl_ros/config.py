@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 UNITS_PER_TURN = 10000.0
 """The paper maps 0–360° of every angle onto 0–10000 kernel-space units."""
@@ -21,7 +24,8 @@ class ConfigError(ValueError):
 
 
 def _finite(name: str, value: float) -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+    if (not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_))
+            or not math.isfinite(value)):
         raise ConfigError(f"{name} must be a finite number, got {value!r}")
 
 
@@ -37,7 +41,8 @@ def _in_range(name: str, value: float, low: float, high: float, *, low_open: boo
 
 
 def _positive_int(name: str, value: int, minimum: int = 1) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+    if (not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_))
+            or value < minimum):
         raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
 
 
@@ -109,8 +114,8 @@ class ActionConfig:
 class LearningConfig:
     """The eq. 5 update."""
 
-    learning_rate: float = 0.7
-    discount: float = 0.7
+    learning_rate: float = 0.9
+    discount: float = 0.15
     update_rule: str = "per_kernel"
     """per_kernel: eq. 5 as printed (each active kernel moves by its own θᵏ);
     mean: every active kernel moves by the error of the mean Q(s) (linear-FA gradient)."""
@@ -197,7 +202,7 @@ class PaperArmConfig:
     segment_lengths: tuple[float, float] = (1.0, 1.0)
     start_deg: tuple[float, float, float, float] = (200.0, 200.0, 200.0, 200.0)
     """Start posture (α1, φ1, α2, φ2) in degrees."""
-    target: tuple[float, float, float] = (-0.6, -1.0, -1.2)
+    target: tuple[float, float, float] = (0.3, 1.2, 0.9)
     target_radius: float = 0.42
     touch_detection: str = "endpoint"
     """endpoint: the hand is inside the sphere after a step; swept: the straight hand path of
@@ -275,7 +280,7 @@ class ExperimentConfig:
             if dataclasses.is_dataclass(default):
                 if not isinstance(value, dict):
                     raise ConfigError(f"{key} must be a mapping, got {value!r}")
-                kwargs[key] = _build_section(type(default), key, value)
+                kwargs[key] = _build_section(default, key, value)
             else:
                 kwargs[key] = value
         return cls(**kwargs)
@@ -299,12 +304,13 @@ class ExperimentConfig:
         return ExperimentConfig.from_dict(data)
 
 
-def _build_section(cls: type, section: str, values: dict[str, Any]) -> Any:
-    names = {f.name for f in dataclasses.fields(cls)}
+def _build_section(default: Any, section: str, values: dict[str, Any]) -> Any:
+    """The experiment's default section with ``values`` replaced (unknown keys are errors)."""
+    names = {f.name for f in dataclasses.fields(default)}
     for key in values:
         if key not in names:
             raise ConfigError(f"unknown setting {section}.{key}; known: {', '.join(sorted(names))}")
-    return cls(**values)
+    return dataclasses.replace(default, **values)
 
 
 def parse_value(text: str) -> Any:

@@ -21,6 +21,8 @@ from .envs.base import Environment
 from .session import LearnerBatch, TrialRecords
 
 SCHEMA = "reach_rl_ros.experiment/1"
+GOOD_FACTOR = 1.5
+"""A trial is "good" when it reaches the goal within this multiple of optimal_steps."""
 
 
 def make_env(config: ExperimentConfig) -> Environment:
@@ -49,11 +51,18 @@ def _chunks(repeats: int, size: int) -> list[list[int]]:
     return [list(range(i, min(repeats, i + size))) for i in range(0, repeats, size)]
 
 
-def run_condition(config: ExperimentConfig, jobs: int = 1, chunk_size: int = 25,
+def run_condition(config: ExperimentConfig, jobs: int = 1, chunk_size: int | None = None,
                   progress: Callable[[int], None] | None = None,
                   trace_first: bool = False) -> dict[str, Any]:
-    """Run every repeat of a condition, on ``jobs`` processes, and summarise it."""
-    chunks = _chunks(config.protocol.repeats, chunk_size)
+    """Run every repeat of a condition, on ``jobs`` processes, and summarise it.
+
+    Repeats are stepped together in batches of ``chunk_size`` (default: an even split over the
+    jobs, at most 50); the grouping changes the speed, never the results.
+    """
+    repeats = config.protocol.repeats
+    if chunk_size is None:
+        chunk_size = min(50, math.ceil(repeats / max(1, jobs)))
+    chunks = _chunks(repeats, chunk_size)
     started = time.perf_counter()
     if jobs <= 1 or len(chunks) == 1:
         parts = []
@@ -121,9 +130,11 @@ def runs_as_json(rec: TrialRecords, config: ExperimentConfig) -> list[dict[str, 
 
 def _stats(values: np.ndarray) -> dict[str, float]:
     if values.size == 0:
-        return {"mean": math.nan, "sd": math.nan, "median": math.nan}
+        return {"mean": math.nan, "sd": math.nan, "median": math.nan, "min": math.nan,
+                "max": math.nan}
     return {"mean": float(values.mean()), "sd": float(values.std()),
-            "median": float(np.median(values))}
+            "median": float(np.median(values)), "min": float(values.min()),
+            "max": float(values.max())}
 
 
 _SHORTEST_CACHE: dict[str, Any] = {}
@@ -158,6 +169,11 @@ def summarise(rec: TrialRecords, config: ExperimentConfig) -> dict[str, Any]:
     shortest = shortest_path_for(config)
     optimal = shortest.steps(config.action.step_length)
     test_mean = float(success_steps.mean()) if success_steps.size else math.nan
+    good = []
+    for row_steps, row_ok in zip(rec.steps, rec.reached):
+        hits = np.flatnonzero(row_ok & (row_steps <= GOOD_FACTOR * optimal))
+        good.append(hits[0] + 1 if hits.size else math.nan)
+    good = np.array(good, dtype=float)
     return {
         "repeats": int(rec.steps.shape[0]),
         "test_mean_steps": test_mean,
@@ -171,11 +187,26 @@ def summarise(rec: TrialRecords, config: ExperimentConfig) -> dict[str, Any]:
         "first_success_trial_median": float(np.nanmedian(first)) if np.isfinite(first).any()
         else math.nan,
         "never_succeeded": int(np.sum(~np.isfinite(first))),
+        "first_good_trial_median": float(np.nanmedian(good)) if np.isfinite(good).any()
+        else math.nan,
+        "never_good": int(np.sum(~np.isfinite(good))),
         "diverged_repeats": int(np.sum(per_repeat_success < 0.5)),
         "optimal_steps": optimal,
         "steps_over_optimal": test_mean / optimal if optimal > 0 else math.nan,
         "shortest_path_units": shortest.distance,
     }
+
+
+def swapped(config: ExperimentConfig) -> ExperimentConfig:
+    """Start and goal exchanged, as the paper tried: the arm starts at the touching posture
+    nearest to the old start, and the target is where the old start put the hand."""
+    from .config import UNITS_PER_TURN
+
+    env = make_env(config)
+    shortest = shortest_path_for(config)
+    start_deg = [float(v) * 360.0 / UNITS_PER_TURN for v in shortest.posture]
+    hand = [float(v) for v in env.hand(env.start[None])[0]]
+    return config.with_overrides({"paper_arm.start_deg": start_deg, "paper_arm.target": hand})
 
 
 def add_oracle(result: dict[str, Any], config: ExperimentConfig) -> None:

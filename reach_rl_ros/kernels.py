@@ -105,7 +105,9 @@ class GridIndex:
         self._centers = np.concatenate([lay.centers for lay in layouts])  # (B·K, dims)
         self._radii2 = np.concatenate([lay.radii**2 for lay in layouts])
         self._strides = self.cells_per_axis ** np.arange(self.dims - 1, -1, -1)
-        reach = int(np.ceil(max(float(lay.radii.max()) for lay in layouts) / self.cell_size))
+        # Centre buckets to search around a cell: floor(r/h) + 1 also covers a radius that is an
+        # exact multiple of the cell size (a state one ulp below a cell boundary).
+        reach = int(np.floor(max(float(lay.radii.max()) for lay in layouts) / self.cell_size)) + 1
         span = np.arange(-reach, reach + 1)
         self._offsets = np.stack(np.meshgrid(*([span] * self.dims), indexing="ij"),
                                  axis=-1).reshape(-1, self.dims)

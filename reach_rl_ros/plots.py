@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +47,8 @@ def plot_experiment(result: dict[str, Any], out: str, repeat: int = 0) -> None:
     trial_bars(a, steps[repeat], reached[repeat], train, f"repeat {repeat}: steps per trial")
     ok = np.where(reached, steps, np.nan)
     trials = np.arange(1, steps.shape[1] + 1)
-    with np.errstate(all="ignore"):
+    with warnings.catch_warnings():  # trials nobody reached are all-NaN columns: left blank
+        warnings.simplefilter("ignore", RuntimeWarning)
         median = np.nanmedian(ok, axis=0) if np.isfinite(ok).any() else np.full(trials.size,
                                                                                np.nan)
         lo, hi = np.nanpercentile(ok, [25, 75], axis=0)

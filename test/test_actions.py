@@ -183,3 +183,13 @@ def test_isotropic_constant_is_the_mean_chi_norm():
         normals[0, 0] = 1.0
         got = motor_noise(steps, normals, ActionConfig(noise_fraction=0.1))[0, 0]
         assert got == pytest.approx(0.1 / value, rel=1e-4)
+
+
+@pytest.mark.parametrize("dims", [5, 6])
+def test_isotropic_noise_mean_norm_in_more_than_four_dims(dims):
+    rng = np.random.default_rng(dims)
+    n = 200_000
+    steps = unit_rows(rng.normal(size=(n, dims))) * 250.0
+    noise = motor_noise(steps, rng.standard_normal((n, dims)), ActionConfig())
+    ratio = np.linalg.norm(noise, axis=1) / 250.0
+    assert ratio.mean() == pytest.approx(0.07, rel=0.01)

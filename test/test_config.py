@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from reach_rl_ros.config import (
@@ -39,6 +40,9 @@ NAN = float("nan")
         (lambda: KernelConfig(count=-5), "kernels.count"),
         (lambda: KernelConfig(count=2.0), "kernels.count"),
         (lambda: KernelConfig(diameter_min=2000.0, diameter_max=1000.0), "kernels.diameter_max"),
+        (lambda: KernelConfig(index="kdtree"), "kernels.index"),
+        (lambda: KernelConfig(cell_size=100.0), "kernels.cell_size"),
+        (lambda: RewardConfig(touch_bonus="yes"), "reward.touch_bonus"),
         (lambda: PaperArmConfig(start_deg=(200.0, NAN, 200.0, 200.0)), "paper_arm.start_deg"),
         (lambda: PaperArmConfig(start_deg=(200.0, 200.0, 200.0)), "paper_arm.start_deg"),
         (lambda: PaperArmConfig(start_deg=(200.0, 200.0, 200.0, 361.0)), "paper_arm.start_deg"),
@@ -120,6 +124,11 @@ def test_from_dict_partial_sections_keep_other_defaults():
     assert cfg.kernels == KernelConfig()
 
 
+def test_numpy_scalars_are_accepted():
+    assert KernelConfig(count=np.int64(2000)).count == 2000
+    assert LearningConfig(learning_rate=np.float32(0.5)).learning_rate == 0.5
+
+
 def test_from_dict_unknown_section_is_named():
     with pytest.raises(ConfigError, match="rewards"):
         ExperimentConfig.from_dict({"rewards": {"structure": "B"}})
@@ -198,3 +207,11 @@ def test_parse_value(text, expected):
 def test_parse_value_nan_is_a_float_that_config_rejects():
     value = parse_value("nan")
     assert isinstance(value, float) and math.isnan(value)
+
+
+def test_from_dict_partial_reward_section_keeps_the_experiment_defaults():
+    # A file giving only reward.structure must not switch the default punishment (35) off.
+    default = ExperimentConfig()
+    assert default.reward.punishment_max == 35.0
+    cfg = ExperimentConfig.from_dict({"reward": {"structure": "B"}})
+    assert cfg.reward.punishment_max == default.reward.punishment_max

@@ -278,3 +278,14 @@ def test_select_then_merge_restores_a_real_active_set():
     np.testing.assert_array_equal(merged.rows, found.rows)
     np.testing.assert_array_equal(merged.ids, found.ids)
     np.testing.assert_array_equal(merged.counts, found.counts)
+
+
+def test_reach_covers_a_radius_that_is_a_multiple_of_the_cell():
+    # r = 2 cells and a state one ulp below a cell boundary: 4500 - 1499.9999999999998 rounds
+    # to 3000.0, so the kernel two cells away is active and the index must search that far.
+    config = KernelConfig(count=1, diameter_min=6000.0, diameter_max=6000.0,
+                          space_size=10000.0, cell_size=1500.0)
+    layout = KernelLayout(centers=np.array([[5000.0, 4500.0]]), radii=np.array([3000.0]))
+    state = np.array([5000.0, np.nextafter(1500.0, 0.0)])
+    assert brute_force_active(layout, state)[0, 0]
+    assert list(GridIndex([layout], config).active_ids(0, state)) == [0]

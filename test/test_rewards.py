@@ -56,6 +56,17 @@ def test_touch_reward_value_is_configurable():
     assert r[0] == 5.0
 
 
+@pytest.mark.parametrize("structure", ["A", "C", "D", "D_const", "D_away", "E"])
+def test_without_touch_bonus_the_touching_step_earns_the_structures_own_reward(structure):
+    on = RewardConfig(structure=structure, slope=0.25, away_threshold=0.01)
+    off = RewardConfig(structure=structure, slope=0.25, away_threshold=0.01, touch_bonus=False)
+    untouched = np.zeros_like(TOUCHED)
+    np.testing.assert_array_equal(step_reward(PREVIOUS, CURRENT, TOUCHED, START, off),
+                                  step_reward(PREVIOUS, CURRENT, untouched, START, off))
+    r_on = step_reward(PREVIOUS, CURRENT, TOUCHED, START, on)
+    assert r_on[4] == 1.0 and step_reward(PREVIOUS, CURRENT, TOUCHED, START, off)[4] != 1.0
+
+
 def test_e_is_relative_to_the_start_distance():
     cfg = RewardConfig(structure="E", differential_gain=1.0)
     prev, cur, touched = np.array([1.0, 1.0]), np.array([0.9, 0.9]), np.array([False, False])

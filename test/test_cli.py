@@ -1,0 +1,75 @@
+"""The reach-rl command: experiment, sweep, plot, defaults, and its errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from reach_rl_ros.cli import defaults_yaml, main
+from reach_rl_ros.config import ExperimentConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ["--repeats", "2", "--train-trials", "3", "--test-trials", "2", "--jobs", "1",
+        "--quiet", "--set", "kernels.count=1500", "--set", "path_limit.initial=200"]
+
+
+def test_experiment_writes_json_and_plot(tmp_path: Path) -> None:
+    out = tmp_path / "r.json"
+    assert main(["experiment", "--reward", "D", "--punishment", "35", *TINY,
+                 "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["config"]["reward"]["punishment_max"] == 35.0
+    assert data["config"]["kernels"]["count"] == 1500
+    assert len(data["runs"]) == 2
+    png = tmp_path / "r.png"
+    assert main(["plot", str(out), "--out", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_sweep_grid_and_its_plot(tmp_path: Path) -> None:
+    assert main(["sweep", "--name", "g", "--grid", "learning.discount=0,0.3", *TINY,
+                 "--out-dir", str(tmp_path)]) == 0
+    index = json.loads((tmp_path / "g.json").read_text())
+    assert [c["label"] for c in index["conditions"]] == ["discount=0", "discount=0.3"]
+    assert main(["plot", str(tmp_path / "g.json"), "--out", str(tmp_path / "g.png")]) == 0
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["--set", "action.step_length=-5"], "action.step_length"),
+    (["--reward", "Z"], "reward.structure"),
+    (["--set", "kernels.count=0"], "kernels.count"),
+    (["--start", "nan,10,10,10"], "paper_arm.start_deg[0]"),
+    (["--set", "learning.nope=1"], "learning.nope"),
+    (["--goal", "1,2"], "--goal"),
+])
+def test_bad_input_is_a_clear_error(argv: list[str], needle: str,
+                                    capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["experiment", *argv, "--quiet"]) == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_plot_rejects_a_foreign_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "x.json"
+    bad.write_text("{}")
+    assert main(["plot", str(bad)]) == 2
+    assert "not a reach-rl result file" in capsys.readouterr().err
+
+
+def test_config_yaml_mirrors_the_defaults_one_to_one() -> None:
+    committed = (ROOT / "config" / "experiment.yaml").read_text()
+    assert committed == defaults_yaml(), "regenerate: python -m reach_rl_ros.cli defaults"
+    data = yaml.safe_load(committed)
+    assert ExperimentConfig.from_dict(data) == ExperimentConfig()
+
+
+def test_config_file_option(tmp_path: Path) -> None:
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("reward:\n  structure: A\nkernels:\n  count: 1500\n")
+    out = tmp_path / "r.json"
+    assert main(["experiment", "--config", str(cfg), "--repeats", "1", "--train-trials", "1",
+                 "--test-trials", "1", "--quiet", "--jobs", "1", "--set",
+                 "path_limit.initial=50", "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["config"]["reward"]["structure"] == "A"

@@ -1,0 +1,79 @@
+"""The protocol runner: summaries, independence from --jobs and batching, start/goal swap."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from reach_rl_ros.config import ExperimentConfig
+from reach_rl_ros.experiment import make_env, run_condition, shortest_path_for, swapped
+
+SMALL = {"kernels.count": 2000, "protocol.repeats": 3, "protocol.train_trials": 4,
+         "protocol.test_trials": 3, "path_limit.initial": 300}
+
+
+def small_config(**extra: object) -> ExperimentConfig:
+    return ExperimentConfig().with_overrides({**SMALL, **extra})
+
+
+def test_result_has_the_contract_fields() -> None:
+    result = run_condition(small_config())
+    assert set(result) >= {"config", "runs", "summary", "timing"}
+    summary = result["summary"]
+    for key in ("test_mean_steps", "test_success_rate", "first_success_trial_median",
+                "optimal_steps", "steps_over_optimal", "first_good_trial_median"):
+        assert key in summary
+    assert len(result["runs"]) == 3
+    trials = result["runs"][0]["trials"]
+    assert [t["phase"] for t in trials] == ["train"] * 4 + ["test"] * 3
+    assert all(set(t) == {"trial", "phase", "steps", "reached", "path_limit", "return"}
+               for t in trials)
+    assert 0.0 <= summary["test_success_rate"] <= 1.0
+    assert summary["optimal_steps"] > 0
+
+
+def test_summary_numbers_follow_from_the_runs() -> None:
+    result = run_condition(small_config())
+    test = [t for run in result["runs"] for t in run["trials"] if t["phase"] == "test"]
+    reached = [t["steps"] for t in test if t["reached"]]
+    assert result["summary"]["test_success_rate"] == pytest.approx(len(reached) / len(test))
+    if reached:
+        assert result["summary"]["test_mean_steps"] == pytest.approx(np.mean(reached))
+    else:
+        assert math.isnan(result["summary"]["test_mean_steps"])
+
+
+def test_results_do_not_depend_on_jobs_or_chunking() -> None:
+    config = small_config()
+    one = run_condition(config, jobs=1, chunk_size=3)["runs"]
+    split = run_condition(config, jobs=2, chunk_size=1)["runs"]
+    assert one == split
+
+
+def test_seed_changes_the_run() -> None:
+    a = run_condition(small_config())["runs"]
+    b = run_condition(small_config(**{"protocol.seed": 1}))["runs"]
+    assert a != b
+
+
+def test_shortest_path_touches_the_target_and_beats_random_touching_postures() -> None:
+    config = ExperimentConfig()
+    env = make_env(config)
+    shortest = shortest_path_for(config)
+    assert env.distance(shortest.posture[None])[0] <= env.radius * (1 + 1e-6)
+    rng = np.random.default_rng(3)
+    postures = rng.uniform(env.low, env.high, size=(200000, 4))
+    touching = postures[env.distance(postures) <= env.radius]
+    assert touching.shape[0] > 10
+    assert shortest.distance <= np.linalg.norm(touching - env.start, axis=1).min() + 1e-6
+
+
+def test_swapped_task_starts_touching_the_old_goal_and_aims_at_the_old_start() -> None:
+    config = ExperimentConfig()
+    env = make_env(config)
+    swap = swapped(config)
+    new_env = make_env(swap)
+    assert np.allclose(new_env.target, env.hand(env.start[None])[0])
+    assert env.distance(new_env.start[None])[0] <= env.radius * (1 + 1e-6)
