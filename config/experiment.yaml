@@ -18,7 +18,7 @@ action:
   max_retries: 1000
 learning:
   learning_rate: 0.9
-  discount: 0.15
+  discount: 0.0
   update_rule: per_kernel
   bootstrap_at_touch: false
 reward:

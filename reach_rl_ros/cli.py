@@ -195,7 +195,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             caption = FIGURES[name]["caption"]
         entries = []
         for label, config in conditions:
-            file = out_dir / f"{name}_{label}.json"
+            file = out_dir / name / f"{label}.json"
             previous = json.loads(file.read_text()) if args.resume and file.exists() else None
             if previous is not None and previous.get("config") == config.to_dict():
                 result = previous  # same condition already run: resume a long sweep
@@ -207,7 +207,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                     bar.close()
                 write_json(str(file), result)
             _print_summary(f"{name} {label}", result["summary"])
-            entries.append({"label": label, "file": file.name, "summary": result["summary"],
+            entries.append({"label": label, "file": f"{name}/{file.name}",
+                            "summary": result["summary"],
                             "timing": result["timing"]})
         write_json(str(out_dir / f"{name}.json"),
                    {"schema": "reach_rl_ros.sweep/1", "figure": name, "caption": caption,

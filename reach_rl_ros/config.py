@@ -115,7 +115,7 @@ class LearningConfig:
     """The eq. 5 update."""
 
     learning_rate: float = 0.9
-    discount: float = 0.15
+    discount: float = 0.0
     update_rule: str = "per_kernel"
     """per_kernel: eq. 5 as printed (each active kernel moves by its own θᵏ);
     mean: every active kernel moves by the error of the mean Q(s) (linear-FA gradient)."""

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 1.5 h on 2 cores).
+# Results go to results/sweeps/ (per-condition JSON with all runs) and the index files with the
+# summaries to docs/sweeps/. --resume skips conditions already run with an identical config.
+set -euo pipefail
+REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$REPO"
+bash scripts/bootstrap.sh
+RL=(.venv/bin/python -m reach_rl_ros.cli)
+OUT=results/sweeps
+JOBS="${JOBS:-2}"
+sweep() { "${RL[@]}" sweep --resume --quiet --jobs "$JOBS" --out-dir "$OUT" "$@"; }
+
+# The paper's figures, 50 repeats each, on the default task and learner.
+for fig in fig6cd combined fig5ab fig6ab fig5cd; do
+    sweep --figure "$fig" --repeats 50
+done
+# Fig. 5 A/B again with recurrence (γ = 0.3): touch-only A can only learn through γ·Q(s').
+sweep --name fig5ab_discount0.3 --repeats 50 --set learning.discount=0.3 \
+    --vary reward.structure=A,B,C --set reward.slope=0.25 --set reward.punishment_max=0
+# Other tasks: two more goals and the swapped start/goal.
+sweep --name goals --repeats 50 --vary "paper_arm.target=-0.6,-1.0,-1.2|1.2,-0.8,0.6"
+sweep --name swapped --repeats 50 --swap --vary learning.discount=0  # (the default only)
+# The open readings of the seed, one at a time from the default (20 repeats each).
+sweep --name readings --repeats 20 \
+    --vary reward.punishment_mode=shared --vary path_limit.undo_failed=false \
+    --vary protocol.learn_during_test=false --vary paper_arm.touch_detection=swept \
+    --vary action.smooth_with=intended --vary action.noise_model=per_component \
+    --vary action.noise_fraction=0 --vary learning.update_rule=mean
+# Learning rate and discount.
+sweep --name mu_gamma --repeats 20 --grid learning.learning_rate=0.5,0.7,0.9 \
+    --grid learning.discount=0,0.15,0.3
+sweep --name mu_gamma_high --repeats 20 --grid learning.learning_rate=0.95,0.99 \
+    --grid learning.discount=0,0.05,0.15
+sweep --name discount50 --repeats 50 --grid learning.learning_rate=0.9 \
+    --grid learning.discount=0,0.15,0.3
+
+# The index files (summaries and the command, no per-trial runs) are what the docs quote.
+mkdir -p docs/sweeps
+cp "$OUT"/*.json docs/sweeps/

@@ -1,0 +1,38 @@
+"""The learning core imports and runs with numpy alone (no ROS, Pinocchio, scipy, matplotlib)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SCRIPT = """
+import importlib.abc, sys
+
+class Block(importlib.abc.MetaPathFinder):
+    BLOCKED = ("rclpy", "pinocchio", "scipy", "matplotlib", "yaml", "tqdm")
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in self.BLOCKED:
+            raise ImportError(f"blocked in this test: {name}")
+        return None
+
+sys.meta_path.insert(0, Block())
+import numpy as np
+from reach_rl_ros import actions, config, kernels, qfield, rewards, session, experiment, envs
+cfg = config.ExperimentConfig().with_overrides({"kernels.count": 500, "path_limit.initial": 30})
+env = experiment.make_env(cfg)
+batch = session.LearnerBatch(env, [(0, 0)], cfg.kernels, cfg.action, cfg.learning, cfg.reward,
+                             cfg.path_limit)
+rec = batch.run(2)
+assert rec.steps.shape == (1, 2)
+print("core ok")
+"""
+
+
+def test_core_runs_without_optional_libraries() -> None:
+    out = subprocess.run([sys.executable, "-c", SCRIPT], cwd=ROOT, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "core ok" in out.stdout
