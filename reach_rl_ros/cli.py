@@ -15,8 +15,15 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .config import ConfigError, ExperimentConfig, parse_value
-from .experiment import add_oracle, default_jobs, run_condition, swapped
+from .config import UNITS_PER_TURN, ConfigError, ExperimentConfig, parse_value
+from .experiment import (
+    add_oracle,
+    default_jobs,
+    make_env,
+    run_condition,
+    shortest_path_for,
+    swapped,
+)
 from .figures import FIGURES, figure_conditions
 
 
@@ -217,12 +224,32 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_task(args: argparse.Namespace) -> int:
+    """The physical limit of the configured task: shortest path and the noisy oracle."""
+    from .optimal import straight_line_oracle
+
+    config = config_from_args(args)
+    env = make_env(config)
+    shortest = shortest_path_for(config)
+    oracle = straight_line_oracle(env, shortest.posture, config.action)
+    deg = [round(float(v) * 360.0 / UNITS_PER_TURN, 1) for v in shortest.posture]
+    print(f"start {list(config.paper_arm.start_deg)} deg, hand "
+          f"{[round(float(v), 3) for v in env.hand(env.start[None])[0]]}, target "
+          f"{list(config.paper_arm.target)}, start distance {env.distance(env.start[None])[0]:.3f}")
+    print(f"nearest touching posture {deg} deg, {shortest.distance:.0f} units away: "
+          f"optimal_steps {shortest.steps(config.action.step_length):.2f}")
+    print(f"noisy straight-line oracle: {oracle['mean_steps']:.2f} ± {oracle['sd_steps']:.2f} "
+          f"steps, success {100 * oracle['success_rate']:.1f} %")
+    return 0
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from .plots import plot_file
 
     for path in args.files:
         out = args.out if args.out and len(args.files) == 1 else str(Path(path).with_suffix(".png"))
-        plot_file(path, out, repeat=args.repeat)
+        gallery = [int(v) for v in args.repeats.split(",")] if args.repeats else None
+        plot_file(path, out, repeat=args.repeat, gallery=gallery)
         print(f"wrote {out}")
     return 0
 
@@ -302,10 +329,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="reuse result files of identical conditions from an earlier run")
     sw.add_argument("--out-dir", dest="out_dir", default="results")
     sw.set_defaults(func=cmd_sweep)
+    tk = sub.add_parser("task", help="shortest path and straight-line oracle of a task")
+    _add_condition_options(tk)
+    tk.set_defaults(func=cmd_task)
     pl = sub.add_parser("plot", help="figures from result files")
     pl.add_argument("files", nargs="+")
     pl.add_argument("--out")
     pl.add_argument("--repeat", type=int, default=0, help="which repeat's trials to draw")
+    pl.add_argument("--repeats", help="several repeats, one panel each (Fig. 4), e.g. 0,7,37")
     pl.set_defaults(func=cmd_plot)
     ta = sub.add_parser("table", help="Markdown table of sweep index files")
     ta.add_argument("files", nargs="+")

@@ -27,6 +27,7 @@ def trial_bars(ax: Any, steps: np.ndarray, reached: np.ndarray, train_trials: in
     colours = np.where(reached, "black", "0.7")
     ax.bar(trials, steps, width=0.85, color=colours)
     ax.set_yscale("log")
+    ax.set_ylim(5, max(20.0, float(np.max(steps)) * 1.6))
     ax.axvline(train_trials + 0.5, color="tab:red", lw=1, ls="--")
     ax.text(train_trials + 1, ax.get_ylim()[1] * 0.6, "test →", color="tab:red", fontsize=8)
     ax.set_xlabel("trial")
@@ -55,18 +56,49 @@ def plot_experiment(result: dict[str, Any], out: str, repeat: int = 0) -> None:
     b.fill_between(trials, lo, hi, color="0.85", label="25–75 % (successful trials)")
     b.plot(trials, median, color="black", lw=1.2, label="median steps")
     b.axhline(s["optimal_steps"], color="tab:blue", ls=":", label="optimal_steps")
-    b.plot(trials, 100 * reached.mean(axis=0), color="tab:green", lw=1, label="success %")
     b.set_yscale("log")
+    b.set_ylim(5, None)
+    b.set_ylabel("steps (log)")
+    rate = b.twinx()
+    rate.plot(trials, 100 * reached.mean(axis=0), color="tab:green", lw=1)
+    rate.set_ylim(0, 105)
+    rate.set_ylabel("repeats reaching the goal (%)", color="tab:green")
     b.axvline(train + 0.5, color="tab:red", lw=1, ls="--")
     b.set_xlabel("trial")
     b.set_title(f"all {len(runs)} repeats", fontsize=10)
-    b.legend(fontsize=7, loc="upper right")
+    b.legend(fontsize=7, loc="lower left")
     cfg = result["config"]["reward"]
     fig.suptitle(f"reward {cfg['structure']}, punishment {cfg['punishment_max']:g}: test "
                  f"{s['test_mean_steps']:.1f} steps (optimal {s['optimal_steps']:.1f}), "
                  f"{100 * s['test_success_rate']:.1f} % success", fontsize=10)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def plot_gallery(result: dict[str, Any], out: str, repeats: list[int]) -> None:
+    """Fig. 4: per-trial bars of several repeats of one condition, one panel each."""
+    plt = _pyplot()
+    runs = result["runs"]
+    train = result["config"]["protocol"]["train_trials"]
+    fig, axes = plt.subplots(len(repeats), 1, figsize=(10, 1.9 * len(repeats)), sharex=True,
+                             squeeze=False)
+    for ax, repeat in zip(axes[:, 0], repeats):
+        if not 0 <= repeat < len(runs):
+            raise ValueError(f"repeat {repeat} not in the file (it has {len(runs)})")
+        trials = runs[repeat]["trials"]
+        steps = np.array([t["steps"] for t in trials], dtype=float)
+        reached = np.array([t["reached"] for t in trials])
+        test = steps[train:][reached[train:]]
+        trial_bars(ax, steps, reached, train,
+                   f"repeat {repeat}: test mean {test.mean():.1f} steps, "
+                   f"{100 * reached[train:].mean():.0f} % reached" if test.size
+                   else f"repeat {repeat}: no test trial reached")
+        ax.axhline(result["summary"]["optimal_steps"], color="tab:blue", ls=":", lw=1)
+        ax.set_xlabel("")
+    axes[-1, 0].set_xlabel("trial")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
     plt.close(fig)
 
 
@@ -83,6 +115,12 @@ def plot_sweep(index: dict[str, Any], out: str) -> None:
     fig, (a, b) = plt.subplots(1, 2, figsize=(max(7, 1.1 * len(conds) + 3), 3.4))
     a.bar(x, mean, yerr=sd, color="0.45", capsize=3)
     a.plot(x, optimal, "b_", ms=18, mew=2, label="optimal_steps")
+    # Like the paper, clip large sd bars to keep the scale, and print their value instead.
+    top = 2.5 * np.nanmax(mean) if np.isfinite(mean).any() else 1.0
+    a.set_ylim(0, top)
+    for xi, m, d in zip(x, mean, sd):
+        if np.isfinite(m + d) and m + d > top:
+            a.text(xi, 0.93 * top, f"sd {d:.0f}", ha="center", fontsize=7, color="tab:red")
     a.set_ylabel("test steps to goal (mean ± sd)")
     a.set_xticks(x, labels, rotation=30, fontsize=8)
     a.legend(fontsize=7)
@@ -96,10 +134,12 @@ def plot_sweep(index: dict[str, Any], out: str) -> None:
     plt.close(fig)
 
 
-def plot_file(path: str, out: str, repeat: int = 0) -> None:
+def plot_file(path: str, out: str, repeat: int = 0, gallery: list[int] | None = None) -> None:
     data = json.loads(Path(path).read_text())
     schema = data.get("schema", "")
-    if schema.startswith("reach_rl_ros.experiment"):
+    if schema.startswith("reach_rl_ros.experiment") and gallery:
+        plot_gallery(data, out, gallery)
+    elif schema.startswith("reach_rl_ros.experiment"):
         plot_experiment(data, out, repeat)
     elif schema.startswith("reach_rl_ros.sweep"):
         plot_sweep(data, out)
