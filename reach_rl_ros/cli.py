@@ -204,7 +204,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         for label, config in conditions:
             file = out_dir / name / f"{label}.json"
             previous = json.loads(file.read_text()) if args.resume and file.exists() else None
-            if previous is not None and previous.get("config") == config.to_dict():
+            # Compare as JSON: tuples in the config come back from a file as lists.
+            wanted = json.loads(json.dumps(config.to_dict()))
+            if previous is not None and previous.get("config") == wanted:
                 result = previous  # same condition already run: resume a long sweep
             else:
                 bar = _progress(config.protocol.repeats, f"{name} {label}", args.quiet)

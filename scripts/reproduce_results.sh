@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 1.5 h on 2 cores).
+# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 2 h on 2 cores).
 # Results go to results/sweeps/ (per-condition JSON with all runs) and the index files with the
 # summaries to docs/sweeps/. --resume skips conditions already run with an identical config.
 set -euo pipefail
@@ -18,6 +18,11 @@ done
 # Fig. 5 A/B again with recurrence (γ = 0.3): touch-only A can only learn through γ·Q(s').
 sweep --name fig5ab_discount0.3 --repeats 50 --set learning.discount=0.3 \
     --vary reward.structure=A,B,C --set reward.slope=0.25 --set reward.punishment_max=0
+# D_away's threshold for "moving away" (the paper gives no value), with constraint punishment 35.
+sweep --name away_threshold --repeats 20 --set reward.structure=D_away \
+    --vary reward.away_threshold=0.02,0.05,0.1
+# Step length (the paper gives none).
+sweep --name step_length --repeats 20 --vary action.step_length=150,400
 # Other tasks: two more goals and the swapped start/goal.
 sweep --name goals --repeats 50 --vary "paper_arm.target=-0.6,-1.0,-1.2|1.2,-0.8,0.6"
 sweep --name swapped --repeats 50 --swap --vary learning.discount=0  # (the default only)

@@ -73,3 +73,14 @@ def test_config_file_option(tmp_path: Path) -> None:
                  "--test-trials", "1", "--quiet", "--jobs", "1", "--set",
                  "path_limit.initial=50", "--out", str(out)]) == 0
     assert json.loads(out.read_text())["config"]["reward"]["structure"] == "A"
+
+
+def test_sweep_resume_reuses_identical_conditions(tmp_path: Path) -> None:
+    argv = ["sweep", "--name", "r", "--vary", "learning.discount=0.3", *TINY,
+            "--out-dir", str(tmp_path)]
+    assert main(argv) == 0
+    files = sorted((tmp_path / "r").glob("*.json"))
+    assert [f.name for f in files] == ["default.json", "discount=0.3.json"]
+    stamps = [f.stat().st_mtime_ns for f in files]
+    assert main([*argv, "--resume"]) == 0
+    assert [f.stat().st_mtime_ns for f in files] == stamps
