@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import warnings
 from pathlib import Path
 from typing import Any
@@ -146,6 +145,3 @@ def plot_file(path: str, out: str, repeat: int = 0, gallery: list[int] | None = 
     else:
         raise ValueError(f"{path}: not a reach-rl result file (schema {schema!r})")
 
-
-def is_nan(value: Any) -> bool:
-    return isinstance(value, float) and math.isnan(value)

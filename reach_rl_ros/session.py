@@ -17,7 +17,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .actions import NormalStreams, motor_noise, normalised_steps, retry_inside, smooth
+from .actions import (
+    NormalStreams,
+    action_deltas,
+    motor_noise,
+    normalised_steps,
+    retry_inside,
+    smooth,
+)
 from .config import ActionConfig, KernelConfig, LearningConfig, PathLimitConfig, RewardConfig
 from .envs.base import Environment
 from .kernels import ActiveSet, KernelLayout, make_index
@@ -34,7 +41,8 @@ def next_path_limit(limit: int, reached: bool, steps: int, config: PathLimitConf
 
 @dataclass
 class TrialRecords:
-    """Per learner and trial: steps taken, reached or not, the limit in force, the return."""
+    """Per learner and trial: steps taken, reached or not, the limit in force, the return
+    (sum of the scalar step rewards, without the constraint punishment), retries, learning."""
 
     steps: np.ndarray
     reached: np.ndarray
@@ -42,7 +50,7 @@ class TrialRecords:
     returns: np.ndarray
     retries: np.ndarray
     learned: np.ndarray
-    paths: dict[int, list[np.ndarray]] = field(default_factory=dict)
+    paths: dict[int, np.ndarray] = field(default_factory=dict)
     """Postures visited in each trial of the traced learner (trial → (steps + 1, dims))."""
 
 
@@ -113,7 +121,7 @@ class LearnerBatch:
             m = live.size
             s = state[live]
             q = self.q_values_flat(active)
-            current, _ = normalised_steps(q[:, 0::2] - q[:, 1::2], act.step_length,
+            current, _ = normalised_steps(action_deltas(q.reshape(m, dims, 2)), act.step_length,
                                           self.streams.draw(live), active.counts)
             intended = smooth(current, previous_step[live], c)
             proposal = s + intended + motor_noise(intended, self.streams.draw(live), act)
