@@ -219,4 +219,7 @@ def add_oracle(result: dict[str, Any], config: ExperimentConfig) -> None:
 
 
 def default_jobs() -> int:
-    return max(1, min(len(os.sched_getaffinity(0)), 8))
+    """The cores this process may use (at most 8); sched_getaffinity is Linux-only."""
+    affinity = getattr(os, "sched_getaffinity", None)
+    cores = len(affinity(0)) if affinity else (os.cpu_count() or 1)
+    return max(1, min(cores, 8))
