@@ -187,7 +187,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     elif args.figure:
         names = list(FIGURES) if args.figure == "all" else [args.figure]
     else:
-        raise ConfigError("sweep needs --figure or --grid")
+        raise ConfigError("sweep needs --figure, --grid or --vary")
     out_dir = Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in names:
