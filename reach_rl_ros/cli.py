@@ -115,7 +115,7 @@ def _progress(total: int, label: str, quiet: bool) -> Any:
 
 def _print_summary(label: str, summary: dict[str, Any]) -> None:
     def fmt(v: float, spec: str = ".1f") -> str:
-        return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
+        return _cell(v, spec, missing="n/a")
 
     print(f"{label}: test steps {fmt(summary['test_mean_steps'])} ± "
           f"{fmt(summary['test_steps_sd'])} (optimal {fmt(summary['optimal_steps'])}, "
@@ -256,9 +256,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cell(value: Any, spec: str) -> str:
+def _cell(value: Any, spec: str, missing: str = "–") -> str:
+    """A number formatted with ``spec``, or ``missing`` for None and NaN."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "–"
+        return missing
     return format(value, spec)
 
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import ExperimentConfig
+from .config import UNITS_PER_TURN, ExperimentConfig
 from .envs import PaperArm
 from .envs.base import Environment
 from .session import LearnerBatch, TrialRecords
@@ -151,6 +151,18 @@ def shortest_path_for(config: ExperimentConfig) -> Any:
     return _SHORTEST_CACHE[key]
 
 
+def _first_trials(hits: np.ndarray) -> np.ndarray:
+    """Per repeat, the first trial (1-based) where ``hits`` (repeats, trials) holds; else NaN."""
+    first = np.argmax(hits, axis=1).astype(float) + 1.0
+    first[~hits.any(axis=1)] = math.nan
+    return first
+
+
+def _median_of_finite(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(np.median(finite)) if finite.size else math.nan
+
+
 def summarise(rec: TrialRecords, config: ExperimentConfig) -> dict[str, Any]:
     """The numbers the paper reports, plus what it leaves out (sd, medians, divergences)."""
     p = config.protocol
@@ -161,19 +173,11 @@ def summarise(rec: TrialRecords, config: ExperimentConfig) -> dict[str, Any]:
     per_repeat_success = test_reached.mean(axis=1) if p.test_trials else np.zeros(0)
     per_repeat_steps = np.array([row[ok].mean() for row, ok in zip(test_steps, test_reached)
                                  if ok.any()])
-    first = []
-    for row in rec.reached:
-        hits = np.flatnonzero(row)
-        first.append(hits[0] + 1 if hits.size else math.nan)
-    first = np.array(first, dtype=float)
     shortest = shortest_path_for(config)
     optimal = shortest.steps(config.action.step_length)
     test_mean = float(success_steps.mean()) if success_steps.size else math.nan
-    good = []
-    for row_steps, row_ok in zip(rec.steps, rec.reached):
-        hits = np.flatnonzero(row_ok & (row_steps <= GOOD_FACTOR * optimal))
-        good.append(hits[0] + 1 if hits.size else math.nan)
-    good = np.array(good, dtype=float)
+    first = _first_trials(rec.reached)
+    good = _first_trials(rec.reached & (rec.steps <= GOOD_FACTOR * optimal))
     return {
         "repeats": int(rec.steps.shape[0]),
         "test_mean_steps": test_mean,
@@ -184,11 +188,9 @@ def summarise(rec: TrialRecords, config: ExperimentConfig) -> dict[str, Any]:
         "test_success_rate_per_repeat": _stats(per_repeat_success),
         "test_mean_steps_per_repeat": _stats(per_repeat_steps),
         "train_success_rate": float(rec.reached[:, train].mean()) if p.train_trials else math.nan,
-        "first_success_trial_median": float(np.nanmedian(first)) if np.isfinite(first).any()
-        else math.nan,
+        "first_success_trial_median": _median_of_finite(first),
         "never_succeeded": int(np.sum(~np.isfinite(first))),
-        "first_good_trial_median": float(np.nanmedian(good)) if np.isfinite(good).any()
-        else math.nan,
+        "first_good_trial_median": _median_of_finite(good),
         "never_good": int(np.sum(~np.isfinite(good))),
         "diverged_repeats": int(np.sum(per_repeat_success < 0.5)),
         "optimal_steps": optimal,
@@ -200,8 +202,6 @@ def summarise(rec: TrialRecords, config: ExperimentConfig) -> dict[str, Any]:
 def swapped(config: ExperimentConfig) -> ExperimentConfig:
     """Start and goal exchanged, as the paper tried: the arm starts at the touching posture
     nearest to the old start, and the target is where the old start put the hand."""
-    from .config import UNITS_PER_TURN
-
     env = make_env(config)
     shortest = shortest_path_for(config)
     start_deg = [float(v) * 360.0 / UNITS_PER_TURN for v in shortest.posture]
