@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 2 h on 2 cores).
+# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 80 min on 2 cores: the sum of the wall times recorded in docs/sweeps/).
 # Results go to results/sweeps/ (per-condition JSON with all runs) and the index files with the
 # summaries to docs/sweeps/. --resume skips conditions already run with an identical config.
 set -euo pipefail
