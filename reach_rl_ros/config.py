@@ -227,6 +227,91 @@ class PaperArmConfig:
         return _deg_to_units(self.start_deg)
 
 
+def _name_list(name: str, value: Any, length: int) -> tuple[str, ...]:
+    if isinstance(value, str) or not all(isinstance(v, str) and v for v in value):
+        raise ConfigError(f"{name} must be a list of {length} non-empty names, got {value!r}")
+    items = tuple(value)
+    if len(items) != length:
+        raise ConfigError(f"{name} must have {length} names, got {len(items)}")
+    if len(set(items)) != length:
+        raise ConfigError(f"{name} must not repeat a name, got {items!r}")
+    return items
+
+
+ARMAR3_SIDES = ("right", "left")
+
+
+def armar3_joint_names(side: str) -> tuple[str, ...]:
+    """The seven arm joints of urdf/armar3.urdf: 3 shoulder, 2 elbow, 2 wrist."""
+    return tuple(f"{side}_{part}_joint" for part in (
+        "shoulder_1", "shoulder_2", "upperarm", "elbow", "underarm", "wrist_1", "wrist_2"))
+
+
+@dataclass(frozen=True)
+class ArmKinematicsConfig:
+    """Which joints and frames of a URDF make the arm, and how its IK is solved.
+
+    The first four ``joints`` (three shoulder joints and elbow flexion) are solved for the
+    four Soechting–Flanders parameters; the last three (forearm roll and two wrist joints)
+    are held at ``held_joints_deg``. Every other joint of the model is locked at zero. The
+    parameters live in a shoulder-centred frame given by three axes in the base frame.
+    """
+
+    joints: tuple[str, ...] = armar3_joint_names("right")
+    base_frame: str = "base_link"
+    shoulder_frame: str = "right_shoulder"
+    elbow_frame: str = "right_elbow"
+    wrist_frame: str = "right_wrist_center"
+    tcp_frame: str = "right_tcp"
+    lateral_axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    forward_axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    up_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    held_joints_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    ik_tolerance_m: float = 1e-9
+    """The damped least-squares iteration stops when elbow and wrist are this close."""
+    reach_tolerance_m: float = 1e-5
+    """A solution farther than this from the requested elbow/wrist points is unreachable."""
+    ik_max_iterations: int = 60
+    ik_damping: float = 1e-4
+    """Levenberg damping λ (metres): keeps steps finite near singular postures."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "joints", _name_list("kinematics.joints", self.joints, 7))
+        for name in ("base_frame", "shoulder_frame", "elbow_frame", "wrist_frame", "tcp_frame"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or not value:
+                raise ConfigError(f"kinematics.{name} must be a non-empty frame name")
+        axes = []
+        for name in ("lateral_axis", "forward_axis", "up_axis"):
+            axis = np.asarray(_vector(f"kinematics.{name}", getattr(self, name), 3))
+            if not math.isclose(float(np.linalg.norm(axis)), 1.0, abs_tol=1e-6):
+                raise ConfigError(f"kinematics.{name} must be a unit vector, got {axis}")
+            object.__setattr__(self, name, tuple(float(v) for v in axis))
+            axes.append(axis)
+        gram = np.array(axes) @ np.array(axes).T
+        if not np.allclose(gram, np.eye(3), atol=1e-6):
+            raise ConfigError("kinematics lateral, forward and up axes must be orthogonal")
+        held = _vector("kinematics.held_joints_deg", self.held_joints_deg, 3)
+        object.__setattr__(self, "held_joints_deg", held)
+        _in_range("kinematics.ik_tolerance_m", self.ik_tolerance_m, 0.0, 1.0, low_open=True)
+        _in_range("kinematics.reach_tolerance_m", self.reach_tolerance_m, self.ik_tolerance_m,
+                  1.0)
+        _positive_int("kinematics.ik_max_iterations", self.ik_max_iterations)
+        _in_range("kinematics.ik_damping", self.ik_damping, 0.0, 1.0, low_open=True)
+
+    @classmethod
+    def armar3(cls, side: str = "right",
+               held_joints_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+               ) -> ArmKinematicsConfig:
+        """One arm of urdf/armar3.urdf; the left arm mirrors the right (lateral is −x)."""
+        _choice("side", side, ARMAR3_SIDES)
+        return cls(joints=armar3_joint_names(side), shoulder_frame=f"{side}_shoulder",
+                   elbow_frame=f"{side}_elbow", wrist_frame=f"{side}_wrist_center",
+                   tcp_frame=f"{side}_tcp",
+                   lateral_axis=(1.0, 0.0, 0.0) if side == "right" else (-1.0, 0.0, 0.0),
+                   held_joints_deg=held_joints_deg)
+
+
 @dataclass(frozen=True)
 class ProtocolConfig:
     """The paper's protocol: training trials, then test trials, N repeats."""
