@@ -53,6 +53,36 @@ paper_arm:
   - 0.9
   target_radius: 0.42
   touch_detection: endpoint
+armar3:
+  side: right
+  urdf: ''
+  low_deg:
+  - 0.0
+  - -30.0
+  - 0.0
+  - -120.0
+  high_deg:
+  - 120.0
+  - 180.0
+  - 180.0
+  - 180.0
+  start_deg:
+  - 15.0
+  - 75.0
+  - 90.0
+  - 0.0
+  target:
+  - 0.3
+  - 0.62
+  - 1.4
+  target_radius: 0.08
+  held_joints_deg:
+  - 0.0
+  - 0.0
+  - 0.0
+  touch_detection: endpoint
+  limit_punishment_max: 0.0
+  limit_zone: 0.05
 protocol:
   train_trials: 20
   test_trials: 100

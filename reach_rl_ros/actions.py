@@ -7,6 +7,7 @@ run depends only on its own seed and never on which other learners share its bat
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -82,15 +83,19 @@ def motor_noise(steps: np.ndarray, normals: np.ndarray, config: ActionConfig) ->
 
 def retry_inside(states: np.ndarray, proposals: np.ndarray, low: np.ndarray, high: np.ndarray,
                  learners: np.ndarray, streams: NormalStreams, step_length: float,
-                 max_retries: int) -> tuple[np.ndarray, np.ndarray]:
-    """Replace proposals outside [low, high] by random steps from the state until inside.
+                 max_retries: int,
+                 feasible: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Replace proposals outside [low, high] (or, given ``feasible(postures, origins)``, ones
+    it rejects, such as postures beyond a robot's joint limits) by random steps from the
+    state until allowed.
 
     Returns the accepted postures and, per row, the number of retries it needed. A row that
     exhausts ``max_retries`` stays where it was (a zero step), which is always allowed.
     """
     result = proposals.copy()
     retries = np.zeros(len(states), dtype=np.int64)
-    outside = np.any((result < low) | (result > high), axis=1)
+    outside = _rejected(result, states, low, high, feasible)
     attempt = 0
     while outside.any():
         rows = np.flatnonzero(outside)
@@ -100,6 +105,15 @@ def retry_inside(states: np.ndarray, proposals: np.ndarray, low: np.ndarray, hig
         step = step_length * unit_rows(streams.draw(learners[rows]))
         result[rows] = states[rows] + step
         retries[rows] += 1
-        outside[rows] = np.any((result[rows] < low) | (result[rows] > high), axis=1)
+        outside[rows] = _rejected(result[rows], states[rows], low, high, feasible)
         attempt += 1
     return result, retries
+
+
+def _rejected(postures: np.ndarray, origins: np.ndarray, low: np.ndarray, high: np.ndarray,
+              feasible: Callable[[np.ndarray, np.ndarray], np.ndarray] | None) -> np.ndarray:
+    outside = np.any((postures < low) | (postures > high), axis=1)
+    if feasible is not None and not outside.all():
+        inside = np.flatnonzero(~outside)
+        outside[inside] = ~feasible(postures[inside], origins[inside])
+    return outside

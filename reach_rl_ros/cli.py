@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .config import UNITS_PER_TURN, ConfigError, ExperimentConfig, parse_value
+from .config import ENVIRONMENTS, UNITS_PER_TURN, ConfigError, ExperimentConfig, parse_value
 from .experiment import (
     add_oracle,
     default_jobs,
@@ -68,15 +68,16 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
         value = getattr(args, name)
         if value is not None:
             overrides[f"protocol.{name}"] = value
-    if args.goal is not None:
-        overrides["paper_arm.target"] = _floats(args.goal, 3, "--goal")
-    if args.start is not None:
-        overrides["paper_arm.start_deg"] = _floats(args.start, 4, "--start")
     for item in args.set or []:
         if "=" not in item:
             raise ConfigError(f"--set takes key=value, got {item!r}")
         key, value = item.split("=", 1)
         overrides[key.strip()] = parse_value(value.strip())
+    task = "armar3" if overrides.get("env", base.env) == "armar3" else "paper_arm"
+    if args.goal is not None:
+        overrides[f"{task}.target"] = _floats(args.goal, 3, "--goal")
+    if args.start is not None:
+        overrides[f"{task}.start_deg"] = _floats(args.start, 4, "--start")
     config = base.with_overrides(overrides)
     if getattr(args, "swap", False):
         config = swapped(config)
@@ -85,7 +86,8 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
 
 def _add_condition_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", help="YAML/JSON file of config sections (see config/)")
-    p.add_argument("--env", choices=["paper-arm"], default=None)
+    p.add_argument("--env", choices=list(ENVIRONMENTS), default=None,
+                   help="paper-arm: the paper's abstract arm; armar3: the ARMAR-III arm (IK)")
     p.add_argument("--reward", default=None,
                    help="reward structure: A, B, C, D, D_const, D_away, E")
     p.add_argument("--punishment", type=float, default=None,
@@ -94,8 +96,10 @@ def _add_condition_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--test-trials", dest="test_trials", type=int, default=None)
     p.add_argument("--repeats", type=int, default=None)
     p.add_argument("--seed", type=int, default=None)
-    p.add_argument("--goal", default=None, help="target centre x,y,z")
-    p.add_argument("--start", default=None, help="start posture a1,p1,a2,p2 in degrees")
+    p.add_argument("--goal", default=None, help="target centre x,y,z (armar3: metres in "
+                   "base_link)")
+    p.add_argument("--start", default=None, help="start posture in degrees: a1,p1,a2,p2 "
+                   "(armar3: upper-arm elevation, yaw, forearm elevation, yaw)")
     p.add_argument("--swap", action="store_true",
                    help="exchange start and goal (start at the touching posture nearest to the "
                         "start, target where the start puts the hand)")
@@ -234,10 +238,14 @@ def cmd_task(args: argparse.Namespace) -> int:
     env = make_env(config)
     shortest = shortest_path_for(config)
     oracle = straight_line_oracle(env, shortest.posture, config.action)
-    deg = [round(float(v) * 360.0 / UNITS_PER_TURN, 1) for v in shortest.posture]
-    print(f"start {list(config.paper_arm.start_deg)} deg, hand "
+    task = config.armar3 if config.env == "armar3" else config.paper_arm
+    if config.env == "armar3":
+        deg = [round(float(v), 1) for v in config.armar3.to_degrees(shortest.posture)]
+    else:
+        deg = [round(float(v) * 360.0 / UNITS_PER_TURN, 1) for v in shortest.posture]
+    print(f"start {list(task.start_deg)} deg, hand "
           f"{[round(float(v), 3) for v in env.hand(env.start[None])[0]]}, target "
-          f"{list(config.paper_arm.target)}, start distance {env.distance(env.start[None])[0]:.3f}")
+          f"{list(task.target)}, start distance {env.distance(env.start[None])[0]:.3f}")
     print(f"nearest touching posture {deg} deg, {shortest.distance:.0f} units away: "
           f"optimal_steps {shortest.steps(config.action.step_length):.2f}")
     print(f"noisy straight-line oracle: {oracle['mean_steps']:.2f} ± {oracle['sd_steps']:.2f} "

@@ -239,6 +239,7 @@ def _name_list(name: str, value: Any, length: int) -> tuple[str, ...]:
 
 
 ARMAR3_SIDES = ("right", "left")
+ENVIRONMENTS = ("paper-arm", "armar3")
 
 
 def armar3_joint_names(side: str) -> tuple[str, ...]:
@@ -313,6 +314,76 @@ class ArmKinematicsConfig:
 
 
 @dataclass(frozen=True)
+class Armar3Config:
+    """The ARMAR-III arm: the learner's four parameters within degree bounds, the TCP as hand.
+
+    Each parameter's [low, high] maps onto the 0–10000 kernel units, as the paper maps
+    0–360°. Postures the joint limits cannot realise are constraints like the box borders
+    (random retry); the optional joint-limit punishment rises near the limits.
+    """
+
+    side: str = "right"
+    urdf: str = ""
+    """A URDF path; empty: the packaged model (reach_rl_ros.armar3_urdf)."""
+    low_deg: tuple[float, float, float, float] = (0.0, -30.0, 0.0, -120.0)
+    """Lower bounds of (upper-arm elevation, upper-arm yaw, forearm elevation, forearm yaw)."""
+    high_deg: tuple[float, float, float, float] = (120.0, 180.0, 180.0, 180.0)
+    start_deg: tuple[float, float, float, float] = (15.0, 75.0, 90.0, 0.0)
+    """Arm hanging, forearm forward: near the robot's zero pose."""
+    target: tuple[float, float, float] = (0.30, 0.62, 1.40)
+    """Target centre in base_link (metres): about half a metre ahead of the right shoulder."""
+    target_radius: float = 0.08
+    held_joints_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Forearm roll and the two wrist joints (they do not move the wrist centre)."""
+    touch_detection: str = "endpoint"
+    limit_punishment_max: float = 0.0
+    """Punishment at a joint limit, shared by the four units (0: off)."""
+    limit_zone: float = 0.05
+    """The joint-limit punishment starts this fraction of a joint's range from its limit."""
+
+    def __post_init__(self) -> None:
+        _choice("armar3.side", self.side, ARMAR3_SIDES)
+        if not isinstance(self.urdf, str):
+            raise ConfigError(f"armar3.urdf must be a path or empty, got {self.urdf!r}")
+        low = _vector("armar3.low_deg", self.low_deg, 4)
+        high = _vector("armar3.high_deg", self.high_deg, 4)
+        start = _vector("armar3.start_deg", self.start_deg, 4)
+        for i in range(4):
+            if not low[i] < high[i]:
+                raise ConfigError(f"armar3.low_deg[{i}] must be below high_deg[{i}]")
+            if high[i] - low[i] > 360.0:
+                raise ConfigError(f"armar3 bounds of parameter {i} span more than 360°")
+            if not low[i] <= start[i] <= high[i]:
+                raise ConfigError(f"armar3.start_deg[{i}] = {start[i]} is outside "
+                                  f"[{low[i]}, {high[i]}]")
+        for i in (0, 2):
+            if low[i] < 0.0 or high[i] > 180.0:
+                raise ConfigError(f"armar3 elevation bounds of parameter {i} must lie in "
+                                  "[0, 180]")
+        object.__setattr__(self, "low_deg", low)
+        object.__setattr__(self, "high_deg", high)
+        object.__setattr__(self, "start_deg", start)
+        object.__setattr__(self, "target", _vector("armar3.target", self.target, 3))
+        object.__setattr__(self, "held_joints_deg",
+                           _vector("armar3.held_joints_deg", self.held_joints_deg, 3))
+        _in_range("armar3.target_radius", self.target_radius, 0.0, math.inf, low_open=True)
+        _choice("armar3.touch_detection", self.touch_detection, ("endpoint", "swept"))
+        _in_range("armar3.limit_punishment_max", self.limit_punishment_max, 0.0, 1000.0)
+        _in_range("armar3.limit_zone", self.limit_zone, 0.0, 0.5, low_open=True)
+
+    def kinematics(self) -> ArmKinematicsConfig:
+        return ArmKinematicsConfig.armar3(self.side, self.held_joints_deg)
+
+    def to_units(self, degrees: np.ndarray) -> np.ndarray:
+        low, high = np.asarray(self.low_deg), np.asarray(self.high_deg)
+        return (np.asarray(degrees, dtype=float) - low) / (high - low) * UNITS_PER_TURN
+
+    def to_degrees(self, units: np.ndarray) -> np.ndarray:
+        low, high = np.asarray(self.low_deg), np.asarray(self.high_deg)
+        return low + np.asarray(units, dtype=float) / UNITS_PER_TURN * (high - low)
+
+
+@dataclass(frozen=True)
 class ProtocolConfig:
     """The paper's protocol: training trials, then test trials, N repeats."""
 
@@ -345,10 +416,11 @@ class ExperimentConfig:
     reward: RewardConfig = field(default_factory=lambda: RewardConfig(punishment_max=35.0))
     path_limit: PathLimitConfig = field(default_factory=PathLimitConfig)
     paper_arm: PaperArmConfig = field(default_factory=PaperArmConfig)
+    armar3: Armar3Config = field(default_factory=Armar3Config)
     protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
 
     def __post_init__(self) -> None:
-        _choice("env", self.env, ("paper-arm",))
+        _choice("env", self.env, ENVIRONMENTS)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .config import UNITS_PER_TURN, ExperimentConfig
-from .envs import PaperArm
+from .envs import Armar3Arm, PaperArm
 from .envs.base import Environment
 from .session import LearnerBatch, TrialRecords
 
@@ -28,6 +28,8 @@ GOOD_FACTOR = 1.5
 def make_env(config: ExperimentConfig) -> Environment:
     if config.env == "paper-arm":
         return PaperArm(config.paper_arm)
+    if config.env == "armar3":
+        return Armar3Arm(config.armar3)
     raise ValueError(f"unknown environment {config.env!r}")
 
 
@@ -142,12 +144,15 @@ _SHORTEST_CACHE: dict[str, Any] = {}
 
 def shortest_path_for(config: ExperimentConfig) -> Any:
     """The nearest touching posture of the condition's task (cached per task)."""
-    from .optimal import nearest_touching_posture
+    from .optimal import nearest_touching_posture, nearest_touching_posture_joints
 
-    env = make_env(config)
-    key = repr((config.env, config.paper_arm))
+    key = repr((config.env, config.armar3 if config.env == "armar3" else config.paper_arm))
     if key not in _SHORTEST_CACHE:
-        _SHORTEST_CACHE[key] = nearest_touching_posture(env, env.target, env.radius)
+        env = make_env(config)
+        if config.env == "armar3":
+            _SHORTEST_CACHE[key] = nearest_touching_posture_joints(env)
+        else:
+            _SHORTEST_CACHE[key] = nearest_touching_posture(env, env.target, env.radius)
     return _SHORTEST_CACHE[key]
 
 
@@ -204,8 +209,11 @@ def swapped(config: ExperimentConfig) -> ExperimentConfig:
     nearest to the old start, and the target is where the old start put the hand."""
     env = make_env(config)
     shortest = shortest_path_for(config)
-    start_deg = [float(v) * 360.0 / UNITS_PER_TURN for v in shortest.posture]
     hand = [float(v) for v in env.hand(env.start[None])[0]]
+    if config.env == "armar3":
+        start_deg = [float(v) for v in config.armar3.to_degrees(shortest.posture)]
+        return config.with_overrides({"armar3.start_deg": start_deg, "armar3.target": hand})
+    start_deg = [float(v) * 360.0 / UNITS_PER_TURN for v in shortest.posture]
     return config.with_overrides({"paper_arm.start_deg": start_deg, "paper_arm.target": hand})
 
 

@@ -31,6 +31,8 @@ from .sf_params import natural_posture, parameters_of_segments, segment_directio
 
 SOLVED = 4
 """Joints solved by IK: three shoulder joints and elbow flexion; the rest are held."""
+STRUCTURED_SEED_ITERATIONS = 15
+"""Iteration budget per structured seed (they converge in ≤ 6 when a solution exists)."""
 
 
 class UnreachableError(ValueError):
@@ -164,7 +166,10 @@ class ArmKinematics:
 
     def to_shoulder_frame(self, point: np.ndarray) -> np.ndarray:
         """A base-frame point (or (n, 3) points) in the shoulder-centred SF frame."""
-        return (np.asarray(point, dtype=float) - self.shoulder) @ self._axes.T
+        p = np.asarray(point, dtype=float)
+        if p.shape[-1:] != (3,):  # else a scalar or 1-element point would broadcast silently
+            raise ValueError(f"point must have 3 coordinates, got shape {p.shape}")
+        return (p - self.shoulder) @ self._axes.T
 
     # -- forward -----------------------------------------------------------------------------
     def forward(self, joints: np.ndarray, reference: np.ndarray | None = None) -> ArmState:
@@ -201,22 +206,28 @@ class ArmKinematics:
 
     def solve(self, params: np.ndarray, seed: np.ndarray | None = None) -> IKResult:
         """Joints for ``params`` (radians): from ``seed`` (default: mid-range) first, then from
-        the nearest postures of a coarse joint grid; the best result if none converges."""
+        structured seeds (see :meth:`_structured_seeds`); the best result if none converges.
+
+        Structured seeds start next to a solution when there is one, so each gets a short
+        iteration budget: that keeps an unreachable request to a few milliseconds.
+        """
         elbow, wrist = self.targets(params)
         first = self.middle if seed is None else self.clamp(self._check_joints(seed))
         best: IKResult | None = None
         total = 0
         start: np.ndarray | None = first
-        candidates: list[np.ndarray] = []
+        budget = self.config.ik_max_iterations
+        candidates: list[np.ndarray] | None = None
         while start is not None:
-            result = self._solve_from(start, elbow, wrist, params)
+            result = self._solve_from(start, elbow, wrist, params, budget)
             total += result.iterations
             if best is None or result.position_error_m < best.position_error_m:
                 best = result
             if result.reachable:
                 break
-            if not candidates and total == result.iterations:
+            if candidates is None:
                 candidates = self._structured_seeds(elbow, wrist)
+                budget = min(budget, STRUCTURED_SEED_ITERATIONS)
             start = candidates.pop(0) if candidates else None
         assert best is not None
         return IKResult(best.joints, best.reachable, best.position_error_m,
@@ -231,7 +242,7 @@ class ArmKinematics:
         return result.joints
 
     def _solve_from(self, start: np.ndarray, elbow: np.ndarray, wrist: np.ndarray,
-                    params: np.ndarray) -> IKResult:
+                    params: np.ndarray, budget: int | None = None) -> IKResult:
         """Damped Gauss–Newton on the elbow and wrist points, clamped to the limits.
 
         The loop keeps numpy calls few and solves the 4×4 normal equations with scalar math:
@@ -249,7 +260,7 @@ class ArmKinematics:
         error = math.inf
         iterations = 0
         stuck = False
-        for _ in range(cfg.ik_max_iterations):
+        for _ in range(cfg.ik_max_iterations if budget is None else budget):
             iterations += 1
             pin.computeJointJacobians(model, data, self._model_q(q))
             pin.updateFramePlacement(model, data, self._elbow)
@@ -283,6 +294,13 @@ class ArmKinematics:
                 moved = max(moved, abs(value - old))
                 q[i] = value
             stuck = moved < 1e-13  # pinned on the limits: one last residual, then stop
+        else:  # out of iterations: the last step moved q after its residual; measure q itself
+            pin.forwardKinematics(model, data, self._model_q(q))
+            pin.updateFramePlacement(model, data, self._elbow)
+            pin.updateFramePlacement(model, data, self._wrist)
+            r_elbow = goal_elbow - oMf[self._elbow].translation
+            r_wrist = goal_wrist - oMf[self._wrist].translation
+            error = math.sqrt(max(float(r_elbow @ r_elbow), float(r_wrist @ r_wrist)))
         shoulder = self._base_rotation @ self.shoulder + self._base_origin
         achieved_upper = self._axes @ (self._base_rotation.T @ (
             oMf[self._elbow].translation - shoulder))

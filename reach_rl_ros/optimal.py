@@ -13,6 +13,7 @@ does not depend on it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -97,7 +98,8 @@ def straight_line_oracle(env: Environment, goal_posture: np.ndarray, action: Act
         intended = smooth(current, previous[live], action.smoothing)
         proposal = s + intended + motor_noise(intended, streams.draw(live), action)
         new, _ = retry_inside(s, proposal, env.low, env.high, live, streams,
-                              action.step_length, action.max_retries)
+                              action.step_length, action.max_retries,
+                              getattr(env, "feasible", None))
         previous[live] = (new - s) if action.smooth_with == "executed" else intended
         new_hand, _, touched = env.measure(new, hand[live])
         state[live], hand[live] = new, new_hand
@@ -111,3 +113,65 @@ def straight_line_oracle(env: Environment, goal_posture: np.ndarray, action: Act
         "sd_steps": float(ok.std()) if ok.size else float("nan"),
         "success_rate": float(reached.mean()),
     }
+
+
+def nearest_touching_posture_joints(env: Any, starts: int = 24, samples: int = 6000,
+                                    seed: int = 12345) -> ShortestPath:
+    """:func:`nearest_touching_posture` for a robot arm, searched over its solved joints.
+
+    Every joint posture inside the limits is feasible, and the hand and the parameters are
+    smooth functions of the joints, so SLSQP can search there with the joint limits as bounds:
+    min ‖units(q) − start‖ subject to the TCP touching the target and units(q) inside the box.
+    The distance is a lower bound when the straight line in parameter space leaves the
+    feasible set on the way.
+    """
+    from scipy.optimize import minimize
+
+    kin = env.kinematics
+    cfg = env.config
+    start = np.asarray(env.start, dtype=float)
+    if env.distance(start[None])[0] <= env.radius:
+        return ShortestPath(posture=start.copy(), distance=0.0)
+    centre = np.radians((np.asarray(cfg.low_deg) + np.asarray(cfg.high_deg)) / 2.0)
+    base = env.start_joints.copy()
+    lower, upper = kin.lower[:4], kin.upper[:4]
+
+    def posture(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q = base.copy()
+        q[:4] = np.clip(x, lower, upper)
+        state = kin.forward(q, reference=centre)
+        return cfg.to_units(np.degrees(state.parameters)), state.tcp_position
+
+    def objective(x: np.ndarray) -> float:
+        return float(np.sum((posture(x)[0] - start) ** 2)) / 1e8
+
+    def constraints(x: np.ndarray) -> np.ndarray:
+        units, tcp = posture(x)
+        touch = (env.radius**2 - float(np.sum((tcp - env.target) ** 2))) * 100.0
+        return np.concatenate([[touch], (units - env.low) / 1e4, (env.high - units) / 1e4])
+
+    rng = np.random.default_rng(seed)
+    candidates = rng.uniform(lower, upper, size=(samples, 4))
+    scored = []
+    for x in candidates:
+        units, tcp = posture(x)
+        if np.all((units >= env.low) & (units <= env.high)):
+            scored.append((float(np.linalg.norm(tcp - env.target)) > env.radius * 1.5,
+                           float(np.linalg.norm(units - start)), tuple(x)))
+    scored.sort()
+    best: ShortestPath | None = None
+    for _, _, x0 in scored[:starts]:
+        res = minimize(objective, np.asarray(x0), method="SLSQP",
+                       bounds=list(zip(lower, upper)),
+                       constraints=[{"type": "ineq", "fun": constraints}],
+                       options={"maxiter": 300, "ftol": 1e-12})
+        units, tcp = posture(res.x)
+        if (np.linalg.norm(tcp - env.target) > env.radius * (1 + 1e-6)
+                or np.any(units < env.low - 1e-6) or np.any(units > env.high + 1e-6)):
+            continue
+        d = float(np.linalg.norm(units - start))
+        if best is None or d < best.distance:
+            best = ShortestPath(posture=np.clip(units, env.low, env.high), distance=d)
+    if best is None:
+        raise ValueError("no posture touching the target was found: is it within reach?")
+    return best

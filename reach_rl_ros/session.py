@@ -115,6 +115,8 @@ class LearnerBatch:
         if trace_learner is not None:
             trace.append(state[trace_learner].copy())
         c = act.smoothing
+        feasible = getattr(env, "feasible", None)
+        limit_punishment = getattr(env, "limit_punishment", None)
         smooth_executed = act.smooth_with == "executed"
         mean_rule = lrn.update_rule == "mean"
         while live.size:
@@ -126,7 +128,7 @@ class LearnerBatch:
             intended = smooth(current, previous_step[live], c)
             proposal = s + intended + motor_noise(intended, self.streams.draw(live), act)
             new, tries = retry_inside(s, proposal, env.low, env.high, live, self.streams,
-                                      act.step_length, act.max_retries)
+                                      act.step_length, act.max_retries, feasible)
             executed = new - s
             previous_step[live] = executed if smooth_executed else intended
             new_hand, new_distance, touched = env.measure(new, hand[live])
@@ -134,7 +136,10 @@ class LearnerBatch:
             new_active = self.index.active(live, new)
             learning_now = learn[trial[live]]
             if learning_now.any():
-                r_units = unit_rewards(r, constraint_punishment(new, env.low, env.high, rew), rew)
+                punishment = constraint_punishment(new, env.low, env.high, rew)
+                if limit_punishment is not None:
+                    punishment = np.maximum(punishment, limit_punishment(new)[:, None])
+                r_units = unit_rewards(r, punishment, rew)
                 columns = self._dim_columns + (executed < 0)  # the unit that drove each angle
                 q_next = np.take_along_axis(self.q_values_flat(new_active), columns, axis=1)
                 if not lrn.bootstrap_at_touch:

@@ -29,6 +29,21 @@ def test_experiment_writes_json_and_plot(tmp_path: Path) -> None:
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_experiment_on_the_armar3_arm(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                      ) -> None:
+    out = tmp_path / "a.json"
+    assert main(["experiment", "--env", "armar3", "--goal", "0.3,0.62,1.4", *TINY,
+                 "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["config"]["env"] == "armar3"
+    assert data["config"]["armar3"]["target"] == [0.3, 0.62, 1.4]
+    summary = data["summary"]
+    assert 10.0 < summary["optimal_steps"] < 15.0  # 12.6 measured by reach-rl task
+    assert len(data["runs"]) == 2
+    assert main(["task", "--env", "armar3"]) == 0
+    assert "optimal_steps" in capsys.readouterr().out
+
+
 def test_sweep_grid_and_its_plot(tmp_path: Path) -> None:
     assert main(["sweep", "--name", "g", "--grid", "learning.discount=0,0.3", *TINY,
                  "--out-dir", str(tmp_path)]) == 0

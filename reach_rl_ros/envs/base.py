@@ -26,3 +26,16 @@ class Environment(Protocol):
         """Hands (n, 3), distances to the target centre (n,), and whether the step from the
         previous hands touched the target (n,), for the postures reached (n, dims)."""
         ...
+
+
+class ConstrainedEnvironment(Environment, Protocol):
+    """An environment whose allowed postures are a subset of the box [low, high]."""
+
+    def feasible(self, states: np.ndarray, origins: np.ndarray) -> np.ndarray:
+        """Whether each posture (n, dims), reached by a move from ``origins``, is allowed;
+        rejected moves are retried."""
+        ...
+
+    def limit_punishment(self, states: np.ndarray) -> np.ndarray:
+        """A punishment (n,) shared by all units, on top of the per-border one."""
+        ...
