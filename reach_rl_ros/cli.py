@@ -259,7 +259,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
     for path in args.files:
         out = args.out if args.out and len(args.files) == 1 else str(Path(path).with_suffix(".png"))
         gallery = [int(v) for v in args.repeats.split(",")] if args.repeats else None
-        plot_file(path, out, repeat=args.repeat, gallery=gallery)
+        trials = None
+        if args.hand_paths not in (None, "auto"):
+            trials = [int(v) - 1 for v in args.hand_paths.split(",")]
+        plot_file(path, out, repeat=args.repeat, gallery=gallery, paths=trials,
+                  draw_paths=args.hand_paths is not None)
         print(f"wrote {out}")
     return 0
 
@@ -348,6 +352,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--out")
     pl.add_argument("--repeat", type=int, default=0, help="which repeat's trials to draw")
     pl.add_argument("--repeats", help="several repeats, one panel each (Fig. 4), e.g. 0,7,37")
+    pl.add_argument("--hand-paths", dest="hand_paths", nargs="?", const="auto",
+                    metavar="TRIALS", help="armar3 results made with --trace: the hand's path "
+                    "in 3-D for some trials (1-based, e.g. 1,3,20,120; default: a few)")
     pl.set_defaults(func=cmd_plot)
     ta = sub.add_parser("table", help="Markdown table of sweep index files")
     ta.add_argument("files", nargs="+")

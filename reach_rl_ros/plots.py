@@ -133,10 +133,76 @@ def plot_sweep(index: dict[str, Any], out: str) -> None:
     plt.close(fig)
 
 
-def plot_file(path: str, out: str, repeat: int = 0, gallery: list[int] | None = None) -> None:
+def plot_hand_paths(result: dict[str, Any], out: str, trials: list[int] | None = None) -> None:
+    """The hand's path in 3-D for a few traced trials of an ARMAR-III run (``--trace``), with
+    the target sphere and the arm (shoulder, elbow, wrist centre, TCP) at the start and at the
+    end of the last trial drawn."""
+    from .config import ExperimentConfig
+    from .experiment import make_env
+
+    if "trace" not in result:
+        raise ValueError("no traced trials in this result: run reach-rl experiment --trace")
+    config = ExperimentConfig.from_dict(result["config"])
+    if config.env != "armar3":
+        raise ValueError(f"hand paths in 3-D are drawn for --env armar3, not {config.env}")
+    env: Any = make_env(config)
+    traced = sorted(int(t) for t in result["trace"])
+    if trials is None:
+        train = config.protocol.train_trials
+        trials = sorted({traced[0], min(traced[-1], 2), min(traced[-1], train - 1), traced[-1]})
+    missing = [t for t in trials if str(t) not in result["trace"]]
+    if missing:
+        raise ValueError(f"trials {missing} were not traced (have {traced[0]}–{traced[-1]})")
+    run = {t["trial"] - 1: t for t in result["runs"][0]["trials"]}  # trace keys are 0-based
+    plt = _pyplot()
+    fig = plt.figure(figsize=(7.5, 6.5))
+    ax = fig.add_subplot(projection="3d")
+    colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.85, len(trials)))
+    last_posture = None
+    for colour, t in zip(colours, trials):
+        postures = np.asarray(result["trace"][str(t)], dtype=float)
+        hands = env.hand(postures)
+        record = run[t]
+        ok = record["reached"]
+        ax.plot(hands[:, 0], hands[:, 1], hands[:, 2], "-o", ms=2.5, lw=1.2, color=colour,
+                label=f"trial {t + 1}: {record['steps']} steps"
+                      f"{'' if ok else ' (limit ran out)'}")
+        last_posture = postures[-1]
+    kin = env.kinematics
+    for posture, style in ((env.start, "k-"), (last_posture, "k--")):
+        state = kin.forward(env.joints(posture[None])[0])
+        chain = np.array([state.shoulder, state.elbow, state.wrist, state.tcp_position])
+        ax.plot(chain[:, 0], chain[:, 1], chain[:, 2], style, lw=2.5, alpha=0.6)
+        ax.scatter(*chain[:3].T, color="k", s=12)
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
+    sphere = env.target[:, None, None] + env.radius * np.array(
+        [np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
+    ax.plot_wireframe(*sphere, color="tab:red", lw=0.4, alpha=0.5)
+    ax.set_xlabel("x (m, right)")
+    ax.set_ylabel("y (m, forward)")
+    ax.set_zlabel("z (m, up)")
+    ax.set_box_aspect((1, 1, 1))
+    centre = (env.target + kin.shoulder) / 2
+    half = 0.45
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.view_init(elev=18, azim=-60)
+    ax.set_title("ARMAR-III right arm: hand paths while learning (solid arm: start, "
+                 "dashed: end of the last trial)", fontsize=9)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def plot_file(path: str, out: str, repeat: int = 0, gallery: list[int] | None = None,
+              paths: list[int] | None = None, draw_paths: bool = False) -> None:
     data = json.loads(Path(path).read_text())
     schema = data.get("schema", "")
-    if schema.startswith("reach_rl_ros.experiment") and gallery:
+    if schema.startswith("reach_rl_ros.experiment") and draw_paths:
+        plot_hand_paths(data, out, paths)
+    elif schema.startswith("reach_rl_ros.experiment") and gallery:
         plot_gallery(data, out, gallery)
     elif schema.startswith("reach_rl_ros.experiment"):
         plot_experiment(data, out, repeat)

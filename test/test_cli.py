@@ -33,7 +33,7 @@ def test_experiment_on_the_armar3_arm(tmp_path: Path, capsys: pytest.CaptureFixt
                                       ) -> None:
     out = tmp_path / "a.json"
     assert main(["experiment", "--env", "armar3", "--goal", "0.3,0.62,1.4", *TINY,
-                 "--out", str(out)]) == 0
+                 "--trace", "--out", str(out)]) == 0
     data = json.loads(out.read_text())
     assert data["config"]["env"] == "armar3"
     assert data["config"]["armar3"]["target"] == [0.3, 0.62, 1.4]
@@ -42,6 +42,11 @@ def test_experiment_on_the_armar3_arm(tmp_path: Path, capsys: pytest.CaptureFixt
     assert len(data["runs"]) == 2
     assert main(["task", "--env", "armar3"]) == 0
     assert "optimal_steps" in capsys.readouterr().out
+    png = tmp_path / "paths.png"
+    assert main(["plot", str(out), "--hand-paths", "1,5", "--out", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["plot", str(out), "--hand-paths", "9", "--out", str(png)]) == 2
+    assert "not traced" in capsys.readouterr().err
 
 
 def test_sweep_grid_and_its_plot(tmp_path: Path) -> None:
