@@ -1,0 +1,389 @@
+"""One learner stepped by events: the paper's trial loop for a robot that answers in its own time.
+
+:class:`~reach_rl_ros.session.LearnerBatch` runs many learners in lock-step against an
+environment it calls. A robot (the ROS learner node) works the other way round: the learner
+proposes a posture, the arm moves there (or cannot), and a measurement comes back later.
+:class:`ReachingAgent` is the same learning split at those points:
+
+1. :meth:`begin_trial` with the measured start posture;
+2. :meth:`propose` the next posture (eqs. 1–4, noise, a random retry at the box borders);
+3. if the arm could not go there, :meth:`retry` (a random step from the same posture, as the
+   paper does at its constraints); else
+4. :meth:`observe` the posture reached, the hand's distance and whether it touched: the eq. 5
+   update, and the end of the trial with the path-length limit and the undo of a failure.
+
+It draws its random numbers in the same order as the batch, so driving it against an
+environment in-process (:func:`run_trials`) reproduces ``LearnerBatch`` exactly (tested);
+that is what makes the ROS loop checkable against the experiments. Weights are kept per
+target, so a new target starts learning without losing what was learned for the others.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .actions import (
+    NormalStreams,
+    action_deltas,
+    motor_noise,
+    normalised_steps,
+    smooth,
+    unit_rows,
+)
+from .config import ActionConfig, KernelConfig, LearningConfig, PathLimitConfig, RewardConfig
+from .envs.base import Environment
+from .kernels import ActiveSet, KernelLayout, make_index
+from .qfield import QField
+from .rewards import constraint_punishment, step_reward, unit_rewards
+from .session import next_path_limit
+
+WEIGHTS_SCHEMA = "reach_rl_ros.weights/1"
+LEARNER = np.array([0])
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """What the learner node publishes per trial (``learner/trial_result``)."""
+
+    trial: int
+    phase: str
+    steps: int
+    reached: bool
+    path_limit: int
+    retries: int
+    returns: float
+
+    def to_json(self) -> str:
+        data = dataclasses.asdict(self)
+        data["return"] = data.pop("returns")
+        return json.dumps(data)
+
+
+@dataclass
+class _TargetMemory:
+    weights: np.ndarray
+    path_limit: int
+    trials: int
+
+
+class ReachingAgent:
+    """A single learner with its own kernel layout, weights and random stream."""
+
+    def __init__(self, seed: int | tuple[int, ...], dims: int, kernels: KernelConfig,
+                 action: ActionConfig, learning: LearningConfig, reward: RewardConfig,
+                 path_limit: PathLimitConfig, low: np.ndarray | None = None,
+                 high: np.ndarray | None = None) -> None:
+        self.seed = seed
+        self.dims = dims
+        self.kernels = kernels
+        self.action = action
+        self.learning = learning
+        self.reward = reward
+        self.limit_config = path_limit
+        self.low = np.zeros(dims) if low is None else np.asarray(low, dtype=float)
+        self.high = (np.full(dims, kernels.space_size) if high is None
+                     else np.asarray(high, dtype=float))
+        layout_seq, step_seq = np.random.SeedSequence(seed).spawn(2)
+        self.layout = KernelLayout.sample(kernels, dims, np.random.default_rng(layout_seq))
+        self.index = make_index([self.layout], kernels)
+        self.q = QField(1, kernels.count, dims)
+        self.streams = NormalStreams([np.random.default_rng(step_seq)], dims)
+        self._columns = 2 * np.arange(dims)
+        self.path_limit = path_limit.initial
+        self.trial = 0
+        self.target: str = "default"
+        self._memory: dict[str, _TargetMemory] = {}
+        self._in_trial = False
+        self._pending: np.ndarray | None = None
+
+    # -- trials ------------------------------------------------------------------------------
+    @property
+    def in_trial(self) -> bool:
+        return self._in_trial
+
+    def begin_trial(self, state: np.ndarray, distance: float, learn: bool = True,
+                    phase: str = "train") -> None:
+        """Start a trial at the measured posture (units) with the hand ``distance`` away."""
+        s = self._check_state(state)
+        self._state = s
+        self._distance = float(distance)
+        self._start_distance = float(distance)
+        self._previous_step = np.zeros((1, self.dims))
+        self._active = self.index.active(LEARNER, s)
+        self._steps = 0
+        self._return = 0.0
+        self._retries = 0
+        self._tries = 0
+        self._learn = bool(learn)
+        self._phase = phase
+        self._in_trial = True
+        self._pending = None
+
+    def propose(self) -> np.ndarray:
+        """The next posture to move to (units), inside the box [low, high]."""
+        self._require_trial()
+        act = self.action
+        s = self._state
+        self._q = self.q.q_values(self._active).reshape(1, -1)
+        current, _ = normalised_steps(action_deltas(self._q.reshape(1, self.dims, 2)),
+                                      act.step_length, self.streams.draw(LEARNER),
+                                      self._active.counts)
+        self._intended = smooth(current, self._previous_step, act.smoothing)
+        proposal = s + self._intended + motor_noise(self._intended, self.streams.draw(LEARNER),
+                                                    act)
+        self._tries = 0
+        while np.any((proposal < self.low) | (proposal > self.high)):
+            proposal = self._random_step()
+            if proposal is None:
+                break
+        self._pending = s.copy() if proposal is None else proposal
+        return self._pending[0].copy()
+
+    def retry(self) -> np.ndarray:
+        """The arm could not reach the proposal: a random step from the same posture instead
+        (it stays put once ``max_retries`` are used up)."""
+        self._require_trial()
+        if self._pending is None:
+            raise RuntimeError("retry() needs a proposal: call propose() first")
+        proposal = self._random_step()
+        while proposal is not None and np.any((proposal < self.low) | (proposal > self.high)):
+            proposal = self._random_step()
+        self._pending = self._state.copy() if proposal is None else proposal
+        return self._pending[0].copy()
+
+    def _random_step(self) -> np.ndarray | None:
+        if self._tries >= self.action.max_retries:
+            return None
+        self._tries += 1
+        self._retries += 1
+        step = self.action.step_length * unit_rows(self.streams.draw(LEARNER))
+        return self._state + step
+
+    def observe(self, state: np.ndarray, distance: float, touched: bool,
+                punishment: float = 0.0) -> TrialResult | None:
+        """The posture reached after the last proposal, its hand distance and touch.
+
+        ``punishment`` is an extra constraint punishment shared by all units (e.g. a robot's
+        joint-limit proximity). Returns the trial's result when this step ended it.
+        """
+        self._require_trial()
+        if self._pending is None:
+            raise RuntimeError("observe() needs a proposal: call propose() first")
+        new = self._check_state(state)
+        if not np.isfinite(distance):
+            raise ValueError(f"distance must be finite, got {distance!r}")
+        act, lrn, rew = self.action, self.learning, self.reward
+        s = self._state
+        executed = new - s
+        self._previous_step = executed if act.smooth_with == "executed" else self._intended
+        touched_arr = np.array([bool(touched)])
+        r = step_reward(np.array([self._distance]), np.array([float(distance)]), touched_arr,
+                        np.array([self._start_distance]), rew)
+        new_active = self.index.active(LEARNER, new)
+        if self._learn:
+            p = constraint_punishment(new, self.low, self.high, rew)
+            if punishment:
+                p = np.maximum(p, punishment)
+            r_units = unit_rewards(r, p, rew)
+            columns = self._columns + (executed < 0)
+            q_next = np.take_along_axis(self.q.q_values(new_active).reshape(1, -1), columns,
+                                        axis=1)
+            if not lrn.bootstrap_at_touch and touched:
+                q_next[:] = 0.0
+            targets = r_units + lrn.discount * q_next
+            reference = (np.take_along_axis(self._q, columns, axis=1)
+                         if lrn.update_rule == "mean" else None)
+            self.q.update(self._active, columns, targets, lrn.learning_rate, reference)
+        self._state = new
+        self._distance = float(distance)
+        self._steps += 1
+        self._return += float(r[0])
+        self._active = new_active
+        self._pending = None
+        if touched or self._steps >= self.path_limit:
+            return self._end_trial(bool(touched))
+        return None
+
+    def abort_trial(self) -> TrialResult | None:
+        """End the running trial as a failure (e.g. the target changed); its learning undone."""
+        if not self._in_trial:
+            return None
+        return self._end_trial(False)
+
+    def _end_trial(self, reached: bool) -> TrialResult:
+        limit = self.path_limit
+        if self._learn:
+            if reached or not self.limit_config.undo_failed:
+                self.q.commit(0)
+            else:
+                self.q.rollback(0)
+        self.path_limit = next_path_limit(limit, reached, self._steps, self.limit_config)
+        result = TrialResult(trial=self.trial + 1, phase=self._phase, steps=self._steps,
+                             reached=reached, path_limit=limit, retries=self._retries,
+                             returns=self._return)
+        self.trial += 1
+        self._in_trial = False
+        self._pending = None
+        return result
+
+    # -- targets, reset, persistence -------------------------------------------------------
+    def switch_target(self, key: str) -> TrialResult | None:
+        """Learn for another target: this one's weights and limit are kept for later."""
+        aborted = self.abort_trial()
+        if key == self.target:
+            return aborted
+        self._memory[self.target] = _TargetMemory(self.q.learner_weights(0), self.path_limit,
+                                                  self.trial)
+        remembered = self._memory.pop(key, None)
+        if remembered is None:
+            self.q.set_learner_weights(0, np.zeros((self.kernels.count, self.dims, 2)))
+            self.path_limit = self.limit_config.initial
+        else:
+            self.q.set_learner_weights(0, remembered.weights)
+            self.path_limit = remembered.path_limit
+        self.target = key
+        return aborted
+
+    @property
+    def targets(self) -> list[str]:
+        return sorted({self.target, *self._memory})
+
+    def reset(self) -> None:
+        """Forget everything learned, for every target (the layout and stream stay)."""
+        self.abort_trial()
+        self.q.set_learner_weights(0, np.zeros((self.kernels.count, self.dims, 2)))
+        self._memory.clear()
+        self.path_limit = self.limit_config.initial
+        self.trial = 0
+
+    def weights(self) -> np.ndarray:
+        return self.q.learner_weights(0)
+
+    def save(self, path: str | Path) -> None:
+        """Write layout, weights of every target and the trial state to an .npz file.
+
+        The file is written beside the destination and renamed, so a crash while saving
+        never leaves a half-written weights file in place of a good one.
+        """
+        memory = dict(self._memory)
+        memory[self.target] = _TargetMemory(self.q.learner_weights(0), self.path_limit,
+                                            self.trial)
+        keys = sorted(memory)
+        meta = {
+            "schema": WEIGHTS_SCHEMA,
+            "dims": self.dims,
+            "kernels": dataclasses.asdict(self.kernels),
+            "current_target": self.target,
+            "targets": keys,
+            "path_limits": [memory[k].path_limit for k in keys],
+            "trials": [memory[k].trials for k in keys],
+        }
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, meta=np.array(json.dumps(meta)),
+                            centers=self.layout.centers, radii=self.layout.radii,
+                            weights=np.stack([memory[k].weights for k in keys]))
+        out = Path(path)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_bytes(buffer.getvalue())
+        tmp.replace(out)
+
+    def load(self, path: str | Path) -> None:
+        """Read a file written by :meth:`save`. Nothing changes unless it all checks out."""
+        source = Path(path)
+        if not source.is_file():
+            raise ValueError(f"no weights file at {source}")
+        try:
+            with np.load(source, allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"]))
+                centers, radii = data["centers"], data["radii"]
+                weights = data["weights"]
+        except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{source} is not a reach_rl_ros weights file: {exc}") from exc
+        if meta.get("schema") != WEIGHTS_SCHEMA:
+            raise ValueError(f"{source}: unknown schema {meta.get('schema')!r}")
+        expected = (self.kernels.count, self.dims, 2)
+        keys = meta["targets"]
+        if (meta["dims"] != self.dims or weights.shape != (len(keys), *expected)
+                or centers.shape != self.layout.centers.shape):
+            raise ValueError(f"{source}: weights for {meta['kernels']['count']} kernels in "
+                             f"{meta['dims']} dimensions do not fit this learner "
+                             f"({self.kernels.count} kernels, {self.dims} dimensions)")
+        if not (np.array_equal(centers, self.layout.centers)
+                and np.array_equal(radii, self.layout.radii)):
+            raise ValueError(f"{source}: its kernel layout differs from this learner's "
+                             "(another seed or kernel configuration)")
+        if not np.all(np.isfinite(weights)):
+            raise ValueError(f"{source}: weights are not all finite")
+        self.abort_trial()
+        memory = {k: _TargetMemory(weights[i].copy(), int(meta["path_limits"][i]),
+                                   int(meta["trials"][i])) for i, k in enumerate(keys)}
+        current = meta["current_target"]
+        chosen = memory.pop(current)
+        self.q.set_learner_weights(0, chosen.weights)
+        self.path_limit, self.trial, self.target = chosen.path_limit, chosen.trials, current
+        self._memory = memory
+
+    # -- helpers -----------------------------------------------------------------------------
+    def _require_trial(self) -> None:
+        if not self._in_trial:
+            raise RuntimeError("no trial is running: call begin_trial() first")
+
+    def _check_state(self, state: np.ndarray) -> np.ndarray:
+        s = np.asarray(state, dtype=float).reshape(-1)
+        if s.shape != (self.dims,):
+            raise ValueError(f"a posture has {self.dims} values, got {s.shape[0]}")
+        if not np.all(np.isfinite(s)):
+            raise ValueError(f"posture values must be finite, got {s}")
+        return s[None, :]
+
+    def active_set(self, state: np.ndarray) -> ActiveSet:
+        return self.index.active(LEARNER, self._check_state(state))
+
+    def greedy_directions(self, states: np.ndarray) -> np.ndarray:
+        """Δ (n, dims) of the learned policy at some postures (for vector-field markers)."""
+        out = np.zeros((len(states), self.dims))
+        for i, s in enumerate(states):
+            q = self.q.q_values(self.active_set(s))
+            out[i] = action_deltas(q)[0]
+        return out
+
+
+def run_trials(agent: ReachingAgent, env: Environment, trials: int,
+               learn: np.ndarray | None = None) -> list[TrialResult]:
+    """Drive the agent against an environment in-process, as a robot would (the reference the
+    ROS loop is checked and benchmarked against)."""
+    learn = np.ones(trials, dtype=bool) if learn is None else np.asarray(learn, dtype=bool)
+    feasible = getattr(env, "feasible", None)
+    limit_punishment = getattr(env, "limit_punishment", None)
+    start = np.asarray(env.start, dtype=float)[None]
+    start_hand, start_distance, _ = env.measure(start, env.hand(start))
+    results: list[TrialResult] = []
+    for t in range(trials):
+        agent.begin_trial(start[0], float(start_distance[0]), learn=bool(learn[t]))
+        hand = start_hand
+        state = start
+        while True:
+            proposal = agent.propose()[None]
+            while feasible is not None and not feasible(proposal, state)[0]:
+                proposal = agent.retry()[None]
+            new_hand, distance, touched = env.measure(proposal, hand)
+            extra = float(limit_punishment(proposal)[0]) if limit_punishment else 0.0
+            result = agent.observe(proposal[0], float(distance[0]), bool(touched[0]), extra)
+            hand, state = new_hand, proposal
+            if result is not None:
+                results.append(result)
+                break
+    return results
+
+
+def describe(agent: ReachingAgent) -> dict[str, Any]:
+    return {"seed": agent.seed, "trial": agent.trial, "path_limit": agent.path_limit,
+            "target": agent.target, "targets": agent.targets}

@@ -1,0 +1,206 @@
+"""reach_rl_ros.agent: the event-stepped learner equals the batch, persists, and keeps targets."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reach_rl_ros.agent import ReachingAgent, TrialResult, run_trials
+from reach_rl_ros.config import ActionConfig, ExperimentConfig
+from reach_rl_ros.experiment import make_env
+from reach_rl_ros.session import LearnerBatch
+
+SMALL = {"kernels.count": 2000, "path_limit.initial": 300}
+KEEP = {"path_limit.undo_failed": False}  # failed trials keep their learning: weights non-zero
+
+
+def _config(env: str, **extra: object) -> ExperimentConfig:
+    return ExperimentConfig(env=env).with_overrides({**SMALL, **extra})
+
+
+def _agent(cfg: ExperimentConfig, seed: object = (3, 1)) -> ReachingAgent:
+    return ReachingAgent(seed, 4, cfg.kernels, cfg.action, cfg.learning, cfg.reward,
+                         cfg.path_limit)
+
+
+@pytest.mark.parametrize("env_name, extra", [
+    ("paper-arm", {}),
+    ("paper-arm", {"learning.update_rule": "mean", "action.smooth_with": "intended",
+                   "reward.structure": "E", "paper_arm.touch_detection": "swept"}),
+    ("armar3", {"armar3.limit_punishment_max": 20.0}),
+])
+def test_driving_the_agent_reproduces_the_batch_exactly(env_name: str, extra: dict) -> None:
+    cfg = _config(env_name, **extra)
+    learn = np.array([True] * 5 + [False] * 2 + [True] * 2)
+    rec = LearnerBatch(make_env(cfg), [(3, 1)], cfg.kernels, cfg.action, cfg.learning,
+                       cfg.reward, cfg.path_limit).run(learn.size, learn=learn)
+    agent = _agent(cfg)
+    results = run_trials(agent, make_env(cfg), learn.size, learn)
+    assert [r.steps for r in results] == rec.steps[0].tolist()
+    assert [r.reached for r in results] == rec.reached[0].tolist()
+    assert [r.retries for r in results] == rec.retries[0].tolist()
+    assert [r.path_limit for r in results] == rec.path_limit[0].tolist()
+    np.testing.assert_array_equal([r.returns for r in results], rec.returns[0])
+    if env_name == "armar3":
+        assert sum(r.retries for r in results) > 0  # the joint limits did come into play
+
+
+def test_same_seed_same_run_other_seed_other_run() -> None:
+    cfg = _config("paper-arm")
+    env = make_env(cfg)
+    a = [r.steps for r in run_trials(_agent(cfg, 5), env, 4)]
+    b = [r.steps for r in run_trials(_agent(cfg, 5), env, 4)]
+    c = [r.steps for r in run_trials(_agent(cfg, 6), env, 4)]
+    assert a == b
+    assert a != c
+
+
+def test_trial_result_json_has_the_contract_keys() -> None:
+    result = TrialResult(trial=3, phase="train", steps=14, reached=True, path_limit=35,
+                         retries=1, returns=2.5)
+    data = json.loads(result.to_json())
+    assert {"trial", "phase", "steps", "reached", "path_limit", "return"} <= set(data)
+    assert data["return"] == 2.5
+
+
+def test_save_and_load_round_trip_the_weights(tmp_path: Path) -> None:
+    cfg = _config("paper-arm", **KEEP)
+    env = make_env(cfg)
+    agent = _agent(cfg)
+    run_trials(agent, env, 3)
+    path = tmp_path / "w" / "weights.npz"
+    agent.save(path)
+    other = _agent(cfg)
+    other.load(path)
+    np.testing.assert_array_equal(other.weights(), agent.weights())
+    assert (other.trial, other.path_limit, other.target) == (agent.trial, agent.path_limit,
+                                                             agent.target)
+    assert np.abs(agent.weights()).sum() > 0
+
+
+def test_a_bad_weights_file_is_refused_and_nothing_is_lost(tmp_path: Path) -> None:
+    cfg = _config("paper-arm", **KEEP)
+    agent = _agent(cfg)
+    run_trials(agent, make_env(cfg), 2)
+    before = agent.weights()
+    assert before.any()
+    foreign = _agent(cfg, seed=99)  # another kernel layout
+    foreign.save(tmp_path / "foreign.npz")
+    with pytest.raises(ValueError, match="layout"):
+        agent.load(tmp_path / "foreign.npz")
+    bigger = ReachingAgent(0, 4, dataclasses.replace(cfg.kernels, count=2500), cfg.action,
+                           cfg.learning, cfg.reward, cfg.path_limit)
+    bigger.save(tmp_path / "bigger.npz")
+    with pytest.raises(ValueError, match="do not fit"):
+        agent.load(tmp_path / "bigger.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a weights file")
+    with pytest.raises(ValueError, match="not a reach_rl_ros weights file"):
+        agent.load(tmp_path / "junk.npz")
+    with pytest.raises(ValueError, match="no weights file"):
+        agent.load(tmp_path / "missing.npz")
+    np.testing.assert_array_equal(agent.weights(), before)
+
+
+def test_a_new_target_starts_fresh_and_the_old_one_is_kept() -> None:
+    cfg = _config("paper-arm", **KEEP)
+    env = make_env(cfg)
+    agent = _agent(cfg)
+    run_trials(agent, env, 3)
+    learned, limit = agent.weights(), agent.path_limit
+    assert learned.any()
+    agent.switch_target("other")
+    assert not agent.weights().any()
+    assert agent.path_limit == cfg.path_limit.initial
+    run_trials(agent, env, 1)
+    agent.switch_target("default")
+    np.testing.assert_array_equal(agent.weights(), learned)
+    assert agent.path_limit == limit
+    assert agent.targets == ["default", "other"]
+
+
+def test_targets_survive_save_and_load(tmp_path: Path) -> None:
+    cfg = _config("paper-arm", **KEEP)
+    env = make_env(cfg)
+    agent = _agent(cfg)
+    run_trials(agent, env, 2)
+    first = agent.weights()
+    assert first.any()
+    agent.switch_target("b")
+    run_trials(agent, env, 2)
+    agent.save(tmp_path / "w.npz")
+    other = _agent(cfg)
+    other.load(tmp_path / "w.npz")
+    assert other.target == "b" and other.targets == ["b", "default"]
+    np.testing.assert_array_equal(other.weights(), agent.weights())
+    other.switch_target("default")
+    np.testing.assert_array_equal(other.weights(), first)
+
+
+def test_reset_forgets_everything() -> None:
+    cfg = _config("paper-arm", **KEEP)
+    agent = _agent(cfg)
+    run_trials(agent, make_env(cfg), 2)
+    agent.switch_target("b")
+    agent.reset()
+    assert not agent.weights().any()
+    assert agent.targets == ["b"] and agent.trial == 0
+
+
+def test_a_failed_trial_is_undone_when_aborted() -> None:
+    cfg = _config("paper-arm")
+    env = make_env(cfg)
+    agent = _agent(cfg)
+    run_trials(agent, env, 2)
+    before = agent.weights()
+    agent.begin_trial(env.start, float(env.distance(env.start[None])[0]))
+    for _ in range(5):
+        posture = agent.propose()
+        agent.observe(posture, float(env.distance(posture[None])[0]), False)
+    assert not np.array_equal(agent.weights(), before)
+    result = agent.abort_trial()
+    assert result is not None and not result.reached and result.steps == 5
+    np.testing.assert_array_equal(agent.weights(), before)
+
+
+def test_retry_takes_random_steps_then_stays() -> None:
+    cfg = _config("paper-arm").with_overrides({"action.max_retries": 3})
+    agent = _agent(cfg)
+    start = np.full(4, 5000.0)
+    agent.begin_trial(start, 1.0)
+    agent.propose()
+    steps = [agent.retry() for _ in range(4)]
+    for s in steps[:3]:
+        assert np.linalg.norm(s - start) == pytest.approx(cfg.action.step_length)
+    np.testing.assert_array_equal(steps[3], start)  # retries used up: a zero step
+
+
+def test_misuse_and_bad_input_are_clear_errors() -> None:
+    cfg = _config("paper-arm")
+    agent = _agent(cfg)
+    with pytest.raises(RuntimeError, match="begin_trial"):
+        agent.propose()
+    agent.begin_trial(np.full(4, 5000.0), 1.0)
+    with pytest.raises(RuntimeError, match="propose"):
+        agent.observe(np.full(4, 5000.0), 1.0, False)
+    agent.propose()
+    with pytest.raises(ValueError, match="finite"):
+        agent.observe(np.array([1.0, np.nan, 1.0, 1.0]), 1.0, False)
+    with pytest.raises(ValueError, match="4 values"):
+        agent.observe(np.ones(3), 1.0, False)
+    with pytest.raises(ValueError, match="distance"):
+        agent.observe(np.full(4, 5000.0), float("nan"), False)
+
+
+def test_proposals_stay_inside_the_box() -> None:
+    cfg = _config("paper-arm").with_overrides({"action.step_length": 2000.0})
+    agent = ReachingAgent(0, 4, cfg.kernels, dataclasses.replace(ActionConfig(),
+                          step_length=2000.0), cfg.learning, cfg.reward, cfg.path_limit)
+    agent.begin_trial(np.array([100.0, 9900.0, 5000.0, 5000.0]), 1.0)
+    for _ in range(30):
+        p = agent.propose()
+        assert np.all((p >= 0) & (p <= 10000))
+        agent.observe(p, 1.0, False)
