@@ -132,8 +132,14 @@ class ArmKinematics:
         self._base_is_world = bool(np.allclose(self._base_rotation, np.eye(3), atol=0.0)
                                    and not self._base_origin.any())
         self.middle = self.clamp(0.5 * (self.lower + self.upper))
+        self._shoulder_known = False
         state = self.forward(self.middle)
         self.shoulder = state.shoulder  # fixed: no arm joint moves the shoulder centre
+        self._shoulder_world = self._base_rotation @ self.shoulder + self._base_origin
+        self._shoulder_known = True  # forward() reuses it from now on
+        self._axes_world = self._axes @ self._base_rotation.T  # world vector → SF axes
+        self._lower_solved = self.lower[:SOLVED].tolist()
+        self._upper_solved = self.upper[:SOLVED].tolist()
         self.upper_arm_length = float(np.linalg.norm(state.elbow - state.shoulder))
         self.forearm_length = float(np.linalg.norm(state.wrist - state.elbow))
         self._shoulder_joint = ids[2]  # the body the three shoulder joints turn
@@ -177,14 +183,18 @@ class ArmKinematics:
         q = self._check_joints(joints)
         pin.framesForwardKinematics(self.model, self.data, self._model_q(q))
         oMf = self.data.oMf
-        points = np.array([oMf[f].translation for f in
-                           (self._shoulder, self._elbow, self._wrist, self._tcp)])
-        rotation = oMf[self._tcp].rotation
-        if not self._base_is_world:
-            points = (points - self._base_origin) @ self._base_rotation
-            rotation = self._base_rotation.T @ rotation
-        s, e, w, tcp = points
-        params = parameters_of_segments(self._axes @ (e - s), self._axes @ (w - e))
+        tcp_pose = oMf[self._tcp]
+        e, w = oMf[self._elbow].translation, oMf[self._wrist].translation
+        tcp, rotation = tcp_pose.translation, tcp_pose.rotation
+        s = self._shoulder_world if self._shoulder_known else oMf[self._shoulder].translation
+        if self._base_is_world:  # copies: Pinocchio's arrays are views into its data
+            e, w, tcp, rotation = e.copy(), w.copy(), tcp.copy(), rotation.copy()
+        else:
+            to_base, origin = self._base_rotation.T, self._base_origin
+            s, e, w, tcp = (to_base @ (p - origin) for p in (s, e, w, tcp))
+            rotation = to_base @ rotation
+        axes = self._axes
+        params = parameters_of_segments(axes @ (e - s), axes @ (w - e))
         if reference is not None:
             params = unwrap_yaws(params, np.asarray(reference, dtype=float))
         return ArmState(params, s, e, w, tcp, rotation)
@@ -212,6 +222,8 @@ class ArmKinematics:
         iteration budget: that keeps an unreachable request to a few milliseconds.
         """
         elbow, wrist = self.targets(params)
+        goals = (self._base_rotation @ elbow + self._base_origin,
+                 self._base_rotation @ wrist + self._base_origin, *segment_directions(params))
         first = self.middle if seed is None else self.clamp(self._check_joints(seed))
         best: IKResult | None = None
         total = 0
@@ -219,7 +231,7 @@ class ArmKinematics:
         budget = self.config.ik_max_iterations
         candidates: list[np.ndarray] | None = None
         while start is not None:
-            result = self._solve_from(start, elbow, wrist, params, budget)
+            result = self._solve_from(start, goals, budget)
             total += result.iterations
             if best is None or result.position_error_m < best.position_error_m:
                 best = result
@@ -241,8 +253,8 @@ class ArmKinematics:
                                    f"{result.explain()}")
         return result.joints
 
-    def _solve_from(self, start: np.ndarray, elbow: np.ndarray, wrist: np.ndarray,
-                    params: np.ndarray, budget: int | None = None) -> IKResult:
+    def _solve_from(self, start: np.ndarray, goals: tuple[np.ndarray, ...],
+                    budget: int | None = None) -> IKResult:
         """Damped Gauss–Newton on the elbow and wrist points, clamped to the limits.
 
         The loop keeps numpy calls few and solves the 4×4 normal equations with scalar math:
@@ -250,10 +262,9 @@ class ArmKinematics:
         """
         cfg, model, data = self.config, self.model, self.data
         q = start.copy()
-        lo, hi = self.lower[:SOLVED].tolist(), self.upper[:SOLVED].tolist()
+        lo, hi = self._lower_solved, self._upper_solved
         frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        goal_elbow = self._base_rotation @ elbow + self._base_origin
-        goal_wrist = self._base_rotation @ wrist + self._base_origin
+        goal_elbow, goal_wrist, upper, fore = goals
         damping = cfg.ik_damping**2
         columns = self._v_solved
         oMf = data.oMf
@@ -301,12 +312,9 @@ class ArmKinematics:
             r_elbow = goal_elbow - oMf[self._elbow].translation
             r_wrist = goal_wrist - oMf[self._wrist].translation
             error = math.sqrt(max(float(r_elbow @ r_elbow), float(r_wrist @ r_wrist)))
-        shoulder = self._base_rotation @ self.shoulder + self._base_origin
-        achieved_upper = self._axes @ (self._base_rotation.T @ (
-            oMf[self._elbow].translation - shoulder))
-        achieved_fore = self._axes @ (self._base_rotation.T @ (
-            oMf[self._wrist].translation - oMf[self._elbow].translation))
-        upper, fore = segment_directions(params)
+        elbow = oMf[self._elbow].translation
+        achieved_upper = self._axes_world @ (elbow - self._shoulder_world)
+        achieved_fore = self._axes_world @ (oMf[self._wrist].translation - elbow)
         direction_error = max(_angle_deg(upper, achieved_upper), _angle_deg(fore, achieved_fore))
         reachable = error <= cfg.reach_tolerance_m
         on_limit = () if reachable else tuple(

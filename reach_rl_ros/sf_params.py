@@ -61,8 +61,8 @@ def parameters_from_directions(upper: np.ndarray, fore: np.ndarray) -> np.ndarra
 def parameters_of_segments(upper: np.ndarray, fore: np.ndarray) -> np.ndarray:
     """:func:`parameters_from_directions` for one posture, with scalar math (≈ 20× faster
     than the array version for a single pair; kinematics calls it on every FK)."""
-    ux, uy, uz = (float(v) for v in upper)
-    fx, fy, fz = (float(v) for v in fore)
+    ux, uy, uz = upper.tolist() if isinstance(upper, np.ndarray) else map(float, upper)
+    fx, fy, fz = fore.tolist() if isinstance(fore, np.ndarray) else map(float, fore)
     nu = math.sqrt(ux * ux + uy * uy + uz * uz)
     nf = math.sqrt(fx * fx + fy * fy + fz * fz)
     return np.array([math.acos(max(-1.0, min(1.0, -uz / nu))), math.atan2(ux, uy),

@@ -13,7 +13,7 @@ bash scripts/bootstrap.sh
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 
 dirs=()
-for d in reach_rl_ros test bench scripts; do
+for d in reach_rl_ros test bench scripts launch; do
     [[ -d "$d" ]] && dirs+=("$d")
 done
 
