@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 80 min on 2 cores: the sum of the wall times recorded in docs/sweeps/).
+# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 90 min on 2 cores: the sum of the wall times recorded in docs/sweeps/).
 # Results go to results/sweeps/ (per-condition JSON with all runs) and the index files with the
 # summaries to docs/sweeps/. --resume skips conditions already run with an identical config.
 set -euo pipefail
@@ -39,6 +39,12 @@ sweep --name mu_gamma_high --repeats 20 --grid learning.learning_rate=0.95,0.99 
     --grid learning.discount=0,0.05,0.15
 sweep --name discount50 --repeats 50 --grid learning.learning_rate=0.9 \
     --grid learning.discount=0,0.15,0.3
+# The ARMAR-III arm (IK in the loop: about 12 min on 2 cores) and its 3-D hand-path figure.
+sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment_max=35 \
+    --vary reward.punishment_max=0
+"${RL[@]}" experiment --env armar3 --repeats 1 --jobs 1 --trace --quiet \
+    --out results/armar3_trace.json
+"${RL[@]}" plot results/armar3_trace.json --hand-paths --out docs/figures/armar3_paths.png
 
 # The index files (summaries and the command, no per-trial runs) are what the docs quote.
 mkdir -p docs/sweeps
