@@ -44,6 +44,8 @@ setup(
     entry_points={
         'console_scripts': [
             'reach-rl = reach_rl_ros.cli:main',
+            'arm_sim = reach_rl_ros.nodes.arm_sim:main',
+            'kinematics = reach_rl_ros.nodes.kinematics_node:main',
         ],
     },
 )

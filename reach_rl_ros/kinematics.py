@@ -39,7 +39,7 @@ class UnreachableError(ValueError):
     """No posture inside the joint limits realises the requested parameters."""
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # not frozen: frozen dataclasses cost microseconds per FK call
 class ArmState:
     """What forward kinematics says about one posture (base frame, metres, radians)."""
 
@@ -136,6 +136,8 @@ class ArmKinematics:
         state = self.forward(self.middle)
         self.shoulder = state.shoulder  # fixed: no arm joint moves the shoulder centre
         self._shoulder_world = self._base_rotation @ self.shoulder + self._base_origin
+        self._shoulder_list = self.shoulder.tolist()
+        self._axes_list = self._axes.tolist()
         self._shoulder_known = True  # forward() reuses it from now on
         self._axes_world = self._axes @ self._base_rotation.T  # world vector → SF axes
         self._lower_solved = self.lower[:SOLVED].tolist()
@@ -166,7 +168,7 @@ class ArmKinematics:
         if q.shape != (len(self.joint_names),):
             raise ValueError(f"expected {len(self.joint_names)} joint values "
                              f"({', '.join(self.joint_names)}), got shape {q.shape}")
-        if not np.isfinite(q).all():
+        if not all(map(math.isfinite, q.tolist())):  # scalar test: cheaper than np.isfinite
             raise ValueError(f"joint values must be finite, got {q}")
         return q
 
@@ -184,23 +186,53 @@ class ArmKinematics:
         pin.framesForwardKinematics(self.model, self.data, self._model_q(q))
         oMf = self.data.oMf
         tcp_pose = oMf[self._tcp]
-        e, w = oMf[self._elbow].translation, oMf[self._wrist].translation
-        tcp, rotation = tcp_pose.translation, tcp_pose.rotation
-        s = self._shoulder_world if self._shoulder_known else oMf[self._shoulder].translation
-        if self._base_is_world:  # copies: Pinocchio's arrays are views into its data
-            e, w, tcp, rotation = e.copy(), w.copy(), tcp.copy(), rotation.copy()
+        tcp, rotation = tcp_pose.translation.copy(), tcp_pose.rotation.copy()
+        if self._base_is_world and self._shoulder_known:
+            # The hot path (every learner step): scalar maths on three points, no small arrays.
+            e_list = oMf[self._elbow].translation.tolist()
+            w_list = oMf[self._wrist].translation.tolist()
+            params = self._parameters_of_points(e_list, w_list)
+            s, e, w = self.shoulder.copy(), np.array(e_list), np.array(w_list)
         else:
-            to_base, origin = self._base_rotation.T, self._base_origin
-            s, e, w, tcp = (to_base @ (p - origin) for p in (s, e, w, tcp))
-            rotation = to_base @ rotation
-        axes = self._axes
-        params = parameters_of_segments(axes @ (e - s), axes @ (w - e))
+            s = (self._shoulder_world if self._shoulder_known
+                 else oMf[self._shoulder].translation.copy())
+            e, w = oMf[self._elbow].translation.copy(), oMf[self._wrist].translation.copy()
+            if not self._base_is_world:
+                to_base, origin = self._base_rotation.T, self._base_origin
+                s, e, w, tcp = (to_base @ (p - origin) for p in (s, e, w, tcp))
+                rotation = to_base @ rotation
+            params = parameters_of_segments(self._axes @ (e - s), self._axes @ (w - e))
         if reference is not None:
             params = unwrap_yaws(params, np.asarray(reference, dtype=float))
         return ArmState(params, s, e, w, tcp, rotation)
 
+    def _parameters_of_points(self, elbow: list[float], wrist: list[float]) -> np.ndarray:
+        """The four parameters from elbow and wrist points (base = world), in scalar maths."""
+        sx, sy, sz = self._shoulder_list
+        ex, ey, ez = elbow
+        wx, wy, wz = wrist
+        ux, uy, uz = ex - sx, ey - sy, ez - sz
+        fx, fy, fz = wx - ex, wy - ey, wz - ez
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = self._axes_list
+        ul, uf, uu = a0 * ux + a1 * uy + a2 * uz, b0 * ux + b1 * uy + b2 * uz, \
+            c0 * ux + c1 * uy + c2 * uz
+        fl, ff, fu = a0 * fx + a1 * fy + a2 * fz, b0 * fx + b1 * fy + b2 * fz, \
+            c0 * fx + c1 * fy + c2 * fz
+        nu = math.sqrt(ul * ul + uf * uf + uu * uu)
+        nf = math.sqrt(fl * fl + ff * ff + fu * fu)
+        return np.array([math.acos(max(-1.0, min(1.0, -uu / nu))), math.atan2(ul, uf),
+                         math.acos(max(-1.0, min(1.0, fu / nf))), math.atan2(fl, ff)])
+
     def parameters(self, joints: np.ndarray) -> np.ndarray:
-        return self.forward(joints).parameters
+        """The four parameters alone (radians): :meth:`forward` without the hand pose."""
+        if not (self._base_is_world and self._shoulder_known):
+            return self.forward(joints).parameters
+        q = self._check_joints(joints)
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, self._model_q(q))
+        elbow = pin.updateFramePlacement(model, data, self._elbow).translation.tolist()
+        wrist = pin.updateFramePlacement(model, data, self._wrist).translation.tolist()
+        return self._parameters_of_points(elbow, wrist)
 
     # -- inverse -----------------------------------------------------------------------------
     def targets(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -274,6 +274,11 @@ def test_forward_results_do_not_change_with_later_calls(arm_name: str, arm: ArmK
         np.testing.assert_array_equal(getattr(state, name), value, err_msg=name)
 
 
+def test_parameters_fast_path_equals_forward(arm_name: str, arm: ArmKinematics) -> None:
+    for q in random_postures(arm, rng_for(arm_name, 10), 50):
+        np.testing.assert_array_equal(arm.parameters(q), arm.forward(q).parameters)
+
+
 def test_forward_unwraps_yaws_toward_a_reference() -> None:
     arm = make_arm("armar_right")
     q = arm.middle

@@ -1,0 +1,29 @@
+# arm_sim node parameters at their defaults (reach_rl_ros.node_config.ArmSimConfig).
+# Regenerate with
+#   python -m reach_rl_ros.node_config arm_sim > config/arm_sim.yaml
+arm_sim:
+  ros__parameters:
+    # URDF file of the robot; empty: the packaged ARMAR-III model; read-only at run time
+    urdf_path: ""
+    # URDF XML of the robot; wins over urdf_path when set; read-only at run time
+    robot_description: ""
+    # Joints commanded by forward_position_controller/commands, in the order of its values (like
+    # forward_position_controller's joints parameter); read-only at run time
+    joints:
+      - "right_shoulder_1_joint"
+      - "right_shoulder_2_joint"
+      - "right_upperarm_joint"
+      - "right_elbow_joint"
+      - "right_underarm_joint"
+      - "right_wrist_1_joint"
+      - "right_wrist_2_joint"
+    # joint_states publishing rate (Hz); range [1.0, 1000.0]
+    rate_hz: 100.0
+    # Top joint speed (rad/s) on the way to a command; 0: commands are reached at once; range [0.0,
+    # 100.0]
+    max_joint_speed: 0.0
+    # Publish joint_states right after a command, so a listener need not wait for the timer
+    publish_on_command: true
+    # Start posture (degrees), one value per movable URDF joint in URDF order; empty: all zero
+    # (clamped to the limits); read-only at run time
+    initial_positions_deg: []

@@ -1,0 +1,49 @@
+# kinematics node parameters at their defaults (reach_rl_ros.node_config.KinematicsNodeConfig).
+# Regenerate with
+#   python -m reach_rl_ros.node_config kinematics > config/kinematics.yaml
+kinematics:
+  ros__parameters:
+    # URDF file of the robot; empty: the packaged ARMAR-III model; read-only at run time
+    urdf_path: ""
+    # URDF XML of the robot; wins over urdf_path when set; read-only at run time
+    robot_description: ""
+    # Yaws on arm_parameter_states are unwrapped to within 180° of this posture's yaws (degrees; the
+    # centres of the learner's default bounds; elevations are unused)
+    yaw_reference_deg: [60.0, 75.0, 90.0, 30.0]
+    # The arm's 7 joints (3 shoulder, 2 elbow, 2 wrist); also the order of
+    # forward_position_controller/commands; read-only at run time
+    joints:
+      - "right_shoulder_1_joint"
+      - "right_shoulder_2_joint"
+      - "right_upperarm_joint"
+      - "right_elbow_joint"
+      - "right_underarm_joint"
+      - "right_wrist_1_joint"
+      - "right_wrist_2_joint"
+    # Frame of hand_pose and of the axes below
+    base_frame: "base_link"
+    # Shoulder centre (origin of the arm parameters)
+    shoulder_frame: "right_shoulder"
+    # Elbow centre
+    elbow_frame: "right_elbow"
+    # Wrist centre
+    wrist_frame: "right_wrist_center"
+    # Tool centre point: the hand of hand_pose
+    tcp_frame: "right_tcp"
+    # Shoulder frame x (outward) as a unit vector in base_frame
+    lateral_axis: [1.0, 0.0, 0.0]
+    # Shoulder frame y (forward) as a unit vector in base_frame
+    forward_axis: [0.0, 1.0, 0.0]
+    # Shoulder frame z (up) as a unit vector in base_frame
+    up_axis: [0.0, 0.0, 1.0]
+    # Forearm roll and the two wrist joints (degrees), held during IK
+    held_joints_deg: [0.0, 0.0, 0.0]
+    # The damped least-squares iteration stops when elbow and wrist are this close; range [0.0, 1.0]
+    ik_tolerance_m: 1.0e-09
+    # A solution farther than this from the requested elbow/wrist points is unreachable; range [0.0,
+    # 1.0]
+    reach_tolerance_m: 1.0e-05
+    # Iteration budget of the IK from the warm-start seed
+    ik_max_iterations: 60
+    # Levenberg damping λ (metres): keeps steps finite near singular postures; range [0.0, 1.0]
+    ik_damping: 0.0001

@@ -1,0 +1,442 @@
+"""Configuration of the ROS nodes, and the mapping of config dataclasses onto ROS parameters.
+
+Each node's configuration is a frozen dataclass validated on construction (as in
+:mod:`reach_rl_ros.config`), so a bad parameter value is refused with a :class:`ConfigError`
+naming it, at startup and at run time alike. :func:`parameter_specs` flattens a config (nested
+dataclasses, or a mapping ``{prefix: dataclass}``) into one :class:`ParameterSpec` per leaf
+field, named ``field`` or ``section.field``; :func:`apply_values` builds the candidate config
+for new parameter values. Both are ROS-free so that they, and the params files in ``config/``
+(:func:`params_yaml`), can be tested without rclpy; :mod:`reach_rl_ros.nodes.parameters` turns
+the specs into declared ROS parameters.
+
+Per-field metadata (see :func:`param`) adds what a ROS parameter descriptor can carry: a
+description (default: the field's attribute docstring), a closed range and read-only. A nested
+dataclass field may carry ``parameter_prefix`` (``""`` flattens its fields into the parent's
+names) and ``descriptions``/``ranges``/``read_only`` for fields of a class that cannot carry
+metadata itself (such as :class:`~reach_rl_ros.config.ArmKinematicsConfig`).
+
+Regenerate the params files with ``python -m reach_rl_ros.node_config arm_sim >
+config/arm_sim.yaml`` (and ``kinematics``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import inspect
+import itertools
+import json
+import sys
+import textwrap
+import typing
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .config import (
+    ArmKinematicsConfig,
+    ConfigError,
+    _finite,
+    _in_range,
+    _vector,
+    armar3_joint_names,
+)
+
+KINDS = ("bool", "int", "float", "str", "float_array", "str_array", "int_array", "bool_array")
+"""Parameter kinds, one per ROS parameter type used (BOOL, INTEGER, DOUBLE, STRING, arrays)."""
+
+DESCRIPTION, RANGE, READ_ONLY, CONSTRAINTS = "description", "range", "read_only", "constraints"
+PREFIX, DESCRIPTIONS, RANGES = "parameter_prefix", "descriptions", "ranges"
+
+
+def param(default: Any, description: str = "", *, range: tuple[float, float] | None = None,
+          read_only: bool = False, constraints: str = "") -> Any:
+    """A dataclass field with the metadata its ROS parameter descriptor needs.
+
+    ``range`` must match what ``__post_init__`` accepts (it is shown to users, e.g. by
+    ``ros2 param describe``, and checked by rclpy before the config sees a value).
+    """
+    meta: dict[str, Any] = {DESCRIPTION: description, READ_ONLY: read_only,
+                            CONSTRAINTS: constraints}
+    if range is not None:
+        meta[RANGE] = range
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One ROS parameter mirroring one leaf field of a (possibly nested) config."""
+
+    name: str
+    """ROS parameter name: ``field`` or ``section.field``."""
+    path: tuple[str, ...]
+    """Attribute (or mapping key) path from the root config to the field."""
+    kind: str
+    """One of :data:`KINDS`."""
+    default: Any
+    """The value in the config the specs were made from, as a ROS value (lists, floats)."""
+    description: str = ""
+    read_only: bool = False
+    range: tuple[float, float] | None = None
+    constraints: str = ""
+
+    def to_config(self, value: Any) -> Any:
+        """A ROS parameter value as the config field expects it (tuples for arrays)."""
+        return _convert(self.name, self.kind, value, tuples=True)
+
+    def to_ros(self, value: Any) -> Any:
+        """A config field value as a ROS parameter value of this spec's type (lists)."""
+        return _convert(self.name, self.kind, value, tuples=False)
+
+
+def _convert(name: str, kind: str, value: Any, *, tuples: bool) -> Any:
+    scalar = {"bool": bool, "int": int, "float": float, "str": str}
+    try:
+        if kind in scalar:
+            if kind == "bool" and not isinstance(value, bool):
+                raise TypeError
+            if kind in ("int", "float") and isinstance(value, bool):
+                raise TypeError
+            if kind == "str" and not isinstance(value, str):
+                raise TypeError
+            return scalar[kind](value)
+        item = scalar[kind.removesuffix("_array")]
+        if isinstance(value, str):
+            raise TypeError
+        items = [item(v) for v in value]
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{name} must be a {kind.replace('_', ' ')}, got {value!r}") from exc
+    return tuple(items) if tuples else items
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The attribute docstrings of a dataclass (the string literal after each field).
+
+    config.py documents fields this way; reusing those texts as parameter descriptions keeps
+    one source of truth. Empty when the source is not available (e.g. a zipped install).
+    """
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError, SyntaxError):
+            continue
+        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+        for stmt, after in itertools.pairwise(body):
+            if (isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name)
+                    and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                    and isinstance(after.value.value, str)):
+                docs[stmt.target.id] = " ".join(inspect.cleandoc(after.value.value).split())
+    return docs
+
+
+def _kind_of(hint: Any) -> str:
+    """The parameter kind of a field from its type hint (a default of ``()`` has no type)."""
+    scalars = {bool: "bool", int: "int", float: "float", str: "str"}
+    if hint in scalars:
+        return scalars[hint]
+    if typing.get_origin(hint) is tuple:
+        items = {a for a in typing.get_args(hint) if a is not Ellipsis}
+        if len(items) == 1 and (item := items.pop()) in scalars:
+            return f"{scalars[item]}_array"
+    raise TypeError(f"cannot map the type {hint!r} onto a ROS parameter type")
+
+
+def _join(prefix: str, name: str) -> str:
+    return f"{prefix}.{name}" if prefix and name else prefix or name
+
+
+def parameter_specs(config: Any) -> tuple[ParameterSpec, ...]:
+    """One spec per leaf field of ``config``: a dataclass (nested dataclass fields become
+    ``field.sub`` names, or their ``parameter_prefix``) or a mapping ``{prefix: dataclass}``
+    (``""`` for top-level names). Raises TypeError on duplicate names or unmappable types."""
+    specs = list(_walk(config, "", (), {}))
+    seen: dict[str, ParameterSpec] = {}
+    for spec in specs:
+        if spec.name in seen:
+            raise TypeError(f"parameter name {spec.name!r} is used by both "
+                            f"{'.'.join(seen[spec.name].path)} and {'.'.join(spec.path)}")
+        seen[spec.name] = spec
+    return tuple(specs)
+
+
+def _walk(obj: Any, prefix: str, path: tuple[str, ...],
+          extra: Mapping[str, Any]) -> Iterator[ParameterSpec]:
+    if isinstance(obj, Mapping):
+        for key, sub in obj.items():
+            if not dataclasses.is_dataclass(sub):
+                raise TypeError(f"config section {key!r} must be a dataclass instance")
+            yield from _walk(sub, key, (*path, key), {})
+        return
+    if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+        raise TypeError(f"expected a dataclass instance or a mapping of them, got {obj!r}")
+    hints = typing.get_type_hints(type(obj))
+    docs = field_docs(type(obj))
+    descriptions = extra.get(DESCRIPTIONS, {})
+    ranges = extra.get(RANGES, {})
+    read_only = set(extra.get(READ_ONLY, ()))
+    for f in dataclasses.fields(obj):
+        if not f.init:
+            continue
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            sub_prefix = _join(prefix, f.metadata.get(PREFIX, f.name))
+            yield from _walk(value, sub_prefix, (*path, f.name), f.metadata)
+            continue
+        kind = _kind_of(hints.get(f.name))
+        spec = ParameterSpec(
+            name=_join(prefix, f.name), path=(*path, f.name), kind=kind, default=None,
+            description=(f.metadata.get(DESCRIPTION) or descriptions.get(f.name)
+                         or docs.get(f.name, "")),
+            read_only=bool(f.metadata.get(READ_ONLY, False) or f.name in read_only),
+            range=f.metadata.get(RANGE, ranges.get(f.name)),
+            constraints=f.metadata.get(CONSTRAINTS, ""))
+        yield dataclasses.replace(spec, default=spec.to_ros(value))
+
+
+def get_value(config: Any, spec: ParameterSpec) -> Any:
+    """The current value of ``spec``'s field in ``config``."""
+    obj = config
+    for key in spec.path:
+        obj = obj[key] if isinstance(obj, Mapping) else getattr(obj, key)
+    return obj
+
+
+def apply_values(config: Any, specs: Sequence[ParameterSpec], values: Mapping[str, Any]) -> Any:
+    """A copy of ``config`` with ROS parameter ``values`` ({name: value}) applied.
+
+    Every changed dataclass is rebuilt, so its ``__post_init__`` validates the new combination
+    and a bad value raises :class:`ConfigError`. Unknown names are errors too.
+    """
+    by_name = {s.name: s for s in specs}
+    updates: dict[str, Any] = {}
+    for name, value in values.items():
+        if name not in by_name:
+            raise ConfigError(f"unknown parameter {name!r}")
+        spec = by_name[name]
+        node = updates
+        for key in spec.path[:-1]:
+            node = node.setdefault(key, {})
+        node[spec.path[-1]] = spec.to_config(value)
+    return _rebuild(config, updates)
+
+
+def _rebuild(obj: Any, updates: Mapping[str, Any]) -> Any:
+    if not updates:
+        return obj
+    if isinstance(obj, Mapping):
+        out = dict(obj)
+        for key, sub in updates.items():
+            out[key] = _rebuild(obj[key], sub)
+        return out
+    changes = {}
+    for key, value in updates.items():
+        current = getattr(obj, key)
+        changes[key] = _rebuild(current, value) if dataclasses.is_dataclass(current) else value
+    try:
+        return dataclasses.replace(obj, **changes)
+    except TypeError as exc:  # e.g. a tuple where __post_init__ expected something else
+        raise ConfigError(str(exc)) from exc
+
+
+# -- the node configs ------------------------------------------------------------------------
+
+RATE_RANGE = (1.0, 1000.0)
+SPEED_RANGE = (0.0, 100.0)
+
+
+def _text(name: str, value: Any) -> None:
+    if not isinstance(value, str):
+        raise ConfigError(f"{name} must be a string, got {value!r}")
+
+
+def _names(name: str, value: Any) -> tuple[str, ...]:
+    if isinstance(value, str) or not all(isinstance(v, str) and v for v in value):
+        raise ConfigError(f"{name} must be a list of non-empty names, got {value!r}")
+    items = tuple(value)
+    if not items:
+        raise ConfigError(f"{name} must name at least one joint")
+    if len(set(items)) != len(items):
+        raise ConfigError(f"{name} must not repeat a name, got {items!r}")
+    return items
+
+
+@dataclass(frozen=True)
+class ArmSimConfig:
+    """The arm simulator: ros2_control's forward_command_controller + joint_state_broadcaster."""
+
+    urdf_path: str = param("", "URDF file of the robot; empty: the packaged ARMAR-III model",
+                           read_only=True)
+    robot_description: str = param(
+        "", "URDF XML of the robot; wins over urdf_path when set", read_only=True)
+    joints: tuple[str, ...] = param(
+        armar3_joint_names("right"),
+        "Joints commanded by forward_position_controller/commands, in the order of its values "
+        "(like forward_position_controller's joints parameter)", read_only=True)
+    rate_hz: float = param(100.0, "joint_states publishing rate (Hz)", range=RATE_RANGE)
+    max_joint_speed: float = param(
+        0.0, "Top joint speed (rad/s) on the way to a command; 0: commands are reached at once",
+        range=SPEED_RANGE)
+    publish_on_command: bool = param(
+        True, "Publish joint_states right after a command, so a listener need not wait for the "
+        "timer")
+    initial_positions_deg: tuple[float, ...] = param(
+        (), "Start posture (degrees), one value per movable URDF joint in URDF order; "
+        "empty: all zero (clamped to the limits)", read_only=True)
+
+    def __post_init__(self) -> None:
+        _text("arm_sim.urdf_path", self.urdf_path)
+        _text("arm_sim.robot_description", self.robot_description)
+        object.__setattr__(self, "joints", _names("arm_sim.joints", self.joints))
+        _in_range("arm_sim.rate_hz", self.rate_hz, *RATE_RANGE)
+        _in_range("arm_sim.max_joint_speed", self.max_joint_speed, *SPEED_RANGE)
+        if not isinstance(self.publish_on_command, bool):
+            raise ConfigError(f"arm_sim.publish_on_command must be true or false, got "
+                              f"{self.publish_on_command!r}")
+        initial = self.initial_positions_deg
+        if isinstance(initial, str) or not isinstance(initial, Sequence):
+            raise ConfigError(f"arm_sim.initial_positions_deg must be a list of numbers, got "
+                              f"{initial!r}")
+        object.__setattr__(self, "initial_positions_deg",
+                           _vector("arm_sim.initial_positions_deg", initial, len(initial)))
+
+
+KINEMATICS_DESCRIPTIONS = {
+    "joints": "The arm's 7 joints (3 shoulder, 2 elbow, 2 wrist); also the order of "
+              "forward_position_controller/commands",
+    "base_frame": "Frame of hand_pose and of the axes below",
+    "shoulder_frame": "Shoulder centre (origin of the arm parameters)",
+    "elbow_frame": "Elbow centre",
+    "wrist_frame": "Wrist centre",
+    "tcp_frame": "Tool centre point: the hand of hand_pose",
+    "lateral_axis": "Shoulder frame x (outward) as a unit vector in base_frame",
+    "forward_axis": "Shoulder frame y (forward) as a unit vector in base_frame",
+    "up_axis": "Shoulder frame z (up) as a unit vector in base_frame",
+    "held_joints_deg": "Forearm roll and the two wrist joints (degrees), held during IK",
+    "ik_max_iterations": "Iteration budget of the IK from the warm-start seed",
+}
+KINEMATICS_RANGES = {  # never stricter than ArmKinematicsConfig (it has the last word)
+    "ik_tolerance_m": (0.0, 1.0),
+    "reach_tolerance_m": (0.0, 1.0),
+    "ik_damping": (0.0, 1.0),
+}
+KINEMATICS_READ_ONLY = ("joints",)
+"""The joint order is the command topic's layout, shared with the arm: fixed at startup."""
+
+
+@dataclass(frozen=True)
+class KinematicsNodeConfig:
+    """The kinematics node: joints ↔ arm parameters and the hand pose, for one URDF arm.
+
+    ``arm`` is an :class:`ArmKinematicsConfig` whose fields are parameters of the same names
+    (``joints``, ``base_frame``, ...; no prefix).
+    """
+
+    urdf_path: str = param("", "URDF file of the robot; empty: the packaged ARMAR-III model",
+                           read_only=True)
+    robot_description: str = param(
+        "", "URDF XML of the robot; wins over urdf_path when set", read_only=True)
+    yaw_reference_deg: tuple[float, float, float, float] = param(
+        (60.0, 75.0, 90.0, 30.0),
+        "Yaws on arm_parameter_states are unwrapped to within 180° of this posture's yaws "
+        "(degrees; the centres of the learner's default bounds; elevations are unused)",
+        constraints="4 values")
+    arm: ArmKinematicsConfig = field(
+        default_factory=ArmKinematicsConfig,
+        metadata={PREFIX: "", DESCRIPTIONS: KINEMATICS_DESCRIPTIONS, RANGES: KINEMATICS_RANGES,
+                  READ_ONLY: KINEMATICS_READ_ONLY})
+
+    def __post_init__(self) -> None:
+        _text("kinematics.urdf_path", self.urdf_path)
+        _text("kinematics.robot_description", self.robot_description)
+        ref = _vector("kinematics.yaw_reference_deg", self.yaw_reference_deg, 4)
+        object.__setattr__(self, "yaw_reference_deg", ref)
+        if not isinstance(self.arm, ArmKinematicsConfig):
+            raise ConfigError(f"kinematics.arm must be an ArmKinematicsConfig, got {self.arm!r}")
+
+
+NODE_CONFIGS: dict[str, type] = {"arm_sim": ArmSimConfig, "kinematics": KinematicsNodeConfig}
+"""Node name → its config class (node name = executable name)."""
+
+
+def urdf_text(urdf_path: str, robot_description: str) -> str:
+    """The URDF XML a node loads: robot_description when set, else the file at urdf_path,
+    else the packaged ARMAR-III model. A missing file is a ConfigError naming the field."""
+    if robot_description.strip():
+        return robot_description
+    if urdf_path:
+        try:
+            return Path(urdf_path).expanduser().read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"urdf_path: cannot read {urdf_path!r}: {exc.strerror}") from exc
+    from .armar3_urdf import build_urdf
+
+    return build_urdf()
+
+
+# -- params files -----------------------------------------------------------------------------
+
+def _yaml_scalar(value: Any) -> str:
+    """A YAML scalar that rcl's params parser and PyYAML both read back as the same type."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        _finite("value", value)
+        text = repr(value)
+        if "e" in text and "." not in text.split("e")[0]:
+            mantissa, exponent = text.split("e")
+            text = f"{mantissa}.0e{exponent}"  # PyYAML reads 1e-09 as a string
+        return text
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    raise TypeError(f"not a parameter value: {value!r}")
+
+
+def params_yaml(node_name: str) -> str:
+    """The ROS 2 params file of a node with every parameter at its default, commented."""
+    if node_name not in NODE_CONFIGS:
+        raise ConfigError(f"unknown node {node_name!r}; known: {', '.join(NODE_CONFIGS)}")
+    cls = NODE_CONFIGS[node_name]
+    lines = [f"# {node_name} node parameters at their defaults "
+             f"(reach_rl_ros.node_config.{cls.__name__}).",
+             "# Regenerate with",
+             f"#   python -m reach_rl_ros.node_config {node_name} > config/{node_name}.yaml",
+             f"{node_name}:", "  ros__parameters:"]
+    for spec in parameter_specs(cls()):
+        notes = [spec.description.rstrip(".")] if spec.description else []
+        if spec.range is not None:
+            notes.append(f"range [{spec.range[0]}, {spec.range[1]}]")
+        if spec.read_only:
+            notes.append("read-only at run time")
+        if notes:
+            wrapped = textwrap.wrap("; ".join(notes), width=100 - len("    # "))
+            lines.extend(f"    # {line}" for line in wrapped)
+        if isinstance(spec.default, list):
+            items = [_yaml_scalar(v) for v in spec.default]
+            flow = f"    {spec.name}: [{', '.join(items)}]"
+            if len(flow) <= 100:
+                lines.append(flow)
+            else:
+                lines.append(f"    {spec.name}:")
+                lines.extend(f"      - {item}" for item in items)
+        else:
+            lines.append(f"    {spec.name}: {_yaml_scalar(spec.default)}")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="Print a node's default params file.")
+    parser.add_argument("node", choices=sorted(NODE_CONFIGS))
+    args = parser.parse_args(argv)
+    sys.stdout.write(params_yaml(args.node))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,106 @@
+"""arm_sim: a simulated arm behind ros2_control's forward position controller interface.
+
+Stands in for forward_command_controller + joint_state_broadcaster so that a real arm can
+replace it unchanged: subscribes ``forward_position_controller/commands`` (positions in the
+``joints`` order), publishes ``joint_states`` (every movable URDF joint) at ``rate_hz`` and,
+with ``publish_on_command``, right after each command. Commands beyond a limit are clamped
+with a warning; malformed ones are logged and dropped. The motion model is
+:class:`reach_rl_ros.joint_motion.JointMotion`.
+
+    python -m reach_rl_ros.nodes.arm_sim --ros-args --params-file config/arm_sim.yaml
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Sequence
+
+from rclpy.node import Node
+from rclpy.timer import Timer
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ..joint_motion import JointMotion, parse_urdf_joints
+from ..node_config import ArmSimConfig, ConfigError, urdf_text
+from . import STATE_QOS, run
+from .parameters import ConfigParameters
+
+NAME = "arm_sim"
+COMMAND_TOPIC = "forward_position_controller/commands"
+WARN_EVERY_S = 1.0
+"""Throttle of the warnings about clamped and dropped commands."""
+
+
+class ArmSimNode(Node):
+    """Integrates commanded joint positions and broadcasts the joint states."""
+
+    def __init__(self) -> None:
+        super().__init__(NAME)
+        self.params = ConfigParameters(self, ArmSimConfig(), on_change=self._on_change)
+        cfg = self.params.config
+        try:
+            joints = parse_urdf_joints(urdf_text(cfg.urdf_path, cfg.robot_description))
+            initial = [math.radians(v) for v in cfg.initial_positions_deg]
+            self.motion = JointMotion(joints, cfg.joints, initial, cfg.max_joint_speed)
+        except (ConfigError, ValueError) as exc:
+            self.params.fail(f"arm_sim cannot start: {exc}")
+        for clamp in self.motion.initial_clamps:
+            self.get_logger().warning(f"initial_positions_deg: {clamp.describe()}")
+        self._last_step = time.monotonic()
+        self._publisher = self.create_publisher(JointState, "joint_states", STATE_QOS)
+        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, STATE_QOS)
+        self._timer: Timer = self.create_timer(1.0 / cfg.rate_hz, self._on_timer)
+        self.get_logger().info(
+            f"simulating {len(self.motion.names)} joints, commanding {len(cfg.joints)} "
+            f"({', '.join(cfg.joints)}); joint_states at {cfg.rate_hz:g} Hz, max joint speed "
+            f"{cfg.max_joint_speed:g} (0: instant)")
+
+    def _on_change(self, cfg: ArmSimConfig, changed: frozenset[str]) -> None:
+        if "max_joint_speed" in changed:
+            self._step()  # the old speed applies up to now
+            self.motion.max_speed = cfg.max_joint_speed
+        if "rate_hz" in changed:
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(1.0 / cfg.rate_hz, self._on_timer)
+
+    def _step(self) -> None:
+        now = time.monotonic()
+        self.motion.advance(max(0.0, now - self._last_step))
+        self._last_step = now
+
+    def _on_timer(self) -> None:
+        self._step()
+        self._publish()
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        self._step()
+        try:
+            clamps = self.motion.command(list(msg.data))
+        except ValueError as exc:
+            self.get_logger().warning(f"dropped command on {COMMAND_TOPIC}: {exc}",
+                                      throttle_duration_sec=WARN_EVERY_S)
+            return
+        if clamps:
+            self.get_logger().warning(
+                "command beyond the joint limits: " + "; ".join(c.describe() for c in clamps),
+                throttle_duration_sec=WARN_EVERY_S)
+        if self.params.config.publish_on_command:
+            self._publish()
+
+    def _publish(self) -> None:
+        msg = JointState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.name = list(self.motion.names)
+        msg.position = self.motion.positions.tolist()
+        msg.velocity = self.motion.velocities.tolist()
+        self._publisher.publish(msg)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run(ArmSimNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,190 @@
+"""ROS parameters that mirror a config dataclass, validated by the config itself.
+
+Usage in a node (the config may nest dataclasses, giving ``section.field`` names, or be a
+mapping ``{prefix: dataclass}``; see :func:`reach_rl_ros.node_config.parameter_specs`)::
+
+    self.params = ConfigParameters(self, LearnerConfig(), check=self._check,
+                                   on_change=self._apply)
+    cfg = self.params.config                  # the validated startup config
+
+- one parameter per leaf field, declared with a ``ParameterDescriptor`` (description, type,
+  range where known, read-only for what cannot change at run time);
+- startup values from ``--params-file``/``-p``: an invalid one is logged as an error and
+  raises :class:`ParameterStartupError` (``main`` then exits with 1);
+- at run time, a change builds a candidate config (so ``__post_init__`` validates it) and
+  then calls ``check(candidate)``; a ConfigError/ValueError refuses the change with its
+  message as the reason. Accepted changes update :attr:`ConfigParameters.config` and call
+  ``on_change(config, changed_names)``.
+
+Empty-array defaults cannot be declared by value (rclpy would infer a byte array), and rcl
+reads ``[]`` in a params file as "not set": they are declared by type, and "not set" means
+the field's default. Writable ones are then set to a typed empty array.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from typing import Any, Generic, NoReturn, TypeVar
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ..node_config import ConfigError, ParameterSpec, apply_values, get_value, parameter_specs
+
+C = TypeVar("C")
+
+ROS_TYPES = {
+    "bool": Parameter.Type.BOOL,
+    "int": Parameter.Type.INTEGER,
+    "float": Parameter.Type.DOUBLE,
+    "str": Parameter.Type.STRING,
+    "bool_array": Parameter.Type.BOOL_ARRAY,
+    "int_array": Parameter.Type.INTEGER_ARRAY,
+    "float_array": Parameter.Type.DOUBLE_ARRAY,
+    "str_array": Parameter.Type.STRING_ARRAY,
+}
+_TYPE_WORDS = {
+    Parameter.Type.BOOL: "a boolean (true/false)",
+    Parameter.Type.INTEGER: "an integer",
+    Parameter.Type.DOUBLE: "a double (write 1.0, not 1)",
+    Parameter.Type.STRING: "a string",
+    Parameter.Type.BOOL_ARRAY: "a list of booleans",
+    Parameter.Type.INTEGER_ARRAY: "a list of integers",
+    Parameter.Type.DOUBLE_ARRAY: "a list of doubles (write 1.0, not 1)",
+    Parameter.Type.STRING_ARRAY: "a list of strings",
+}
+
+
+class ParameterStartupError(RuntimeError):
+    """The node cannot start with its parameters (the reason has been logged)."""
+
+
+def descriptor_of(spec: ParameterSpec) -> ParameterDescriptor:
+    """The ROS descriptor of one parameter spec (type, description, range, read-only)."""
+    kind = ROS_TYPES[spec.kind]
+    descriptor = ParameterDescriptor(name=spec.name, type=kind.value,
+                                     description=spec.description, read_only=spec.read_only,
+                                     additional_constraints=spec.constraints)
+    if spec.range is not None and kind == Parameter.Type.DOUBLE:
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.range[0]), to_value=float(spec.range[1]), step=0.0)]
+    elif spec.range is not None and kind == Parameter.Type.INTEGER:
+        descriptor.integer_range = [IntegerRange(
+            from_value=int(spec.range[0]), to_value=int(spec.range[1]), step=1)]
+    return descriptor
+
+
+class ConfigParameters(Generic[C]):
+    """Declares one ROS parameter per config field and keeps the config in sync with them."""
+
+    def __init__(self, node: Node, defaults: C, *,
+                 check: Callable[[C], None] | None = None,
+                 on_change: Callable[[C, frozenset[str]], None] | None = None) -> None:
+        """``check`` validates a run-time candidate beyond the config's own rules (startup
+        checks are the node's own: see :meth:`fail`); ``on_change`` applies an accepted one."""
+        self._node = node
+        self._check = check
+        self._on_change = on_change
+        self.specs: tuple[ParameterSpec, ...] = parameter_specs(defaults)
+        self._by_name = {spec.name: spec for spec in self.specs}
+        values = {}
+        for spec in self.specs:
+            value = self._declare(spec)
+            if value is not None:
+                values[spec.name] = value
+        try:
+            self._config: C = apply_values(defaults, self.specs, values)
+        except ConfigError as exc:
+            self.fail(f"invalid parameter: {exc}")
+        node.add_on_set_parameters_callback(self._validate)
+        node.add_post_set_parameters_callback(self._apply)
+
+    @property
+    def config(self) -> C:
+        """The current, validated configuration."""
+        return self._config
+
+    def fail(self, message: str) -> NoReturn:
+        """Log ``message`` as an error and raise :class:`ParameterStartupError`."""
+        self._node.get_logger().error(message)
+        raise ParameterStartupError(message)
+
+    def _declare(self, spec: ParameterSpec) -> Any:
+        """Declare one parameter; its startup value, or None for "not set" (the default)."""
+        node = self._node
+        kind = ROS_TYPES[spec.kind]
+        typed_empty = isinstance(spec.default, list) and not spec.default
+        try:
+            if typed_empty:
+                declared = node.declare_parameter(spec.name, kind, descriptor_of(spec))
+            else:
+                declared = node.declare_parameter(spec.name, spec.default, descriptor_of(spec))
+        except InvalidParameterTypeException as exc:
+            self.fail(f"parameter {spec.name} must be {_TYPE_WORDS[kind]}: {exc}")
+        except InvalidParameterValueException as exc:
+            self.fail(f"invalid parameter {spec.name}: {exc}")
+        if declared.type_ == Parameter.Type.NOT_SET:
+            if typed_empty and not spec.read_only:
+                node.set_parameters([Parameter(spec.name, kind, [])])
+            return None
+        return declared.value
+
+    def _ours(self, parameters: Iterable[Parameter]) -> dict[str, Any]:
+        out = {}
+        for p in parameters:
+            spec = self._by_name.get(p.name)
+            if spec is not None:
+                out[p.name] = spec.default if p.type_ == Parameter.Type.NOT_SET else p.value
+        return out
+
+    def _candidate(self, values: dict[str, Any]) -> C:
+        return apply_values(self._config, self.specs, values)
+
+    def _validate(self, parameters: list[Parameter]) -> SetParametersResult:
+        values = self._ours(parameters)
+        if not values:
+            return SetParametersResult(successful=True)
+        try:
+            candidate = self._candidate(values)
+            if self._check is not None:
+                self._check(candidate)
+        except (ConfigError, ValueError) as exc:
+            self._node.get_logger().warning(f"refused parameter change "
+                                            f"{', '.join(values)}: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply(self, parameters: list[Parameter]) -> None:
+        values = self._ours(parameters)
+        if not values:
+            return
+        self._config = self._candidate(values)
+        shown = ", ".join(f"{name} = {self._shown(value)}" for name, value in values.items())
+        self._node.get_logger().info(f"parameters set: {shown}")
+        if self._on_change is not None:
+            try:
+                self._on_change(self._config, frozenset(values))
+            except Exception as exc:  # validated already: a bug, but keep the node up
+                self._node.get_logger().error(f"applying {', '.join(values)} failed: {exc!r}")
+
+    @staticmethod
+    def _shown(value: Any) -> str:
+        if isinstance(value, str) and len(value) > 60:
+            return repr(value[:57] + "...")
+        if not isinstance(value, (str, bool, int, float)):
+            return repr(list(value))
+        return repr(value)
+
+    def get(self, name: str) -> Any:
+        """The current config value behind parameter ``name`` (for messages and tests)."""
+        return get_value(self._config, self._by_name[name])
