@@ -61,6 +61,7 @@ def run_condition(config: ExperimentConfig, jobs: int = 1, chunk_size: int | Non
     Repeats are stepped together in batches of ``chunk_size`` (default: an even split over the
     jobs, at most 50); the grouping changes the speed, never the results.
     """
+    shortest_path_for(config)  # an unreachable target is an error now, not after the run
     repeats = config.protocol.repeats
     if chunk_size is None:
         chunk_size = min(50, math.ceil(repeats / max(1, jobs)))

@@ -183,17 +183,22 @@ class ArmKinematics:
     def forward(self, joints: np.ndarray, reference: np.ndarray | None = None) -> ArmState:
         """FK of a 7-joint posture; yaws are unwrapped toward ``reference`` when given."""
         q = self._check_joints(joints)
-        pin.framesForwardKinematics(self.model, self.data, self._model_q(q))
-        oMf = self.data.oMf
-        tcp_pose = oMf[self._tcp]
-        tcp, rotation = tcp_pose.translation.copy(), tcp_pose.rotation.copy()
+        model, data = self.model, self.data
         if self._base_is_world and self._shoulder_known:
-            # The hot path (every learner step): scalar maths on three points, no small arrays.
-            e_list = oMf[self._elbow].translation.tolist()
-            w_list = oMf[self._wrist].translation.tolist()
+            # The hot path: three frames updated, one fresh 4×4 for the TCP (Pinocchio's
+            # translation/rotation are views into its data), scalar maths for the parameters.
+            pin.forwardKinematics(model, data, self._model_q(q))
+            e_list = pin.updateFramePlacement(model, data, self._elbow).translation.tolist()
+            w_list = pin.updateFramePlacement(model, data, self._wrist).translation.tolist()
+            pose = pin.updateFramePlacement(model, data, self._tcp).homogeneous
+            tcp, rotation = pose[:3, 3], pose[:3, :3]
             params = self._parameters_of_points(e_list, w_list)
             s, e, w = self.shoulder.copy(), np.array(e_list), np.array(w_list)
         else:
+            pin.framesForwardKinematics(model, data, self._model_q(q))
+            oMf = data.oMf
+            pose = oMf[self._tcp].homogeneous
+            tcp, rotation = pose[:3, 3], pose[:3, :3]
             s = (self._shoulder_world if self._shoulder_known
                  else oMf[self._shoulder].translation.copy())
             e, w = oMf[self._elbow].translation.copy(), oMf[self._wrist].translation.copy()
@@ -381,7 +386,9 @@ class ArmKinematics:
             relative = _triad(a_goal, b_goal) @ _triad(a0, b0).T
             wanted = (relative @ self._shoulder_zero_rotation).ravel()
             diff = rotations - wanted
-            order = np.argsort(np.einsum("nd,nd->n", diff, diff), kind="stable")[:64]
+            distances = np.einsum("nd,nd->n", diff, diff)
+            near = np.argpartition(distances, 64)[:64]
+            order = near[np.argsort(distances[near], kind="stable")]
             for row in _distinct(shoulder_joints, order, keep=3, apart=0.5):
                 q = self.middle.copy()
                 q[:3] = shoulder_joints[row]

@@ -64,6 +64,9 @@ def test_sweep_grid_and_its_plot(tmp_path: Path) -> None:
     (["--start", "nan,10,10,10"], "paper_arm.start_deg[0]"),
     (["--set", "learning.nope=1"], "learning.nope"),
     (["--goal", "1,2"], "--goal"),
+    (["--env", "armar3", "--goal", "0,nan,1"], "armar3.target"),
+    (["--env", "armar3", "--goal", "3,3,3", *TINY], "within reach"),
+    (["--env", "armar3", "--start", "170,75,90,0"], "armar3.start_deg"),
 ])
 def test_bad_input_is_a_clear_error(argv: list[str], needle: str,
                                     capsys: pytest.CaptureFixture[str]) -> None:

@@ -174,3 +174,27 @@ def test_experiment_config_selects_armar3() -> None:
     assert cfg.armar3.target_radius == 0.1
     with pytest.raises(ConfigError, match="env"):
         ExperimentConfig(env="armar4")
+
+
+def test_rewards_and_border_punishment_on_the_robot(env: Armar3Arm) -> None:
+    """Reward D from the robot's own hand distances, and the per-angle punishment near the box
+    border, on postures chosen by hand."""
+    from reach_rl_ros.rewards import constraint_punishment, step_reward
+
+    reward = RewardConfig(structure="D", slope=0.25, punishment_max=35.0)
+    start = units(env, 15.0, 75.0, 90.0, 0.0)
+    closer = units(env, 30.0, 60.0, 75.0, -5.0)
+    touching = units(env, 45.0, 35.0, 50.0, -15.0)
+    states = np.vstack([start, closer, touching])
+    _, dist, touched = env.measure(states, env.hand(states))
+    assert dist[0] > dist[1] > dist[2] and touched.tolist() == [False, False, True]
+    r = step_reward(dist[[0, 1, 1]], dist[[1, 0, 2]], touched[[1, 0, 2]], dist[[0, 0, 0]],
+                    reward)
+    assert r[0] == pytest.approx(0.25 * max(0.0, 3.0 - dist[1]))  # approached: distance reward
+    assert r[1] == 0.0  # moved away: nothing
+    assert r[2] == 1.0  # touched: the touch reward
+    near_border = units(env, 2.0, 75.0, 90.0, 0.0)  # θ 2° from its lower bound 0°
+    p = constraint_punishment(np.vstack([start, near_border]), env.low, env.high, reward)
+    assert p[0].tolist() == [0.0, 0.0, 0.0, 0.0]
+    expected = 35.0 * (1.0 - CONFIG.to_units(np.array([2.0, 75, 90, 0]))[0] / 500.0)
+    assert p[1, 0] == pytest.approx(expected) and p[1, 1:].tolist() == [0.0, 0.0, 0.0]
