@@ -46,6 +46,7 @@ setup(
             'reach-rl = reach_rl_ros.cli:main',
             'arm_sim = reach_rl_ros.nodes.arm_sim:main',
             'kinematics = reach_rl_ros.nodes.kinematics_node:main',
+            'learner = reach_rl_ros.nodes.learner_node:main',
         ],
     },
 )

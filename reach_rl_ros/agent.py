@@ -267,14 +267,15 @@ class ReachingAgent:
         return self.q.learner_weights(0)
 
     def save(self, path: str | Path) -> None:
-        """Write layout, weights of every target and the trial state to an .npz file.
+        """Write layout, weights of every target and the trial state to an .npz file
+        (the weights as of the last finished trial: a running trial may still be undone).
 
         The file is written beside the destination and renamed, so a crash while saving
         never leaves a half-written weights file in place of a good one.
         """
         memory = dict(self._memory)
-        memory[self.target] = _TargetMemory(self.q.learner_weights(0), self.path_limit,
-                                            self.trial)
+        memory[self.target] = _TargetMemory(self.q.committed_weights(0), self.path_limit,
+                                            self.trial)  # a running trial's changes excluded
         keys = sorted(memory)
         meta = {
             "schema": WEIGHTS_SCHEMA,
@@ -286,9 +287,14 @@ class ReachingAgent:
             "trials": [memory[k].trials for k in keys],
         }
         buffer = io.BytesIO()
-        np.savez_compressed(buffer, meta=np.array(json.dumps(meta)),
-                            centers=self.layout.centers, radii=self.layout.radii,
-                            weights=np.stack([memory[k].weights for k in keys]))
+        try:
+            np.savez_compressed(buffer, meta=np.array(json.dumps(meta)),
+                                centers=self.layout.centers, radii=self.layout.radii,
+                                weights=np.stack([memory[k].weights for k in keys]))
+        except ValueError as exc:  # zipfile masks an interrupt (Ctrl-C) with its own error
+            if isinstance(exc.__context__, KeyboardInterrupt):
+                raise exc.__context__ from None
+            raise
         out = Path(path)
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_name(out.name + ".tmp")

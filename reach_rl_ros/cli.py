@@ -315,6 +315,32 @@ def defaults_yaml() -> str:
                                    default_flow_style=False)
 
 
+def cmd_demo(args: argparse.Namespace) -> int:
+    """The ROS graph (arm_sim, kinematics, learner) in one process on the simulated arm."""
+    from .demo import run_demo
+
+    if args.trials < 1:
+        raise ConfigError(f"--trials must be at least 1, got {args.trials}")
+    target = _floats(args.target, 3, "--target")
+    out = Path(args.out)
+    print(f"reach-rl demo: ARMAR-III right arm over ROS 2, target {target} m, "
+          f"{args.trials} trials, output in {out}/", flush=True)
+    summary = run_demo(out, args.trials, args.seed, target, args.timeout,
+                       max_joint_speed=args.max_joint_speed, quiet=args.quiet)
+    print(f"{summary['trials_done']} trials in {summary['seconds']:.0f} s "
+          f"({summary['arm_commands_per_second']:.0f} arm commands/s); last 10 trials: "
+          f"{100 * summary['reached_last_10']:.0f} % reached, "
+          f"{summary['mean_steps_reached_last_10']:.1f} steps "
+          f"(shortest path {summary['optimal_steps']:.1f})")
+    print(f"wrote {out / 'weights.npz'}, {out / 'trials.json'}, {out / 'learning_curve.png'}, "
+          f"{out / 'params.yaml'}")
+    if not summary["finished"]:
+        print(f"reach-rl demo: only {summary['trials_done']} of {args.trials} trials within "
+              f"--timeout {args.timeout:g} s", file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_defaults(args: argparse.Namespace) -> int:
     sys.stdout.write(defaults_yaml())
     return 0
@@ -359,6 +385,18 @@ def build_parser() -> argparse.ArgumentParser:
     ta = sub.add_parser("table", help="Markdown table of sweep index files")
     ta.add_argument("files", nargs="+")
     ta.set_defaults(func=cmd_table)
+    dm = sub.add_parser("demo", help="the ROS 2 graph learning to reach on the simulated "
+                        "ARMAR-III arm (the main job)")
+    dm.add_argument("--trials", type=int, default=30)
+    dm.add_argument("--seed", type=int, default=0)
+    dm.add_argument("--target", default="0.3,0.62,1.4",
+                    help="target centre x,y,z in base_link (metres)")
+    dm.add_argument("--out", default="results/demo", help="output folder")
+    dm.add_argument("--timeout", type=float, default=900.0, help="seconds before giving up")
+    dm.add_argument("--max-joint-speed", dest="max_joint_speed", type=float, default=0.0,
+                    help="arm_sim's joint speed limit (rad/s; 0: instant)")
+    dm.add_argument("--quiet", action="store_true", help="no line per trial")
+    dm.set_defaults(func=cmd_demo)
     de = sub.add_parser("defaults", help="print the default configuration as YAML")
     de.set_defaults(func=cmd_defaults)
     return parser

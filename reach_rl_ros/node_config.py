@@ -36,10 +36,18 @@ from pathlib import Path
 from typing import Any
 
 from .config import (
+    ActionConfig,
+    Armar3Config,
     ArmKinematicsConfig,
     ConfigError,
+    KernelConfig,
+    LearningConfig,
+    PathLimitConfig,
+    RewardConfig,
+    _choice,
     _finite,
     _in_range,
+    _positive_int,
     _vector,
     armar3_joint_names,
 )
@@ -359,7 +367,100 @@ class KinematicsNodeConfig:
             raise ConfigError(f"kinematics.arm must be an ArmKinematicsConfig, got {self.arm!r}")
 
 
-NODE_CONFIGS: dict[str, type] = {"arm_sim": ArmSimConfig, "kinematics": KinematicsNodeConfig}
+LEARNER_MODES = ("learn", "exploit", "idle")
+"""learn: trials that learn; exploit: trials with the learned policy, no learning (noise
+stays); idle: no trials (a running one is abandoned and undone)."""
+_ARMAR = Armar3Config()
+
+
+def _section(read_only: tuple[str, ...] = ()) -> dict[str, Any]:
+    return {READ_ONLY: read_only}
+
+
+@dataclass(frozen=True)
+class LearnerNodeConfig:
+    """The learner node: the paper's learner on a robot, over topics.
+
+    The learning sections are the experiment's (parameters ``kernels.count``,
+    ``action.step_length``, ``learning.learning_rate``, ``reward.structure``, ...); the kernel
+    layout and the seed are fixed at startup, everything else can change at run time.
+    """
+
+    seed: int = param(0, "Seed of the kernel layout and the random stream", read_only=True,
+                      range=(0, 2**31 - 1))
+    mode: str = param("learn", "learn | exploit | idle", constraints="one of " + ", ".join(
+        LEARNER_MODES))
+    base_frame: str = param("base_link", "Frame target_pose must be given in (hand_pose's)")
+    low_deg: tuple[float, float, float, float] = param(
+        _ARMAR.low_deg, "Lower bounds of the four arm parameters (degrees), mapped onto kernel "
+        "unit 0", read_only=True, constraints="4 values")
+    high_deg: tuple[float, float, float, float] = param(
+        _ARMAR.high_deg, "Upper bounds of the four arm parameters (degrees), mapped onto kernel "
+        "unit 10000", read_only=True, constraints="4 values")
+    start_deg: tuple[float, float, float, float] = param(
+        _ARMAR.start_deg, "Posture every trial starts from (degrees)", constraints="4 values")
+    target_radius: float = param(_ARMAR.target_radius, "Radius of the target sphere (m)",
+                                 range=(1e-4, 10.0))
+    target_resolution: float = param(
+        0.01, "Targets closer than this (m, per axis after rounding) count as the same "
+        "target; another one starts learning with its own weights", range=(1e-6, 10.0))
+    max_trials: int = param(0, "Trials per target, then the learner stops; 0: no limit",
+                            range=(0, 1_000_000))
+    step_timeout_s: float = param(
+        2.0, "Longest wait for the arm after a command (s); then the latest state counts",
+        range=(0.01, 600.0))
+    settle_time_s: float = param(
+        0.05, "A state that has not changed for this long after a command counts as the arm "
+        "having stopped (s)", range=(0.0, 60.0))
+    reach_tolerance_deg: float = param(
+        0.5, "A command counts as reached within this (degrees, every parameter)",
+        range=(1e-6, 90.0))
+    weights_file: str = param("reach_rl_weights.npz",
+                              "Weights file of the save and load services")
+    load_on_start: bool = param(True, "Load weights_file at startup when it exists (resume)")
+    autosave: bool = param(True, "Save weights_file after every trial")
+    vector_field_every: int = param(1, "Publish learner/vector_field every this many trials; "
+                                    "0: never", range=(0, 1_000_000))
+    kernels: KernelConfig = field(
+        default_factory=KernelConfig,
+        metadata=_section(("count", "diameter_min", "diameter_max", "space_size", "cell_size",
+                           "index")))
+    action: ActionConfig = field(default_factory=ActionConfig)
+    learning: LearningConfig = field(default_factory=LearningConfig)
+    reward: RewardConfig = field(default_factory=lambda: RewardConfig(punishment_max=35.0))
+    path_limit: PathLimitConfig = field(default_factory=PathLimitConfig)
+
+    def __post_init__(self) -> None:
+        _positive_int("learner.seed", self.seed, minimum=0)
+        _choice("learner.mode", self.mode, LEARNER_MODES)
+        _text("learner.base_frame", self.base_frame)
+        if not self.base_frame:
+            raise ConfigError("learner.base_frame must not be empty")
+        bounds = Armar3Config(low_deg=self.low_deg, high_deg=self.high_deg,
+                              start_deg=self.start_deg)  # the same rules as the environment's
+        object.__setattr__(self, "low_deg", bounds.low_deg)
+        object.__setattr__(self, "high_deg", bounds.high_deg)
+        object.__setattr__(self, "start_deg", bounds.start_deg)
+        _in_range("learner.target_radius", self.target_radius, 1e-4, 10.0)
+        _in_range("learner.target_resolution", self.target_resolution, 1e-6, 10.0)
+        _positive_int("learner.max_trials", self.max_trials, minimum=0)
+        _in_range("learner.step_timeout_s", self.step_timeout_s, 0.01, 600.0)
+        _in_range("learner.settle_time_s", self.settle_time_s, 0.0, 60.0)
+        _in_range("learner.reach_tolerance_deg", self.reach_tolerance_deg, 1e-6, 90.0)
+        _text("learner.weights_file", self.weights_file)
+        for name in ("load_on_start", "autosave"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"learner.{name} must be true or false")
+        _positive_int("learner.vector_field_every", self.vector_field_every, minimum=0)
+
+    def bounds(self) -> Armar3Config:
+        """The parameter box as the environment config (degrees ↔ kernel units)."""
+        return Armar3Config(low_deg=self.low_deg, high_deg=self.high_deg,
+                            start_deg=self.start_deg)
+
+
+NODE_CONFIGS: dict[str, type] = {"arm_sim": ArmSimConfig, "kinematics": KinematicsNodeConfig,
+                                 "learner": LearnerNodeConfig}
 """Node name → its config class (node name = executable name)."""
 
 

@@ -19,7 +19,7 @@ def _pyplot() -> Any:
     return plt
 
 
-def trial_bars(ax: Any, steps: np.ndarray, reached: np.ndarray, train_trials: int,
+def trial_bars(ax: Any, steps: np.ndarray, reached: np.ndarray, train_trials: int | None,
                title: str) -> None:
     """Fig. 4: steps per trial, black where the goal was reached, grey where the limit ran out."""
     trials = np.arange(1, steps.size + 1)
@@ -27,8 +27,10 @@ def trial_bars(ax: Any, steps: np.ndarray, reached: np.ndarray, train_trials: in
     ax.bar(trials, steps, width=0.85, color=colours)
     ax.set_yscale("log")
     ax.set_ylim(5, max(20.0, float(np.max(steps)) * 1.6))
-    ax.axvline(train_trials + 0.5, color="tab:red", lw=1, ls="--")
-    ax.text(train_trials + 1, ax.get_ylim()[1] * 0.6, "test →", color="tab:red", fontsize=8)
+    if train_trials is not None:
+        ax.axvline(train_trials + 0.5, color="tab:red", lw=1, ls="--")
+        ax.text(train_trials + 1, ax.get_ylim()[1] * 0.6, "test →", color="tab:red",
+                fontsize=8)
     ax.set_xlabel("trial")
     ax.set_ylabel("steps (log)")
     ax.set_title(title, fontsize=10)

@@ -86,6 +86,15 @@ class QField:
         """A copy of one learner's weights as (kernels, dims, 2)."""
         return self.weights[self._range(learner)].reshape(self.n_kernels, self.dims, 2).copy()
 
+    def committed_weights(self, learner: int) -> np.ndarray:
+        """Like :meth:`learner_weights`, without the running trial's uncommitted changes
+        (what a rollback would leave): what is safe to save in the middle of a trial."""
+        span = self._range(learner)
+        weights = self.weights[span].copy()
+        dirty = self._dirty[span]
+        weights[dirty] = self._backup[span][dirty]
+        return weights.reshape(self.n_kernels, self.dims, 2)
+
     def set_learner_weights(self, learner: int, weights: np.ndarray) -> None:
         expected = (self.n_kernels, self.dims, 2)
         weights = np.asarray(weights, dtype=float)

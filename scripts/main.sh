@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The main experiment: reward structure D with punishment 35, 50 repeats on 2 processes, then
-# its figure. Extra arguments go to the experiment command, e.g. `bash scripts/main.sh --seed 7`.
+# The main job: `reach-rl demo`, the ROS 2 graph (arm_sim, kinematics, learner) in one process
+# learning to reach a target with the simulated ARMAR-III arm. Prints one line per trial and
+# writes results/demo/{weights.npz,trials.json,learning_curve.png,params.yaml}. Extra
+# arguments go to the demo, e.g. `bash scripts/main.sh --trials 50 --seed 3`.
 set -euo pipefail
 
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -8,9 +10,7 @@ cd "$REPO"
 
 bash scripts/bootstrap.sh
 
+# Keep ROS 2 discovery on this machine (no multicast onto the network) unless told otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
-mkdir -p results
 
-.venv/bin/python -m reach_rl_ros.cli experiment --reward D --punishment 35 --repeats 50 \
-    --jobs 2 --out results/main.json "$@"
-.venv/bin/python -m reach_rl_ros.cli plot results/main.json --out results/main.png
+.venv/bin/python -m reach_rl_ros.cli demo --out results/demo "$@"

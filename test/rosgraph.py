@@ -45,7 +45,8 @@ CONFIG = ROOT / "config"
 MAX_DOMAIN_ID = 101
 _domains = itertools.count(int(os.environ.get("REACH_RL_ROS_TEST_DOMAIN", "60")))
 NODE_MODULES = {"arm_sim": "reach_rl_ros.nodes.arm_sim",
-                "kinematics": "reach_rl_ros.nodes.kinematics_node"}
+                "kinematics": "reach_rl_ros.nodes.kinematics_node",
+                "learner": "reach_rl_ros.nodes.learner_node"}
 """Executable (= node) name → module, for ``python -m``; others may be given as modules."""
 
 

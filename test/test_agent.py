@@ -204,3 +204,20 @@ def test_proposals_stay_inside_the_box() -> None:
         p = agent.propose()
         assert np.all((p >= 0) & (p <= 10000))
         agent.observe(p, 1.0, False)
+
+
+def test_saving_mid_trial_keeps_only_finished_trials(tmp_path: Path) -> None:
+    cfg = _config("paper-arm", **KEEP)
+    env = make_env(cfg)
+    agent = _agent(cfg)
+    run_trials(agent, env, 2)
+    finished = agent.weights()
+    agent.begin_trial(env.start, float(env.distance(env.start[None])[0]))
+    for _ in range(5):
+        posture = agent.propose()
+        agent.observe(posture, float(env.distance(posture[None])[0]), False)
+    assert not np.array_equal(agent.weights(), finished)
+    agent.save(tmp_path / "mid.npz")
+    other = _agent(cfg)
+    other.load(tmp_path / "mid.npz")
+    np.testing.assert_array_equal(other.weights(), finished)

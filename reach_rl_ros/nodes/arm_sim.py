@@ -16,6 +16,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
+from typing import Any
 
 from rclpy.node import Node
 from rclpy.timer import Timer
@@ -36,8 +37,9 @@ WARN_EVERY_S = 1.0
 class ArmSimNode(Node):
     """Integrates commanded joint positions and broadcasts the joint states."""
 
-    def __init__(self) -> None:
-        super().__init__(NAME)
+    def __init__(self, **node_options: Any) -> None:
+        """``node_options`` go to rclpy's Node (e.g. ``context`` for several graphs)."""
+        super().__init__(NAME, **node_options)
         self.params = ConfigParameters(self, ArmSimConfig(), on_change=self._on_change)
         cfg = self.params.config
         try:

@@ -6,9 +6,9 @@ publishes ``arm_parameter_states`` (sensor_msgs/JointState named after
 ``hand_pose`` (the TCP in ``base_frame``). An ``arm_parameter_command`` is solved by IK
 warm-started from the latest joint state: a reachable one becomes a
 ``forward_position_controller/commands`` message (the 7 ``joints``: solved shoulder and elbow,
-held forearm and wrist); an unreachable one commands nothing, is logged with the reason, and
-the current arm_parameter_states are republished at once so that a waiting learner sees that
-the arm did not move.
+held forearm and wrist); an unreachable one commands nothing, is logged with the reason, is
+echoed on ``arm_parameter_command_refused``, and the current arm_parameter_states are
+republished at once, so that a waiting learner knows at once that the arm will not move.
 
     python -m reach_rl_ros.nodes.kinematics_node --ros-args --params-file config/kinematics.yaml
 """
@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
@@ -34,6 +35,8 @@ from .parameters import ConfigParameters
 
 NAME = "kinematics"
 COMMAND_TOPIC = "forward_position_controller/commands"
+REFUSED_TOPIC = "arm_parameter_command_refused"
+"""Echo of every refused arm_parameter_command, so a learner can retry at once."""
 WARN_EVERY_S = 2.0
 """Throttle of the warnings about dropped messages and unreachable commands."""
 
@@ -65,8 +68,9 @@ def quaternion_of(R: np.ndarray) -> tuple[float, float, float, float]:
 class KinematicsNode(Node):
     """Forward kinematics of every joint state, inverse kinematics of every command."""
 
-    def __init__(self) -> None:
-        super().__init__(NAME)
+    def __init__(self, **node_options: Any) -> None:
+        """``node_options`` go to rclpy's Node (e.g. ``context`` for several graphs)."""
+        super().__init__(NAME, **node_options)
         self._checked: tuple[object, ArmKinematics] | None = None
         self.params = ConfigParameters(self, KinematicsNodeConfig(), check=self._check,
                                        on_change=self._on_change)
@@ -82,6 +86,7 @@ class KinematicsNode(Node):
         self._states_pub = self.create_publisher(JointState, "arm_parameter_states", STATE_QOS)
         self._pose_pub = self.create_publisher(PoseStamped, "hand_pose", STATE_QOS)
         self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STATE_QOS)
+        self._refused_pub = self.create_publisher(Float64MultiArray, REFUSED_TOPIC, STATE_QOS)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS)
         self.create_subscription(Float64MultiArray, "arm_parameter_command", self._on_command,
                                  STATE_QOS)
@@ -150,6 +155,7 @@ class KinematicsNode(Node):
         reason = result.explain() if not result.reachable else "IK left the joint limits"
         log.warning(f"arm_parameter_command {np.degrees(params).round(2).tolist()}° not "
                     f"commanded: {reason}", throttle_duration_sec=WARN_EVERY_S)
+        self._refused_pub.publish(Float64MultiArray(data=params.tolist()))
         if self._states is not None:
             self._states_pub.publish(self._states)
 

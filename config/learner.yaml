@@ -1,0 +1,98 @@
+# learner node parameters at their defaults (reach_rl_ros.node_config.LearnerNodeConfig).
+# Regenerate with
+#   python -m reach_rl_ros.node_config learner > config/learner.yaml
+learner:
+  ros__parameters:
+    # Seed of the kernel layout and the random stream; range [0, 2147483647]; read-only at run time
+    seed: 0
+    # learn | exploit | idle
+    mode: "learn"
+    # Frame target_pose must be given in (hand_pose's)
+    base_frame: "base_link"
+    # Lower bounds of the four arm parameters (degrees), mapped onto kernel unit 0; read-only at run
+    # time
+    low_deg: [0.0, -30.0, 0.0, -120.0]
+    # Upper bounds of the four arm parameters (degrees), mapped onto kernel unit 10000; read-only at
+    # run time
+    high_deg: [120.0, 180.0, 180.0, 180.0]
+    # Posture every trial starts from (degrees)
+    start_deg: [15.0, 75.0, 90.0, 0.0]
+    # Radius of the target sphere (m); range [0.0001, 10.0]
+    target_radius: 0.08
+    # Targets closer than this (m, per axis after rounding) count as the same target; another one
+    # starts learning with its own weights; range [1e-06, 10.0]
+    target_resolution: 0.01
+    # Trials per target, then the learner stops; 0: no limit; range [0, 1000000]
+    max_trials: 0
+    # Longest wait for the arm after a command (s); then the latest state counts; range [0.01,
+    # 600.0]
+    step_timeout_s: 2.0
+    # A state that has not changed for this long after a command counts as the arm having stopped
+    # (s); range [0.0, 60.0]
+    settle_time_s: 0.05
+    # A command counts as reached within this (degrees, every parameter); range [1e-06, 90.0]
+    reach_tolerance_deg: 0.5
+    # Weights file of the save and load services
+    weights_file: "reach_rl_weights.npz"
+    # Load weights_file at startup when it exists (resume)
+    load_on_start: true
+    # Save weights_file after every trial
+    autosave: true
+    # Publish learner/vector_field every this many trials; 0: never; range [0, 1000000]
+    vector_field_every: 1
+    # read-only at run time
+    kernels.count: 10000
+    # read-only at run time
+    kernels.diameter_min: 1382.0
+    # read-only at run time
+    kernels.diameter_max: 3358.0
+    # read-only at run time
+    kernels.space_size: 10000.0
+    # Edge of the grid cells used to find active kernels without testing all of them; read-only at
+    # run time
+    kernels.cell_size: 2000.0
+    # grid: the cell index; brute_force: test every kernel (the reference; same results); read-only
+    # at run time
+    kernels.index: "grid"
+    # Length of the normalised step in kernel units (250 units = 9°)
+    action.step_length: 250.0
+    # c of eq. 4: weight of the current step against the previous one
+    action.smoothing: 0.6
+    action.noise_fraction: 0.07
+    # isotropic: Gaussian vector whose mean norm is noise_fraction of the step; per_component: each
+    # component gets noise_fraction of its own amplitude
+    action.noise_model: "isotropic"
+    # Which step eq. 4 remembers: the executed one (after noise and retry) or the intended one
+    action.smooth_with: "executed"
+    action.max_retries: 1000
+    learning.learning_rate: 0.9
+    learning.discount: 0.0
+    # per_kernel: eq. 5 as printed (each active kernel moves by its own θᵏ); mean: every active
+    # kernel moves by the error of the mean Q(s) (linear-FA gradient)
+    learning.update_rule: "per_kernel"
+    # Whether the touching step still adds γ·Q(s′); off treats the touch as terminal
+    learning.bootstrap_at_touch: false
+    reward.structure: "D"
+    # Distance reward r = slope·max(0, distance_offset − x); Fig. 5's values fix the offset 3
+    reward.slope: 0.25
+    reward.distance_offset: 3.0
+    reward.touch_reward: 1.0
+    # Whether touching pays touch_reward (off: the structure's own reward, Fig. 5 C's first column).
+    # Structure B never pays it
+    reward.touch_bonus: true
+    # The reward of every approaching step in the D_const variant
+    reward.constant_reward: 0.3
+    # D_away punishes a step that increases the distance by more than this
+    reward.away_threshold: 0.0
+    # E: r = clip(gain·(x − x′)/x₀, 0, 1), x₀ the start distance
+    reward.differential_gain: 5.0
+    # Constraint punishment at a border (0 switches it off); the paper uses 1–100
+    reward.punishment_max: 35.0
+    # Fraction of the field width from a border at which the punishment starts (1/20)
+    reward.punishment_zone: 0.05
+    # per_angle: each angle's units get r − p_j for its own border; shared: all get r − max p_j
+    reward.punishment_mode: "per_angle"
+    path_limit.initial: 1000
+    path_limit.success_factor: 2.5
+    path_limit.failure_increment: 20
+    path_limit.undo_failed: true

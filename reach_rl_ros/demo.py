@@ -1,0 +1,156 @@
+"""``reach-rl demo``: the whole ROS graph in one process, learning to reach on the simulated arm.
+
+arm_sim, kinematics and learner run as three nodes of one executor (talking over DDS as they
+would in separate processes), with the packaged defaults written to ``<out>/params.yaml`` and
+passed as a params file. A small demo node publishes the target and prints every trial;
+the learner saves its weights after each trial. At the end ``<out>/trials.json`` holds the
+trial results and ``<out>/learning_curve.png`` the steps per trial beside the shortest path.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .node_config import params_yaml
+
+
+def write_params(out: Path) -> Path:
+    """The three nodes' default params files in one (one top-level key per node)."""
+    path = out / "params.yaml"
+    path.write_text("\n".join(params_yaml(name) for name in ("arm_sim", "kinematics",
+                                                             "learner")))
+    return path
+
+
+def ros_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    return str(value)
+
+
+def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout_s: float,
+             max_joint_speed: float = 0.0, quiet: bool = False,
+             quiet_kinematics: bool = True) -> dict[str, Any]:
+    """Run the graph until ``trials`` trials are done (or ``timeout_s``); returns the summary."""
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from .nodes.arm_sim import ArmSimNode
+    from .nodes.kinematics_node import KinematicsNode
+    from .nodes.learner_node import LearnerNode
+
+    out.mkdir(parents=True, exist_ok=True)
+    weights = out / "weights.npz"
+    overrides = {"seed": seed, "max_trials": trials, "weights_file": str(weights),
+                 "load_on_start": False, "max_joint_speed": float(max_joint_speed)}
+    args = ["--ros-args", "--params-file", str(write_params(out))]
+    if quiet_kinematics:  # its refusals beyond the joint limits are routine while learning
+        args += ["--log-level", "kinematics:=error"]
+    for name, value in overrides.items():
+        args += ["-p", f"{name}:={ros_value(value)}"]
+    context = rclpy.Context()
+    rclpy.init(args=args, context=context)
+    results: list[dict[str, Any]] = []
+    started = time.monotonic()
+    nodes: list[Node] = []
+    executor = SingleThreadedExecutor(context=context)
+    try:
+        nodes = [ArmSimNode(context=context), KinematicsNode(context=context),
+                 LearnerNode(context=context)]
+        probe = Node("reach_rl_demo", context=context)
+        nodes.append(probe)
+        target_pub = probe.create_publisher(PoseStamped, "target_pose", 10)
+        msg = PoseStamped()
+        msg.header.frame_id = "base_link"
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v)
+                                                                         for v in target)
+        msg.pose.orientation.w = 1.0
+
+        def on_result(message: String) -> None:
+            data = json.loads(message.data)
+            results.append(data)
+            if not quiet:
+                print(f"trial {data['trial']:3d}: {data['steps']:4d} steps "
+                      f"{'reached' if data['reached'] else 'limit ran out'}"
+                      f" (path limit {data['path_limit']}, {data['retries']} retries), "
+                      f"{time.monotonic() - started:6.1f} s", flush=True)
+
+        probe.create_subscription(String, "learner/trial_result", on_result, 10)
+        for node in nodes:
+            executor.add_node(node)
+        sent = False
+        while len(results) < trials and time.monotonic() - started < timeout_s:
+            if not sent and target_pub.get_subscription_count() > 0:
+                target_pub.publish(msg)  # once: a new target would restart learning
+                sent = True
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()  # the learner saves its weights here
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+    seconds = time.monotonic() - started
+    summary = summarise_demo(results, trials, seconds, target)
+    (out / "trials.json").write_text(json.dumps({"summary": summary, "trials": results},
+                                                indent=1))
+    plot_learning_curve(results, summary, out / "learning_curve.png")
+    return summary
+
+
+def summarise_demo(results: list[dict[str, Any]], trials: int, seconds: float,
+                   target: Sequence[float]) -> dict[str, Any]:
+    from .config import ExperimentConfig
+    from .experiment import shortest_path_for
+
+    config = ExperimentConfig(env="armar3").with_overrides(
+        {"armar3.target": [float(v) for v in target]})
+    optimal = shortest_path_for(config).steps(config.action.step_length)
+    steps = np.array([r["steps"] for r in results], dtype=float)
+    reached = np.array([r["reached"] for r in results], dtype=bool)
+    last = slice(max(0, len(results) - 10), None)
+    moves = int(sum(r["steps"] + r["retries"] for r in results))
+    return {
+        "trials_done": len(results), "trials_asked": trials,
+        "finished": len(results) >= trials,
+        "seconds": seconds, "arm_commands_per_second": moves / seconds if seconds else 0.0,
+        "optimal_steps": optimal,
+        "reached_last_10": float(reached[last].mean()) if results else float("nan"),
+        "mean_steps_reached_last_10": (float(steps[last][reached[last]].mean())
+                                       if reached[last].any() else float("nan")),
+        "first_reached_trial": (int(np.argmax(reached)) + 1) if reached.any() else None,
+    }
+
+
+def plot_learning_curve(results: list[dict[str, Any]], summary: dict[str, Any],
+                        path: Path) -> None:
+    from .plots import _pyplot, trial_bars
+
+    if not results:
+        return
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    steps = np.array([r["steps"] for r in results])
+    reached = np.array([r["reached"] for r in results])
+    trial_bars(ax, steps, reached, None,
+               f"reach-rl demo: ARMAR-III arm over ROS 2 ({len(results)} trials, "
+               f"{summary['seconds']:.0f} s)")
+    ax.axhline(summary["optimal_steps"], color="tab:blue", ls=":", lw=1.2)
+    ax.text(0.8, summary["optimal_steps"] * 1.08, f"shortest path "
+            f"{summary['optimal_steps']:.1f} steps", color="tab:blue", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

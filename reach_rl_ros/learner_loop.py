@@ -1,0 +1,290 @@
+"""The learner node's logic without ROS: the paper's trials on a robot that answers in its time.
+
+The learner node only translates messages; everything it decides happens here, so it can be
+tested (and benchmarked) without rclpy. :class:`LearnerLoop` receives measurements (the four
+arm parameters in radians with the hand position of the same joint state), target poses, mode
+and parameter changes, and clock ticks; it sends arm-parameter commands and trial results
+through callbacks.
+
+A trial: command the start posture and wait until the arm is there; then, per step, propose a
+posture (:class:`~reach_rl_ros.agent.ReachingAgent`), command it, and wait for a state that
+reflects it — the arm within ``reach_tolerance_deg`` of the command, or stopped for
+``settle_time_s``, or ``step_timeout_s`` passed. An arm that stopped without moving could not
+go there (the kinematics node refuses postures beyond the joint limits), so the agent retries
+in a random direction, as the paper does at its constraints; otherwise the posture reached is
+the executed step the agent learns from.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .agent import ReachingAgent, TrialResult
+from .node_config import LearnerNodeConfig
+
+STILL_RAD = 1e-9
+"""Two states closer than this (radians, every parameter) mean the arm has not moved."""
+
+
+@dataclass
+class _Command:
+    radians: np.ndarray
+    sent_at: float
+    to_start: bool
+
+
+class LearnerLoop:
+    """Trials over measurements and commands; the learner node's whole behaviour."""
+
+    def __init__(self, config: LearnerNodeConfig, send_command: Callable[[np.ndarray], None],
+                 send_trial: Callable[[TrialResult], None],
+                 log: Callable[[str, str], None] | None = None) -> None:
+        self.config = config
+        self._send_command = send_command
+        self._send_trial = send_trial
+        self._log = log or (lambda level, text: None)
+        self.bounds = config.bounds()
+        self.agent = ReachingAgent(config.seed, 4, config.kernels, config.action,
+                                   config.learning, config.reward, config.path_limit)
+        self.target: np.ndarray | None = None
+        self.trials_for_target = 0
+        self._command: _Command | None = None
+        self._latest: tuple[np.ndarray, np.ndarray, float] | None = None
+        self._still_since: float | None = None
+        self._origin: np.ndarray | None = None  # the posture (radians) the step started from
+        self.path: list[np.ndarray] = []
+        """Hand positions of the running trial (for the vector-field markers)."""
+        self.last_path: list[np.ndarray] = []
+
+    # -- inputs ------------------------------------------------------------------------------
+    def set_target(self, position: np.ndarray, now: float) -> None:
+        """A target pose (base frame, metres): a new one starts learning for it."""
+        p = np.asarray(position, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"target position must be 3 finite numbers, got {p}")
+        key = self._target_key(p)
+        agent = self.agent
+        if (self.target is None and agent.target == "default" and agent.trial == 0
+                and agent.targets == ["default"]):
+            agent.target = key  # the first target: nothing learned to keep under "default"
+        if self.target is not None and key == agent.target:
+            self.target = p  # the same target, a little moved: keep going
+            return
+        aborted = self.agent.switch_target(key)
+        if aborted is not None:
+            self._log("info", f"trial {aborted.trial} abandoned for the new target (undone)")
+        self.target = p
+        self.trials_for_target = 0
+        self._log("info", f"target {key}: learning for it "
+                          f"({len(self.agent.targets)} target(s) known)")
+        self._restart(now)
+
+    def set_config(self, config: LearnerNodeConfig, now: float) -> None:
+        """Parameters changed at run time: the learning sections take effect at once."""
+        old = self.config
+        self.config = config
+        agent = self.agent
+        agent.action, agent.learning, agent.reward = config.action, config.learning, config.reward
+        agent.limit_config = config.path_limit
+        if config.start_deg != old.start_deg:
+            self.bounds = config.bounds()
+        if config.mode != old.mode:
+            aborted = agent.abort_trial()
+            if aborted is not None:
+                self._log("info", f"trial {aborted.trial} abandoned: mode is now {config.mode}")
+            self._restart(now)
+        elif config.max_trials != old.max_trials and self._command is None:
+            self._restart(now)
+
+    def reset(self, now: float) -> None:
+        """Forget all learning (every target) and start over."""
+        self.agent.reset()
+        self.trials_for_target = 0
+        self._restart(now)
+
+    def weights_loaded(self, now: float) -> None:
+        """The agent's weights were replaced (load service): restart the trial."""
+        self.trials_for_target = 0
+        self._restart(now)
+
+    def on_measurement(self, radians: np.ndarray, hand: np.ndarray, now: float) -> None:
+        """A state of the arm: its four parameters and the hand of the same joint state."""
+        r = np.asarray(radians, dtype=float)
+        h = np.asarray(hand, dtype=float)
+        if r.shape != (4,) or h.shape != (3,) or not (np.all(np.isfinite(r))
+                                                      and np.all(np.isfinite(h))):
+            raise ValueError("a measurement is 4 finite parameters and a finite 3-D hand")
+        if self._latest is not None and np.max(np.abs(r - self._latest[0])) <= STILL_RAD:
+            if self._still_since is None:
+                self._still_since = now
+        else:
+            self._still_since = now
+        self._latest = (r, h, now)
+        self._decide(now)
+
+    def on_refused(self, radians: np.ndarray, now: float) -> None:
+        """The kinematics refused a command (beyond the joint limits): if it is the one we wait
+        for, retry at once instead of waiting for the arm to settle."""
+        command = self._command
+        if (command is None or command.to_start
+                or not np.array_equal(np.asarray(radians, dtype=float), command.radians)):
+            return
+        self._send(self._to_radians(self.agent.retry()), now, to_start=False)
+
+    def on_tick(self, now: float) -> None:
+        """Clock tick: settling and timeouts are decided here too."""
+        if self._command is None:
+            return
+        if self._command.to_start and now - self._command.sent_at > self.config.step_timeout_s:
+            self._log("warn", "the arm has not reached the start posture: commanding it again")
+            self._command_start(now)
+            return
+        self._decide(now)
+
+    # -- the trial ---------------------------------------------------------------------------
+    @property
+    def active(self) -> bool:
+        """Whether trials run (a target, a mode that moves, trials left)."""
+        cfg = self.config
+        return (self.target is not None and cfg.mode != "idle"
+                and (cfg.max_trials == 0 or self.trials_for_target < cfg.max_trials))
+
+    def _restart(self, now: float) -> None:
+        self._command = None
+        self.path = []
+        if self.active:
+            self._command_start(now)
+
+    def _command_start(self, now: float) -> None:
+        start = np.radians(np.asarray(self.config.start_deg))
+        self._send(start, now, to_start=True)
+
+    def _send(self, radians: np.ndarray, now: float, to_start: bool) -> None:
+        self._command = _Command(radians, now, to_start)
+        self._still_since = None if self._latest is None else now
+        self._send_command(radians.copy())
+
+    def _decide(self, now: float) -> None:
+        command, latest = self._command, self._latest
+        if command is None or latest is None or self.target is None:
+            return
+        radians, hand, _ = latest
+        cfg = self.config
+        tolerance = np.radians(cfg.reach_tolerance_deg)
+        reached = bool(np.max(np.abs(radians - command.radians)) <= tolerance)
+        waited = now - command.sent_at
+        settled = (self._still_since is not None and now - self._still_since >= cfg.settle_time_s
+                   and waited >= cfg.settle_time_s)
+        if not (reached or settled or waited >= cfg.step_timeout_s):
+            return
+        if command.to_start:
+            if not reached:
+                return  # keep waiting (on_tick re-commands after the timeout)
+            self._begin_trial(radians, hand, now)
+            return
+        assert self._origin is not None
+        moved = bool(np.max(np.abs(radians - self._origin)) > tolerance)
+        if reached or moved:
+            self._observe(radians, hand, now)
+        else:  # stopped where it was: the posture could not be reached
+            self._send(self._to_radians(self.agent.retry()), now, to_start=False)
+
+    def _begin_trial(self, radians: np.ndarray, hand: np.ndarray, now: float) -> None:
+        learn = self.config.mode == "learn"
+        self.agent.begin_trial(self._to_units(radians), self._distance(hand), learn=learn,
+                               phase=self.config.mode)
+        self.path = [hand.copy()]
+        self._origin = radians
+        self._send(self._to_radians(self.agent.propose()), now, to_start=False)
+
+    def _observe(self, radians: np.ndarray, hand: np.ndarray, now: float) -> None:
+        assert self.target is not None
+        distance = self._distance(hand)
+        result = self.agent.observe(self._to_units(radians), distance,
+                                    distance <= self.config.target_radius)
+        self.path.append(hand.copy())
+        self._origin = radians
+        if result is None:
+            self._send(self._to_radians(self.agent.propose()), now, to_start=False)
+            return
+        self.trials_for_target += 1
+        self.last_path = self.path
+        self._command = None
+        self._send_trial(result)
+        if not self.active and self.config.max_trials:
+            self._log("info", f"{self.trials_for_target} trials done for this target "
+                              "(max_trials): stopping")
+        self._restart(now)
+
+    # -- helpers -------------------------------------------------------------------------------
+    def _distance(self, hand: np.ndarray) -> float:
+        assert self.target is not None
+        return float(np.linalg.norm(hand - self.target))
+
+    def _to_units(self, radians: np.ndarray) -> np.ndarray:
+        units = self.bounds.to_units(np.degrees(radians))
+        clipped = np.clip(units, 0.0, 10000.0)
+        if not np.array_equal(clipped, units):
+            self._log("warn", f"arm parameters {np.degrees(radians).round(1)}° lie outside the "
+                              "learner's bounds: clipped")
+        return clipped
+
+    def _to_radians(self, units: np.ndarray) -> np.ndarray:
+        return np.radians(self.bounds.to_degrees(units))
+
+    def _target_key(self, position: np.ndarray) -> str:
+        step = self.config.target_resolution
+        cells = np.round(position / step).astype(np.int64)
+        return "target@" + ",".join(f"{c * step:.4g}" for c in cells.tolist())
+
+    def describe(self) -> dict[str, object]:
+        return {"target": self.agent.target, "trials_for_target": self.trials_for_target,
+                "path_limit": self.agent.path_limit, "mode": self.config.mode,
+                "config": dataclasses.asdict(self.config)}
+
+
+def drive_in_process(loop: LearnerLoop, env: object, target: np.ndarray, trials: int,
+                     dt: float = 0.001) -> list[TrialResult]:
+    """Run the loop against an environment with an ideal arm, in-process (no ROS): the
+    reference the DDS loop is benchmarked against, and a test of the loop's logic.
+
+    ``env`` is an :class:`~reach_rl_ros.envs.armar3.Armar3Arm` (or anything with its
+    ``feasible``/``hand`` and a ``config`` with ``to_units``/``to_degrees``): a command the
+    joint limits cannot reach leaves the arm where it is.
+    """
+    results: list[TrialResult] = []
+    commands: list[np.ndarray] = []
+    loop._send_command = commands.append
+    loop._send_trial = results.append
+    to_units = env.config.to_units  # type: ignore[attr-defined]
+    state = np.radians(np.asarray(loop.config.start_deg, dtype=float))
+    now = 0.0
+
+    def measure(radians: np.ndarray) -> None:
+        units = to_units(np.degrees(radians))
+        loop.on_measurement(radians, env.hand(units[None])[0], now)  # type: ignore[attr-defined]
+
+    measure(state)
+    loop.set_target(target, now)
+    while len(results) < trials:
+        if not commands:
+            if not loop.active:
+                break
+            now += loop.config.settle_time_s + dt
+            loop.on_tick(now)
+            continue
+        wanted = commands.pop(0)
+        now += dt
+        units = to_units(np.degrees(wanted))
+        inside = np.all((units >= 0.0) & (units <= 10000.0))
+        if inside and env.feasible(units[None], to_units(np.degrees(state))[None])[0]:  # type: ignore[attr-defined]
+            state = wanted
+        measure(state)
+        if not commands:  # the arm stopped without reaching: let time pass
+            now += loop.config.settle_time_s + dt
+            measure(state)
+    return results

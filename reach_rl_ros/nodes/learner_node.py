@@ -1,0 +1,253 @@
+"""learner: the paper's learner over topics (its logic: :mod:`reach_rl_ros.learner_loop`).
+
+Subscribes ``arm_parameter_states`` (the four parameters, looked up by name) with
+``hand_pose`` (paired by stamp), ``target_pose`` and ``arm_parameter_command_refused`` (the
+kinematics node's echo of a command beyond the joint limits: retry at once); publishes
+``arm_parameter_command``,
+``~/trial_result`` (one JSON object per trial) and ``~/vector_field`` (arrows along the hand's
+steps of the last trial). Services ``~/reset``, ``~/save``, ``~/load`` (std_srvs/Trigger; the
+file is the ``weights_file`` parameter). Every parameter of
+:class:`~reach_rl_ros.node_config.LearnerNodeConfig` is a ROS parameter; learning rate, noise,
+rewards, mode and the rest change at run time, the kernel layout does not.
+
+    python -m reach_rl_ros.nodes.learner_node --ros-args --params-file config/learner.yaml
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import sys
+from collections import OrderedDict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import Point, PoseStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..agent import TrialResult
+from ..joint_motion import positions_by_name
+from ..learner_loop import LearnerLoop
+from ..node_config import LearnerNodeConfig
+from ..sf_params import PARAMETER_NAMES
+from . import STATE_QOS, run
+from .parameters import ConfigParameters
+
+NAME = "learner"
+WARN_EVERY_S = 2.0
+TICK_S = 0.01
+HANDS_KEPT = 64
+"""Hand poses kept to pair with parameter states of the same stamp."""
+
+
+def _stamp(msg_header: object) -> tuple[int, int]:
+    stamp = msg_header.stamp  # type: ignore[attr-defined]
+    return int(stamp.sec), int(stamp.nanosec)
+
+
+class LearnerNode(Node):
+    """Trials, learning and persistence of one learner; translations only."""
+
+    def __init__(self, **node_options: Any) -> None:
+        """``node_options`` go to rclpy's Node (e.g. ``context`` for several graphs)."""
+        super().__init__(NAME, **node_options)
+        self.params = ConfigParameters(self, LearnerNodeConfig(), on_change=self._on_change)
+        cfg = self.params.config
+        self._command_pub = self.create_publisher(Float64MultiArray, "arm_parameter_command",
+                                                  STATE_QOS)
+        self._trial_pub = self.create_publisher(String, "~/trial_result", 10)
+        self._field_pub = self.create_publisher(MarkerArray, "~/vector_field", 1)
+        self.loop = LearnerLoop(cfg, self._publish_command, self._publish_trial, self._log)
+        path = Path(cfg.weights_file).expanduser()
+        if cfg.load_on_start and path.is_file():
+            try:
+                self.loop.agent.load(path)
+            except ValueError as exc:
+                self.params.fail(f"cannot resume from {path}: {exc} (move the file away, or "
+                                 "set load_on_start:=false to start afresh and overwrite it)")
+            self.get_logger().info(f"resumed from {path}: target {self.loop.agent.target}, "
+                                   f"{self.loop.agent.trial} trials")
+        self._hands: OrderedDict[tuple[int, int], np.ndarray] = OrderedDict()
+        self._pending: tuple[tuple[int, int], np.ndarray] | None = None
+        self.create_subscription(JointState, "arm_parameter_states", self._on_states, STATE_QOS)
+        self.create_subscription(PoseStamped, "hand_pose", self._on_hand, STATE_QOS)
+        self.create_subscription(PoseStamped, "target_pose", self._on_target, 10)
+        self.create_subscription(Float64MultiArray, "arm_parameter_command_refused",
+                                 self._on_refused, STATE_QOS)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(Trigger, "~/save", self._on_save)
+        self.create_service(Trigger, "~/load", self._on_load)
+        self.create_timer(TICK_S, self._on_tick)
+        self.get_logger().info(f"mode {cfg.mode}; waiting for target_pose in {cfg.base_frame}")
+
+    # -- helpers -----------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _log(self, level: str, text: str) -> None:
+        logger = self.get_logger()
+        {"info": logger.info, "warn": logger.warning, "error": logger.error}.get(
+            level, logger.info)(text)
+
+    def _publish_command(self, radians: np.ndarray) -> None:
+        self._command_pub.publish(Float64MultiArray(data=[float(v) for v in radians]))
+
+    def _publish_trial(self, result: TrialResult) -> None:
+        data = json.loads(result.to_json())
+        data["target"] = self.loop.agent.target
+        self._trial_pub.publish(String(data=json.dumps(data)))
+        cfg = self.loop.config
+        if cfg.autosave:
+            self._save(quiet=True)
+        if cfg.vector_field_every and self.loop.trials_for_target % cfg.vector_field_every == 0:
+            self._publish_field()
+
+    def _save(self, quiet: bool = False) -> tuple[bool, str]:
+        path = Path(self.loop.config.weights_file).expanduser()
+        try:
+            self.loop.agent.save(path)
+        except OSError as exc:
+            self.get_logger().error(f"could not save the weights to {path}: {exc}",
+                                    throttle_duration_sec=WARN_EVERY_S)
+            return False, f"could not save to {path}: {exc}"
+        if not quiet:
+            self.get_logger().info(f"saved the weights to {path}")
+        return True, f"saved {len(self.loop.agent.targets)} target(s) to {path}"
+
+    def _publish_field(self) -> None:
+        """Arrows along the hand's steps of the last trial: the learned policy in action."""
+        frame = self.loop.config.base_frame
+        markers = MarkerArray()
+        clear = Marker()
+        clear.header.frame_id = frame
+        clear.action = Marker.DELETEALL
+        markers.markers.append(clear)
+        path = self.loop.last_path
+        for i, (a, b) in enumerate(itertools.pairwise(path)):
+            m = Marker()
+            m.header.frame_id = frame
+            m.header.stamp = self.get_clock().now().to_msg()
+            m.ns = "learner_steps"
+            m.id = i
+            m.type = Marker.ARROW
+            m.action = Marker.ADD
+            m.points = [Point(x=float(a[0]), y=float(a[1]), z=float(a[2])),
+                        Point(x=float(b[0]), y=float(b[1]), z=float(b[2]))]
+            m.scale.x, m.scale.y, m.scale.z = 0.004, 0.008, 0.01
+            m.color.r, m.color.g, m.color.b, m.color.a = 0.1, 0.4, 0.9, 0.9
+            m.pose.orientation.w = 1.0
+            markers.markers.append(m)
+        self._field_pub.publish(markers)
+
+    def destroy_node(self) -> None:
+        """Save once more on the way out (autosave), so a stop loses nothing learned."""
+        if self.loop.config.autosave:
+            self._save(quiet=True)
+        super().destroy_node()
+
+    # -- parameters --------------------------------------------------------------------------
+    def _on_change(self, cfg: LearnerNodeConfig, changed: frozenset[str]) -> None:
+        self.loop.set_config(cfg, self._now())
+        self.get_logger().info(f"parameters changed: {', '.join(sorted(changed))}")
+
+    # -- messages ----------------------------------------------------------------------------
+    def _on_states(self, msg: JointState) -> None:
+        try:
+            radians = positions_by_name(msg.name, msg.position, PARAMETER_NAMES)
+        except ValueError as exc:
+            self.get_logger().warning(f"dropped arm_parameter_states: {exc}",
+                                      throttle_duration_sec=WARN_EVERY_S)
+            return
+        stamp = _stamp(msg.header)
+        hand = self._hands.get(stamp)
+        if hand is None:
+            self._pending = (stamp, radians)  # its hand_pose is still on the way
+            return
+        self._measure(radians, hand)
+
+    def _on_hand(self, msg: PoseStamped) -> None:
+        frame = self.loop.config.base_frame
+        p = msg.pose.position
+        hand = np.array([p.x, p.y, p.z], dtype=float)
+        if msg.header.frame_id != frame or not np.all(np.isfinite(hand)):
+            self.get_logger().warning(
+                f"dropped hand_pose in frame {msg.header.frame_id!r} ({hand.tolist()}): expected "
+                f"finite values in {frame!r}", throttle_duration_sec=WARN_EVERY_S)
+            return
+        stamp = _stamp(msg.header)
+        self._hands[stamp] = hand
+        while len(self._hands) > HANDS_KEPT:
+            self._hands.popitem(last=False)
+        if self._pending is not None and self._pending[0] == stamp:
+            radians = self._pending[1]
+            self._pending = None
+            self._measure(radians, hand)
+
+    def _measure(self, radians: np.ndarray, hand: np.ndarray) -> None:
+        self.loop.on_measurement(radians, hand, self._now())
+
+    def _on_target(self, msg: PoseStamped) -> None:
+        frame = self.loop.config.base_frame
+        p = msg.pose.position
+        target = np.array([p.x, p.y, p.z], dtype=float)
+        if msg.header.frame_id != frame:
+            self.get_logger().warning(f"dropped target_pose in frame {msg.header.frame_id!r}: "
+                                      f"targets must be given in {frame!r}",
+                                      throttle_duration_sec=WARN_EVERY_S)
+            return
+        if not all(math.isfinite(v) for v in target.tolist()):
+            self.get_logger().warning(f"dropped target_pose {target.tolist()}: not finite",
+                                      throttle_duration_sec=WARN_EVERY_S)
+            return
+        self.loop.set_target(target, self._now())
+
+    def _on_refused(self, msg: Float64MultiArray) -> None:
+        if len(msg.data) == 4:
+            self.loop.on_refused(np.array(msg.data, dtype=float), self._now())
+
+    def _on_tick(self) -> None:
+        self.loop.on_tick(self._now())
+
+    # -- services ----------------------------------------------------------------------------
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        self.loop.reset(self._now())
+        response.success, response.message = True, "forgot all learning (every target)"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_save(self, request: Trigger.Request, response: Trigger.Response
+                 ) -> Trigger.Response:
+        response.success, response.message = self._save()
+        return response
+
+    def _on_load(self, request: Trigger.Request, response: Trigger.Response
+                 ) -> Trigger.Response:
+        path = Path(self.loop.config.weights_file).expanduser()
+        try:
+            self.loop.agent.load(path)
+        except ValueError as exc:
+            response.success, response.message = False, f"nothing loaded, nothing lost: {exc}"
+            self.get_logger().warning(response.message)
+            return response
+        self.loop.weights_loaded(self._now())
+        response.success = True
+        response.message = (f"loaded {path}: target {self.loop.agent.target}, "
+                            f"{self.loop.agent.trial} trials")
+        self.get_logger().info(response.message)
+        return response
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run(LearnerNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
