@@ -28,8 +28,9 @@ learner:
     # 600.0]
     step_timeout_s: 2.0
     # A state that has not changed for this long after a command counts as the arm having stopped
-    # (s); range [0.0, 60.0]
-    settle_time_s: 0.05
+    # short (s); the kinematics node's refusal echo is faster, this is for arms that stall; range
+    # [0.0, 60.0]
+    settle_time_s: 0.5
     # A command counts as reached within this (degrees, every parameter); range [1e-06, 90.0]
     reach_tolerance_deg: 0.5
     # Weights file of the save and load services

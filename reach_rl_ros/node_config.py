@@ -410,8 +410,9 @@ class LearnerNodeConfig:
         2.0, "Longest wait for the arm after a command (s); then the latest state counts",
         range=(0.01, 600.0))
     settle_time_s: float = param(
-        0.05, "A state that has not changed for this long after a command counts as the arm "
-        "having stopped (s)", range=(0.0, 60.0))
+        0.5, "A state that has not changed for this long after a command counts as the arm "
+        "having stopped short (s); the kinematics node's refusal echo is faster, this is for "
+        "arms that stall", range=(0.0, 60.0))
     reach_tolerance_deg: float = param(
         0.5, "A command counts as reached within this (degrees, every parameter)",
         range=(1e-6, 90.0))

@@ -86,8 +86,16 @@ if not os.path.isfile(os.path.join(share, "package.xml")):
 libexec = os.path.join(prefix, "lib", pkg)
 if not os.path.isdir(libexec):
     errors.append(f"{libexec} (ros2 run's executable folder) is missing")
-elif not os.path.isfile(os.path.join(libexec, "reach-rl")):
-    errors.append(f"{libexec}/reach-rl is missing")
+else:
+    # What `ros2 run reach_rl_ros <name>` looks up: <prefix>/lib/<package>/<name>, executable.
+    for name in ("arm_sim", "kinematics", "learner", "reach-rl"):
+        exe = os.path.join(libexec, name)
+        if not (os.path.isfile(exe) and os.access(exe, os.X_OK)):
+            errors.append(f"{exe} is missing or not executable")
+for data in ("config/arm_sim.yaml", "config/kinematics.yaml", "config/learner.yaml",
+             "config/experiment.yaml", "urdf/armar3.urdf", "launch/reach.launch.py"):
+    if not os.path.isfile(os.path.join(share, data)):
+        errors.append(f"{share}/{data} is missing")
 site = os.path.join(prefix, "lib", f"python{sys.version_info.major}.{sys.version_info.minor}",
                     "site-packages", pkg, "__init__.py")
 if not os.path.isfile(site):
@@ -98,5 +106,26 @@ for e in errors:
     print("colcon_check: FAIL:", e, file=sys.stderr)
 sys.exit(1 if errors else 0)
 PY
+
+echo "colcon_check: start the installed kinematics executable with its installed params file"
+PREFIX="$("$PYTHON" -c 'from ament_index_python.packages import get_package_prefix as p; print(p("reach_rl_ros"))')"
+SHARE="$("$PYTHON" -c 'from ament_index_python.packages import get_package_share_directory as s; print(s("reach_rl_ros"))')"
+NODE_LOG="$WS/kinematics.log"
+ROS_DOMAIN_ID="${COLCON_CHECK_DOMAIN:-97}" ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST \
+    "$PREFIX/lib/$PKG/kinematics" --ros-args --params-file "$SHARE/config/kinematics.yaml" \
+    >"$NODE_LOG" 2>&1 &
+NODE_PID=$!
+for _ in $(seq 1 100); do
+    grep -q "arm right_shoulder_1_joint" "$NODE_LOG" && break
+    kill -0 "$NODE_PID" 2>/dev/null || break
+    sleep 0.2
+done
+grep -q "arm right_shoulder_1_joint" "$NODE_LOG" ||
+    { cat "$NODE_LOG"; kill "$NODE_PID" 2>/dev/null || true; die "installed kinematics did not start"; }
+kill -INT "$NODE_PID"
+NODE_RC=0
+wait "$NODE_PID" || NODE_RC=$?
+[[ "$NODE_RC" == 0 ]] || { cat "$NODE_LOG"; die "installed kinematics exited with $NODE_RC on SIGINT"; }
+echo "colcon_check: installed kinematics started from $PREFIX/lib/$PKG and stopped cleanly"
 
 echo "colcon_check: OK"

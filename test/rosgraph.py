@@ -164,6 +164,7 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._param_clients: dict[str, AsyncParameterClient] = {}
+        self._triggers: dict[str, Any] = {}
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -215,6 +216,18 @@ class Probe:
     def _call(self, future: Any, timeout: float) -> Any:
         assert self.spin_until(future.done, timeout), "parameter service call timed out"
         return future.result()
+
+    def trigger(self, service: str, timeout: float = 10.0) -> tuple[bool, str]:
+        """Call a std_srvs/Trigger service: (success, message)."""
+        from std_srvs.srv import Trigger
+
+        client = self._triggers.get(service)
+        if client is None:
+            client = self.node.create_client(Trigger, service)
+            self._triggers[service] = client
+        assert self.spin_until(client.service_is_ready, timeout), f"{service} did not appear"
+        response = self._call(client.call_async(Trigger.Request()), timeout)
+        return bool(response.success), str(response.message)
 
     def set_parameters(self, node_name: str, values: Mapping[str, Any],
                        timeout: float = 10.0) -> list[SetParametersResult]:

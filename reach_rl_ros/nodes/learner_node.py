@@ -92,9 +92,13 @@ class LearnerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _log(self, level: str, text: str) -> None:
-        logger = self.get_logger()
-        {"info": logger.info, "warn": logger.warning, "error": logger.error}.get(
-            level, logger.info)(text)
+        logger = self.get_logger()  # one call site per severity: rclpy insists on that
+        if level == "error":
+            logger.error(text)
+        elif level == "warn":
+            logger.warning(text, throttle_duration_sec=WARN_EVERY_S)
+        else:
+            logger.info(text)
 
     def _publish_command(self, radians: np.ndarray) -> None:
         self._command_pub.publish(Float64MultiArray(data=[float(v) for v in radians]))

@@ -1,0 +1,179 @@
+"""The learner node in its own process, with arm_sim and kinematics: learning over topics,
+run-time parameters, reset/save/load, resuming after a restart, and bad messages."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped
+from rosgraph import Inbox, Probe, RosGraph
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from reach_rl_ros.config import Armar3Config
+
+pytestmark = pytest.mark.ros
+
+TARGET = Armar3Config().target
+OPTIMAL_STEPS = 12.6  # reach-rl task --env armar3 (docs/RESULTS.md)
+
+
+@pytest.fixture
+def graph(tmp_path: Path) -> Iterator[RosGraph]:
+    with RosGraph(tmp_path) as g:
+        yield g
+
+
+def target_pose(position=TARGET, frame: str = "base_link") -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.frame_id = frame
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in position)
+    msg.pose.orientation.w = 1.0
+    return msg
+
+
+def start_graph(graph: RosGraph, weights: Path, **learner: object) -> Inbox:
+    graph.start("arm_sim")
+    graph.start("kinematics")
+    graph.start("learner", params={"weights_file": str(weights), **learner})
+    return graph.probe.subscribe(String, "learner/trial_result")
+
+
+def publish_target(probe: Probe, msg: PoseStamped | None = None) -> None:
+    pub = probe.publisher(PoseStamped, "target_pose")
+    assert probe.wait_for_subscribers(pub, timeout=20.0), "the learner does not listen"
+    pub.publish(msg or target_pose())
+
+
+def trials(inbox: Inbox) -> list[dict]:
+    return [json.loads(m.data) for m in inbox.messages]
+
+
+def wait_trials(probe: Probe, inbox: Inbox, count: int, timeout: float = 120.0) -> list[dict]:
+    assert probe.spin_until(lambda: len(inbox) >= count, timeout), \
+        f"only {len(inbox)} of {count} trials within {timeout} s"
+    return trials(inbox)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_arm_learns_to_reach_over_topics(graph: RosGraph, tmp_path: Path,
+                                             seed: int) -> None:
+    """Each node in its own process; within 12 trials the learner reaches the target reliably
+    and near the shortest path (a random walk would need hundreds of steps)."""
+    inbox = start_graph(graph, tmp_path / "w.npz", seed=seed, max_trials=12)
+    publish_target(graph.probe)
+    results = wait_trials(graph.probe, inbox, 12)
+    assert [r["trial"] for r in results] == list(range(1, 13))
+    assert {"trial", "phase", "steps", "reached", "path_limit", "return"} <= set(results[0])
+    last = results[-4:]
+    assert sum(r["reached"] for r in last) >= 2, [(r["steps"], r["reached"]) for r in results]
+    assert min(r["steps"] for r in last if r["reached"]) <= 3 * OPTIMAL_STEPS, results
+    assert (tmp_path / "w.npz").is_file()  # autosaved
+
+
+def test_parameters_services_and_restart(graph: RosGraph, tmp_path: Path) -> None:
+    probe = graph.probe
+    weights = tmp_path / "w.npz"
+    inbox = start_graph(graph, weights, seed=2)
+    commands = probe.subscribe(Float64MultiArray, "arm_parameter_command")
+    publish_target(probe)
+    wait_trials(probe, inbox, 4)
+
+    # A parameter set through set_parameters changes behaviour: idle stops the trials ...
+    assert probe.set_parameters("learner", {"mode": "idle"})[0].successful
+    probe.spin_for(0.5)
+    count, sent = len(inbox), len(commands)
+    probe.spin_for(1.5)
+    assert (len(inbox), len(commands)) == (count, sent)
+    # ... and learn starts them again.
+    assert probe.set_parameters("learner", {"mode": "learn"})[0].successful
+    wait_trials(probe, inbox, count + 2)
+
+    # Bad values are refused with a reason; good ones are taken.
+    refused = probe.set_parameters("learner", {"action.step_length": -5.0})[0]
+    assert not refused.successful and "step_length" in refused.reason
+    refused = probe.set_parameters("learner", {"mode": "dance"})[0]
+    assert not refused.successful and "mode" in refused.reason
+    assert not probe.set_parameters("learner", {"kernels.count": 10})[0].successful
+    assert probe.set_parameters("learner", {"learning.learning_rate": 0.8})[0].successful
+    assert probe.get_parameters("learner", ["learning.learning_rate"]) == {
+        "learning.learning_rate": 0.8}
+
+    # save / reset / load round-trip the weights.
+    ok, message = probe.trigger("learner/save")
+    assert ok, message
+    with np.load(weights) as data:
+        learned = data["weights"].copy()
+    assert np.abs(learned).sum() > 0
+    kept = tmp_path / "kept.npz"
+    shutil.copy(weights, kept)
+    assert probe.trigger("learner/reset")[0]
+    assert probe.trigger("learner/save")[0]
+    with np.load(weights) as data:
+        assert not data["weights"].any()
+    assert probe.set_parameters("learner", {"weights_file": str(tmp_path / "junk.npz")}
+                                )[0].successful
+    (tmp_path / "junk.npz").write_bytes(b"junk")
+    ok, message = probe.trigger("learner/load")
+    assert not ok and "nothing lost" in message
+    assert probe.set_parameters("learner", {"weights_file": str(kept)})[0].successful
+    ok, message = probe.trigger("learner/load")
+    assert ok, message
+    assert probe.set_parameters("learner", {"weights_file": str(weights),
+                                            "mode": "idle"})[0].successful
+    assert probe.trigger("learner/save")[0]
+    with np.load(weights) as data:
+        np.testing.assert_array_equal(data["weights"], learned)
+
+    # A learner restarted mid-run resumes from the saved weights.
+    learner = next(node for node in graph.nodes if node.name == "learner")
+    done = trials(inbox)[-1]["trial"]
+    assert learner.stop() == 0
+    graph.nodes.remove(learner)
+    restarted = graph.start("learner", params={"weights_file": str(weights), "seed": 2})
+    assert restarted.wait_for_log("resumed from", timeout=20.0), restarted.log()
+    before = len(inbox)
+    publish_target(probe)
+    wait_trials(probe, inbox, before + 2)
+    after = trials(inbox)[before:]
+    assert after[0]["trial"] > done - 1  # the trial count carried over
+    assert any(r["reached"] and r["steps"] <= 5 * OPTIMAL_STEPS for r in after), after
+
+
+def test_bad_messages_are_dropped_and_the_node_stays_up(graph: RosGraph,
+                                                        tmp_path: Path) -> None:
+    probe = graph.probe
+    learner = graph.start("learner", params={"weights_file": str(tmp_path / "w.npz")})
+    commands = probe.subscribe(Float64MultiArray, "arm_parameter_command")
+    target = probe.publisher(PoseStamped, "target_pose")
+    states = probe.publisher(JointState, "arm_parameter_states")
+    hands = probe.publisher(PoseStamped, "hand_pose")
+    assert probe.wait_for_subscribers(target, timeout=20.0)
+    assert probe.wait_for_subscribers(states) and probe.wait_for_subscribers(hands)
+    target.publish(target_pose(frame="world"))
+    target.publish(target_pose(position=(0.3, math.nan, 1.4)))
+    bad = JointState()
+    bad.name = ["upper_arm_elevation", "upper_arm_yaw"]
+    bad.position = [0.1, 0.2]
+    states.publish(bad)
+    assert learner.wait_for_log("lacks", timeout=10.0), learner.log()
+    probe.spin_for(2.2)  # the warning about dropped states is throttled to one per 2 s
+    nan = JointState()
+    nan.name = ["upper_arm_elevation", "upper_arm_yaw", "forearm_elevation", "forearm_yaw"]
+    nan.position = [0.1, math.nan, 0.2, 0.3]
+    states.publish(nan)
+    hands.publish(target_pose(frame="map"))
+    for text in ("dropped target_pose in frame 'world'", "not finite", "must be finite",
+                 "dropped hand_pose in frame 'map'"):
+        assert learner.wait_for_log(text, timeout=10.0), (text, learner.log())
+    assert not commands.messages  # no target was taken, so nothing was commanded
+    assert learner.running
+    assert probe.trigger("learner/reset")[0]  # still answering
+    target.publish(target_pose())
+    assert probe.spin_until(lambda: commands.messages, timeout=10.0)  # a good one is taken
