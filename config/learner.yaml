@@ -41,32 +41,36 @@ learner:
     autosave: true
     # Publish learner/vector_field every this many trials; 0: never; range [0, 1000000]
     vector_field_every: 1
-    # read-only at run time
+    # range [1, 10000000]; read-only at run time
     kernels.count: 10000
-    # read-only at run time
+    # range [0.0, 1000000000.0]; read-only at run time
     kernels.diameter_min: 1382.0
-    # read-only at run time
+    # range [0.0, 1000000000.0]; read-only at run time
     kernels.diameter_max: 3358.0
-    # read-only at run time
+    # range [0.0, 1000000000.0]; read-only at run time
     kernels.space_size: 10000.0
-    # Edge of the grid cells used to find active kernels without testing all of them; read-only at
-    # run time
+    # Edge of the grid cells used to find active kernels without testing all of them; range [0.0,
+    # 1000000000.0]; read-only at run time
     kernels.cell_size: 2000.0
     # grid: the cell index; brute_force: test every kernel (the reference; same results); read-only
     # at run time
     kernels.index: "grid"
-    # Length of the normalised step in kernel units (250 units = 9°)
+    # Length of the normalised step in kernel units (250 units = 9°); range [0.0, 1000000000.0]
     action.step_length: 250.0
-    # c of eq. 4: weight of the current step against the previous one
+    # c of eq. 4: weight of the current step against the previous one; range [0.0, 1.0]
     action.smoothing: 0.6
+    # range [0.0, 1.0]
     action.noise_fraction: 0.07
     # isotropic: Gaussian vector whose mean norm is noise_fraction of the step; per_component: each
     # component gets noise_fraction of its own amplitude
     action.noise_model: "isotropic"
     # Which step eq. 4 remembers: the executed one (after noise and retry) or the intended one
     action.smooth_with: "executed"
+    # range [1, 1000000]
     action.max_retries: 1000
+    # range [0.0, 1.0]
     learning.learning_rate: 0.9
+    # range [0.0, 1.0]
     learning.discount: 0.0
     # per_kernel: eq. 5 as printed (each active kernel moves by its own θᵏ); mean: every active
     # kernel moves by the error of the mean Q(s) (linear-FA gradient)
@@ -74,26 +78,35 @@ learner:
     # Whether the touching step still adds γ·Q(s′); off treats the touch as terminal
     learning.bootstrap_at_touch: false
     reward.structure: "D"
-    # Distance reward r = slope·max(0, distance_offset − x); Fig. 5's values fix the offset 3
+    # Distance reward r = slope·max(0, distance_offset − x); Fig. 5's values fix the offset 3; range
+    # [0.0, 1000000000.0]
     reward.slope: 0.25
+    # range [0.0, 1000000000.0]
     reward.distance_offset: 3.0
+    # range [0.0, 1000000000.0]
     reward.touch_reward: 1.0
     # Whether touching pays touch_reward (off: the structure's own reward, Fig. 5 C's first column).
     # Structure B never pays it
     reward.touch_bonus: true
-    # The reward of every approaching step in the D_const variant
+    # The reward of every approaching step in the D_const variant; range [0.0, 1000000000.0]
     reward.constant_reward: 0.3
-    # D_away punishes a step that increases the distance by more than this
+    # D_away punishes a step that increases the distance by more than this; range [0.0,
+    # 1000000000.0]
     reward.away_threshold: 0.0
-    # E: r = clip(gain·(x − x′)/x₀, 0, 1), x₀ the start distance
+    # E: r = clip(gain·(x − x′)/x₀, 0, 1), x₀ the start distance; range [0.0, 1000000000.0]
     reward.differential_gain: 5.0
-    # Constraint punishment at a border (0 switches it off); the paper uses 1–100
+    # Constraint punishment at a border (0 switches it off); the paper uses 1–100; range [0.0,
+    # 1000000000.0]
     reward.punishment_max: 35.0
-    # Fraction of the field width from a border at which the punishment starts (1/20)
+    # Fraction of the field width from a border at which the punishment starts (1/20); range [0.0,
+    # 0.5]
     reward.punishment_zone: 0.05
     # per_angle: each angle's units get r − p_j for its own border; shared: all get r − max p_j
     reward.punishment_mode: "per_angle"
+    # range [1, 1000000000]
     path_limit.initial: 1000
+    # range [1.0, 1000000000.0]
     path_limit.success_factor: 2.5
+    # range [0, 1000000000]
     path_limit.failure_increment: 20
     path_limit.undo_failed: true

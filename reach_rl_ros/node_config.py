@@ -373,8 +373,27 @@ stays); idle: no trials (a running one is abandoned and undone)."""
 _ARMAR = Armar3Config()
 
 
-def _section(read_only: tuple[str, ...] = ()) -> dict[str, Any]:
-    return {READ_ONLY: read_only}
+BIG = 1e9
+"""Upper end of descriptor ranges whose config bound is open-ended (ROS ranges are closed)."""
+SECTION_RANGES: dict[str, dict[str, tuple[float, float]]] = {
+    # Never narrower than what the config accepts: the config has the last word, with its own
+    # message (e.g. for open bounds such as a step length of exactly 0).
+    "kernels": {"count": (1, 10_000_000), "diameter_min": (0.0, BIG),
+                "diameter_max": (0.0, BIG), "space_size": (0.0, BIG), "cell_size": (0.0, BIG)},
+    "action": {"step_length": (0.0, BIG), "smoothing": (0.0, 1.0),
+               "noise_fraction": (0.0, 1.0), "max_retries": (1, 1_000_000)},
+    "learning": {"learning_rate": (0.0, 1.0), "discount": (0.0, 1.0)},
+    "reward": {"slope": (0.0, BIG), "distance_offset": (0.0, BIG), "touch_reward": (0.0, BIG),
+               "constant_reward": (0.0, BIG), "away_threshold": (0.0, BIG),
+               "differential_gain": (0.0, BIG), "punishment_max": (0.0, BIG),
+               "punishment_zone": (0.0, 0.5)},
+    "path_limit": {"initial": (1, 1_000_000_000), "success_factor": (1.0, BIG),
+                   "failure_increment": (0, 1_000_000_000)},
+}
+
+
+def _section(name: str, read_only: tuple[str, ...] = ()) -> dict[str, Any]:
+    return {READ_ONLY: read_only, RANGES: SECTION_RANGES[name]}
 
 
 @dataclass(frozen=True)
@@ -424,12 +443,15 @@ class LearnerNodeConfig:
                                     "0: never", range=(0, 1_000_000))
     kernels: KernelConfig = field(
         default_factory=KernelConfig,
-        metadata=_section(("count", "diameter_min", "diameter_max", "space_size", "cell_size",
-                           "index")))
-    action: ActionConfig = field(default_factory=ActionConfig)
-    learning: LearningConfig = field(default_factory=LearningConfig)
-    reward: RewardConfig = field(default_factory=lambda: RewardConfig(punishment_max=35.0))
-    path_limit: PathLimitConfig = field(default_factory=PathLimitConfig)
+        metadata=_section("kernels", ("count", "diameter_min", "diameter_max", "space_size",
+                                      "cell_size", "index")))
+    action: ActionConfig = field(default_factory=ActionConfig, metadata=_section("action"))
+    learning: LearningConfig = field(default_factory=LearningConfig,
+                                     metadata=_section("learning"))
+    reward: RewardConfig = field(default_factory=lambda: RewardConfig(punishment_max=35.0),
+                                 metadata=_section("reward"))
+    path_limit: PathLimitConfig = field(default_factory=PathLimitConfig,
+                                        metadata=_section("path_limit"))
 
     def __post_init__(self) -> None:
         _positive_int("learner.seed", self.seed, minimum=0)

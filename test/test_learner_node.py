@@ -15,6 +15,7 @@ from geometry_msgs.msg import PoseStamped
 from rosgraph import Inbox, Probe, RosGraph
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
+from visualization_msgs.msg import Marker, MarkerArray
 
 from reach_rl_ros.config import Armar3Config
 
@@ -67,8 +68,14 @@ def test_the_arm_learns_to_reach_over_topics(graph: RosGraph, tmp_path: Path,
     """Each node in its own process; within 12 trials the learner reaches the target reliably
     and near the shortest path (a random walk would need hundreds of steps)."""
     inbox = start_graph(graph, tmp_path / "w.npz", seed=seed, max_trials=12)
+    fields = graph.probe.subscribe(MarkerArray, "learner/vector_field")
     publish_target(graph.probe)
     results = wait_trials(graph.probe, inbox, 12)
+    assert graph.probe.spin_until(lambda: len(fields) >= 12, timeout=10.0)
+    arrows = [m for m in fields.last.markers
+              if m.type == Marker.ARROW and m.action == Marker.ADD]
+    assert len(arrows) == results[-1]["steps"]  # one per step of the last trial
+    assert all(m.header.frame_id == "base_link" and len(m.points) == 2 for m in arrows)
     assert [r["trial"] for r in results] == list(range(1, 13))
     assert {"trial", "phase", "steps", "reached", "path_limit", "return"} <= set(results[0])
     last = results[-4:]

@@ -1,0 +1,175 @@
+"""Benchmark of the ROS learning loop: arm commands per second through DDS against in-process.
+
+The same learner (seed, config, target, trials) three ways, in one run:
+
+* **in-process**: :class:`~reach_rl_ros.learner_loop.LearnerLoop` driven directly against
+  the ARMAR-III environment (IK and FK in the loop, no messages) — the baseline;
+* **DDS, separate processes**: arm_sim, kinematics and learner each in its own process, as in
+  the integration tests; the clock runs from publishing the target to the last trial result;
+* **DDS, one process**: the ``reach-rl demo`` graph (all nodes on one executor thread).
+
+A learning step is one arm command (a proposed posture or a random retry), so the rate is
+(steps + retries) / seconds. The trajectories through DDS can differ from in-process (the
+kinematics node warm-starts its IK from the arm's current joints), so rates, not totals, are
+compared.
+
+    python bench/bench_ros_loop.py                 # 12 trials, prints a table, writes JSON
+    python bench/bench_ros_loop.py --trials 3      # quick
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reach_rl_ros.config import Armar3Config
+from reach_rl_ros.envs import Armar3Arm
+from reach_rl_ros.learner_loop import LearnerLoop, drive_in_process
+from reach_rl_ros.node_config import LearnerNodeConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+GOAL = 200.0
+"""Steps per second through DDS asked for by the product side."""
+MODULES = {"arm_sim": "reach_rl_ros.nodes.arm_sim",
+           "kinematics": "reach_rl_ros.nodes.kinematics_node",
+           "learner": "reach_rl_ros.nodes.learner_node"}
+
+
+def in_process(trials: int, seed: int) -> dict[str, Any]:
+    config = LearnerNodeConfig(seed=seed, max_trials=trials)
+    loop = LearnerLoop(config, lambda c: None, lambda r: None)
+    env = Armar3Arm(Armar3Config())
+    started = time.perf_counter()
+    results = drive_in_process(loop, env, np.array(Armar3Config().target), trials)
+    return _rates(results_dicts([dataclasses.asdict(r) for r in results]),
+                  time.perf_counter() - started)
+
+
+def results_dicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [{"steps": int(r["steps"]), "retries": int(r["retries"]),
+             "reached": bool(r["reached"])} for r in rows]
+
+
+def _rates(rows: list[dict[str, Any]], seconds: float) -> dict[str, Any]:
+    commands = sum(r["steps"] + r["retries"] for r in rows)
+    return {"trials": len(rows), "steps": sum(r["steps"] for r in rows),
+            "commands": commands, "seconds": seconds,
+            "commands_per_second": commands / seconds if seconds > 0 else float("nan"),
+            "steps_per_trial": [r["steps"] for r in rows]}
+
+
+def separate_processes(trials: int, seed: int, domain: int) -> dict[str, Any]:
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import String
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    work = Path(tempfile.mkdtemp(prefix="bench_ros_loop_"))
+    procs = []
+    for name, module in MODULES.items():
+        args = [sys.executable, "-m", module, "--ros-args", "--params-file",
+                str(ROOT / "config" / f"{name}.yaml"), "--log-level", "error"]
+        if name == "learner":
+            args += ["-p", f"seed:={seed}", "-p", f"max_trials:={trials}", "-p",
+                     f"weights_file:={work / 'w.npz'}", "-p", "load_on_start:=false"]
+        log = (work / f"{name}.log").open("w")
+        procs.append(subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT))
+    context = Context()
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    rclpy.init(context=context, domain_id=domain)
+    node = rclpy.create_node("bench_probe", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    rows: list[dict[str, Any]] = []
+    node.create_subscription(String, "learner/trial_result",
+                             lambda m: rows.append(json.loads(m.data)), 10)
+    pub = node.create_publisher(PoseStamped, "target_pose", 10)
+    msg = PoseStamped()
+    msg.header.frame_id = "base_link"
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = Armar3Config().target
+    try:
+        deadline = time.monotonic() + 60.0
+        while (pub.get_subscription_count() == 0 or node.count_publishers(
+                "arm_parameter_states") == 0) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        time.sleep(1.0)  # let the arm's first states reach the learner
+        started = time.perf_counter()
+        pub.publish(msg)
+        deadline = time.monotonic() + 60.0 * trials
+        while len(rows) < trials and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        seconds = time.perf_counter() - started
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        for p in procs:
+            p.send_signal(signal.SIGINT)
+        for p in procs:
+            p.wait(timeout=20)
+    if len(rows) < trials:
+        raise RuntimeError(f"only {len(rows)} of {trials} trials through DDS (logs in {work})")
+    return _rates(results_dicts(rows), seconds)
+
+
+def one_process(trials: int, seed: int) -> dict[str, Any]:
+    from reach_rl_ros.demo import run_demo
+
+    out = Path(tempfile.mkdtemp(prefix="bench_demo_"))
+    summary = run_demo(out, trials, seed, Armar3Config().target, timeout_s=60.0 * trials,
+                       quiet=True)
+    rows = json.loads((out / "trials.json").read_text())["trials"]
+    return _rates(results_dicts(rows), summary["seconds"])
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--trials", type=int, default=12)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--domain", type=int, default=91, help="ROS_DOMAIN_ID for the run")
+    parser.add_argument("--out", default=str(ROOT / "bench" / "ros_loop.json"))
+    args = parser.parse_args(argv)
+    if args.trials < 1:
+        parser.error("--trials must be at least 1")
+    os.environ["ROS_DOMAIN_ID"] = str(args.domain)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rows = {"in_process": in_process(args.trials, args.seed),
+            "dds_separate_processes": separate_processes(args.trials, args.seed, args.domain),
+            "dds_one_process": one_process(args.trials, args.seed)}
+    base = rows["in_process"]["commands_per_second"]
+    print(f"learner loop, ARMAR-III arm, seed {args.seed}, {args.trials} trials "
+          "(commands = steps + retries)")
+    print(f"{'way':28s} {'commands':>9s} {'seconds':>8s} {'commands/s':>11s} "
+          f"{'in-process / this':>18s}")
+    for name, row in rows.items():
+        ratio = base / row["commands_per_second"]
+        row["overhead_vs_in_process"] = ratio
+        print(f"{name:28s} {row['commands']:9d} {row['seconds']:8.1f} "
+              f"{row['commands_per_second']:11.0f} {ratio:17.2f}×")
+    dds = rows["dds_separate_processes"]["commands_per_second"]
+    print(f"goal: >= {GOAL:.0f} steps/s through DDS (separate processes): "
+          f"{'met' if dds >= GOAL else 'NOT met'} ({dds:.0f})")
+    data = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
+            "trials": args.trials, "seed": args.seed, "goal_steps_per_second": GOAL,
+            "results": rows}
+    Path(args.out).write_text(json.dumps(data, indent=1))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
