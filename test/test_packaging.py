@@ -88,3 +88,17 @@ def test_colcon_build_and_ament_index():
     assert result.returncode == 0, output
     assert "(ros.ament_python)" in output
     assert "colcon_check: OK" in output
+
+
+def test_launch_file_compiles_and_names_the_installed_nodes():
+    """The launch file cannot run here (no launch/launch_ros on PyPI); check what can be."""
+    import py_compile
+
+    launch = REPO / "launch" / "reach.launch.py"
+    py_compile.compile(str(launch), doraise=True)
+    text = launch.read_text()
+    setup = (REPO / "setup.py").read_text()
+    for node in ("arm_sim", "kinematics", "learner"):
+        assert f"executable='{node}'" in text
+        assert f"'{node} = reach_rl_ros.nodes." in setup
+        assert f"'{node}.yaml'" in text and (REPO / "config" / f"{node}.yaml").is_file()
