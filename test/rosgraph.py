@@ -68,8 +68,18 @@ def ros_value(value: Any) -> str:
     return repr(value)
 
 
+def installed_executable(name: str) -> Path:
+    """The node's console script installed beside this Python (``pip install -e .`` puts it in
+    .venv/bin; a colcon install in lib/reach_rl_ros): what ``ros2 run`` would start."""
+    exe = Path(sys.executable).parent / name
+    assert exe.is_file() and os.access(exe, os.X_OK), (
+        f"{exe} is not installed: run scripts/bootstrap.sh (it installs the package)")
+    return exe
+
+
 class NodeProcess:
-    """One node run as ``python -m <module> --ros-args ...`` with its log in a file."""
+    """One node run by its installed executable (or ``python -m <module>`` when a module is
+    given) with ``--ros-args ...``, its log in a file."""
 
     def __init__(self, name: str, domain_id: int, log_dir: Path, *,
                  params_file: Path | None = None, params: Mapping[str, Any] | None = None,
@@ -77,7 +87,10 @@ class NodeProcess:
         self.name = name
         self.module = module or NODE_MODULES[name]
         self.log_path = log_dir / f"{name}.log"
-        args = [sys.executable, "-m", self.module, "--ros-args"]
+        if module is None:
+            args = [str(installed_executable(name)), "--ros-args"]
+        else:
+            args = [sys.executable, "-m", module, "--ros-args"]
         if params_file is not None:
             args += ["--params-file", str(params_file)]
         for key, value in (params or {}).items():
