@@ -9,6 +9,9 @@ kernels:
   space_size: 10000.0
   cell_size: 2000.0
   index: grid
+  activation: binary
+  sigma: 283.0
+  amplitude: 2.5
 action:
   step_length: 250.0
   smoothing: 0.6
@@ -38,6 +41,7 @@ path_limit:
   success_factor: 2.5
   failure_increment: 20
   undo_failed: true
+  fixed: false
 paper_arm:
   segment_lengths:
   - 1.0
@@ -83,6 +87,15 @@ armar3:
   touch_detection: endpoint
   limit_punishment_max: 0.0
   limit_zone: 0.05
+arena:
+  start:
+  - 1000.0
+  - 5000.0
+  goal_centre:
+  - 7500.0
+  - 7500.0
+  goal_side: 1000.0
+  units_per_length: 2500.0
 protocol:
   train_trials: 20
   test_trials: 100

@@ -55,6 +55,14 @@ learner:
     # grid: the cell index; brute_force: test every kernel (the reference; same results); read-only
     # at run time
     kernels.index: "grid"
+    # binary: a kernel fires inside its sphere (the paper); gaussian: it fires at random with
+    # probability min(1, A·exp(−δ²/2σ²)) of the distance δ to its centre (the report); read-only at
+    # run time
+    kernels.activation: "binary"
+    # σ of the gaussian activation (kernel units); range [0.0, 1000000000.0]; read-only at run time
+    kernels.sigma: 283.0
+    # A of the gaussian activation; range [0.0, 1000000000.0]; read-only at run time
+    kernels.amplitude: 2.5
     # Length of the normalised step in kernel units (250 units = 9°); range [0.0, 1000000000.0]
     action.step_length: 250.0
     # c of eq. 4: weight of the current step against the previous one; range [0.0, 1.0]
@@ -110,3 +118,5 @@ learner:
     # range [0, 1000000000]
     path_limit.failure_increment: 20
     path_limit.undo_failed: true
+    # Keep the limit at ``initial`` (the coaching report's 300-step trials) instead of eq. 7
+    path_limit.fixed: false

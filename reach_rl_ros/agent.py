@@ -90,9 +90,9 @@ class ReachingAgent:
         self.low = np.zeros(dims) if low is None else np.asarray(low, dtype=float)
         self.high = (np.full(dims, kernels.space_size) if high is None
                      else np.asarray(high, dtype=float))
-        layout_seq, step_seq = np.random.SeedSequence(seed).spawn(2)
+        layout_seq, step_seq, fire_seq = np.random.SeedSequence(seed).spawn(3)
         self.layout = KernelLayout.sample(kernels, dims, np.random.default_rng(layout_seq))
-        self.index = make_index([self.layout], kernels)
+        self.index = make_index([self.layout], kernels, [np.random.default_rng(fire_seq)])
         self.q = QField(1, kernels.count, dims)
         self.streams = NormalStreams([np.random.default_rng(step_seq)], dims)
         self._columns = 2 * np.arange(dims)
@@ -145,6 +145,13 @@ class ReachingAgent:
                 break
         self._pending = s.copy() if proposal is None else proposal
         return self._pending[0].copy()
+
+    def intended_step(self) -> np.ndarray:
+        """Δ_final of the last proposal (1, dims): the smoothed step before noise and retry
+        (what a coach's movement signal is compared with)."""
+        if self._pending is None:
+            raise RuntimeError("intended_step() needs a proposal: call propose() first")
+        return self._intended.copy()
 
     def retry(self) -> np.ndarray:
         """The arm could not reach the proposal: a random step from the same posture instead

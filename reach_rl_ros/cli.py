@@ -341,6 +341,57 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_coach_experiment(args: argparse.Namespace) -> int:
+    """The report's protocol: teacher, coaching variants, coach-free phase, over repeats."""
+    import dataclasses
+
+    from .coaching import VARIANTS, CoachingConfig, arena_defaults, run_coach_experiment
+
+    config = arena_defaults() if args.env == "arena2d" else ExperimentConfig(env=args.env)
+    coaching = CoachingConfig()
+    overrides: dict[str, Any] = {}
+    for item in args.set or []:
+        if "=" not in item:
+            raise ConfigError(f"--set takes key=value, got {item!r}")
+        key, value = (part.strip() for part in item.split("=", 1))
+        if key.startswith("coaching."):
+            name = key.removeprefix("coaching.")
+            if name not in {f.name for f in dataclasses.fields(CoachingConfig)}:
+                raise ConfigError(f"unknown setting {key!r}")
+            coaching = dataclasses.replace(coaching, **{name: parse_value(value)})
+        else:
+            overrides[key] = parse_value(value)
+    for name in ("repeats", "seed"):
+        if getattr(args, name) is not None:
+            overrides[f"protocol.{name}"] = getattr(args, name)
+    config = config.with_overrides(overrides)
+    variants = tuple(args.variant) if args.variant else (*VARIANTS, "none")
+    bar = _progress(config.protocol.repeats, "repeats", args.quiet)
+    result = run_coach_experiment(config, coaching, variants, jobs=args.jobs,
+                                  progress=bar.update if bar else None)
+    if bar:
+        bar.close()
+    summary = result["summary"]
+    teacher = summary["teacher"]
+    print(f"{args.env}, {config.protocol.repeats} repeats; teacher (last 10 of "
+          f"{coaching.teacher_trials} trials): {100 * teacher['success_last_10']:.0f} % reached, "
+          f"{teacher['steps_last_10_mean']:.1f} steps; shortest path "
+          f"{summary['optimal_steps']:.1f} steps")
+    for v in variants:
+        s = summary[v]
+        print(f"{v:14s} convergence trial median {s['convergence_trial_median']:.0f} "
+              f"(IQR {s['convergence_trial_quartiles'][0]:.0f}–"
+              f"{s['convergence_trial_quartiles'][1]:.0f}), within 2: "
+              f"{100 * s['converged_within_2']:.0f} %, success after release "
+              f"{100 * s['success_rate_after_release']:.1f} %, steps "
+              f"{_cell(s['steps_after_release_mean'], '.1f')} ± "
+              f"{_cell(s['steps_after_release_sd'], '.1f')}")
+    if args.out:
+        write_json(args.out, result)
+        print(f"wrote {args.out}")
+    return 0
+
+
 def cmd_defaults(args: argparse.Namespace) -> int:
     sys.stdout.write(defaults_yaml())
     return 0
@@ -385,6 +436,21 @@ def build_parser() -> argparse.ArgumentParser:
     ta = sub.add_parser("table", help="Markdown table of sweep index files")
     ta.add_argument("files", nargs="+")
     ta.set_defaults(func=cmd_table)
+    ce = sub.add_parser("coach-experiment", help="the coaching report's protocol, with "
+                        "statistics over repeats")
+    ce.add_argument("--variant", action="append",
+                    choices=["euclidean", "directional", "no_recurrence", "none"],
+                    help="repeatable; default: all three and none (no coaching)")
+    ce.add_argument("--env", choices=list(ENVIRONMENTS), default="arena2d")
+    ce.add_argument("--repeats", type=int, default=None)
+    ce.add_argument("--seed", type=int, default=None)
+    ce.add_argument("--jobs", type=int, default=default_jobs())
+    ce.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="any config field, or coaching.<field> (e.g. coaching.punish_units="
+                         "teacher)")
+    ce.add_argument("--out", help="write the JSON result here")
+    ce.add_argument("--quiet", action="store_true", help="no progress bar")
+    ce.set_defaults(func=cmd_coach_experiment)
     dm = sub.add_parser("demo", help="the ROS 2 graph learning to reach on the simulated "
                         "ARMAR-III arm (the main job)")
     dm.add_argument("--trials", type=int, default=30)

@@ -75,10 +75,20 @@ class KernelConfig:
     """Edge of the grid cells used to find active kernels without testing all of them."""
     index: str = "grid"
     """grid: the cell index; brute_force: test every kernel (the reference; same results)."""
+    activation: str = "binary"
+    """binary: a kernel fires inside its sphere (the paper); gaussian: it fires at random with
+    probability min(1, A·exp(−δ²/2σ²)) of the distance δ to its centre (the report)."""
+    sigma: float = 283.0
+    """σ of the gaussian activation (kernel units)."""
+    amplitude: float = 2.5
+    """A of the gaussian activation."""
 
     def __post_init__(self) -> None:
         _positive_int("kernels.count", self.count)
         _choice("kernels.index", self.index, ("grid", "brute_force"))
+        _choice("kernels.activation", self.activation, ("binary", "gaussian"))
+        _in_range("kernels.sigma", self.sigma, 0.0, math.inf, low_open=True)
+        _in_range("kernels.amplitude", self.amplitude, 0.0, math.inf, low_open=True)
         _in_range("kernels.space_size", self.space_size, 0.0, math.inf, low_open=True)
         _in_range("kernels.diameter_min", self.diameter_min, 0.0, math.inf, low_open=True)
         _in_range("kernels.diameter_max", self.diameter_max, self.diameter_min, math.inf)
@@ -182,6 +192,8 @@ class PathLimitConfig:
     success_factor: float = 2.5
     failure_increment: int = 20
     undo_failed: bool = True
+    fixed: bool = False
+    """Keep the limit at ``initial`` (the coaching report's 300-step trials) instead of eq. 7."""
 
     def __post_init__(self) -> None:
         _positive_int("path_limit.initial", self.initial)
@@ -189,6 +201,8 @@ class PathLimitConfig:
         _positive_int("path_limit.failure_increment", self.failure_increment, minimum=0)
         if not isinstance(self.undo_failed, bool):
             raise ConfigError("path_limit.undo_failed must be true or false")
+        if not isinstance(self.fixed, bool):
+            raise ConfigError("path_limit.fixed must be true or false")
 
 
 def _deg_to_units(values: tuple[float, ...]) -> tuple[float, ...]:
@@ -239,7 +253,7 @@ def _name_list(name: str, value: Any, length: int) -> tuple[str, ...]:
 
 
 ARMAR3_SIDES = ("right", "left")
-ENVIRONMENTS = ("paper-arm", "armar3")
+ENVIRONMENTS = ("paper-arm", "armar3", "arena2d")
 
 
 def armar3_joint_names(side: str) -> tuple[str, ...]:
@@ -384,6 +398,29 @@ class Armar3Config:
 
 
 @dataclass(frozen=True)
+class ArenaConfig:
+    """The coaching report's 2-D navigation arena: 10000 × 10000 units, a square goal."""
+
+    start: tuple[float, float] = (1000.0, 5000.0)
+    goal_centre: tuple[float, float] = (7500.0, 7500.0)
+    goal_side: float = 1000.0
+    units_per_length: float = 2500.0
+    """Distances for the rewards are in arena units / this (10000 units = 4.0, the paper's
+    reaching-space size, so reward D's offset of 3 fits as there)."""
+
+    def __post_init__(self) -> None:
+        start = _vector("arena.start", self.start, 2)
+        goal = _vector("arena.goal_centre", self.goal_centre, 2)
+        for name, point in (("start", start), ("goal_centre", goal)):
+            for i, v in enumerate(point):
+                _in_range(f"arena.{name}[{i}]", v, 0.0, UNITS_PER_TURN)
+        object.__setattr__(self, "start", start)
+        object.__setattr__(self, "goal_centre", goal)
+        _in_range("arena.goal_side", self.goal_side, 0.0, UNITS_PER_TURN, low_open=True)
+        _in_range("arena.units_per_length", self.units_per_length, 0.0, math.inf, low_open=True)
+
+
+@dataclass(frozen=True)
 class ProtocolConfig:
     """The paper's protocol: training trials, then test trials, N repeats."""
 
@@ -417,6 +454,7 @@ class ExperimentConfig:
     path_limit: PathLimitConfig = field(default_factory=PathLimitConfig)
     paper_arm: PaperArmConfig = field(default_factory=PaperArmConfig)
     armar3: Armar3Config = field(default_factory=Armar3Config)
+    arena: ArenaConfig = field(default_factory=ArenaConfig)
     protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
 
     def __post_init__(self) -> None:

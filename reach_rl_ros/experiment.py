@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .config import UNITS_PER_TURN, ExperimentConfig
-from .envs import Armar3Arm, PaperArm
+from .envs import Arena2D, Armar3Arm, PaperArm
 from .envs.base import Environment
 from .session import LearnerBatch, TrialRecords
 
@@ -30,6 +30,8 @@ def make_env(config: ExperimentConfig) -> Environment:
         return PaperArm(config.paper_arm)
     if config.env == "armar3":
         return Armar3Arm(config.armar3)
+    if config.env == "arena2d":
+        return Arena2D(config.arena)
     raise ValueError(f"unknown environment {config.env!r}")
 
 
@@ -147,10 +149,17 @@ def shortest_path_for(config: ExperimentConfig) -> Any:
     """The nearest touching posture of the condition's task (cached per task)."""
     from .optimal import nearest_touching_posture, nearest_touching_posture_joints
 
-    key = repr((config.env, config.armar3 if config.env == "armar3" else config.paper_arm))
+    task = {"armar3": config.armar3, "arena2d": config.arena}.get(config.env, config.paper_arm)
+    key = repr((config.env, task))
     if key not in _SHORTEST_CACHE:
         env = make_env(config)
-        if config.env == "armar3":
+        if config.env == "arena2d":
+            from .optimal import ShortestPath
+
+            assert isinstance(env, Arena2D)  # the goal is a square: its nearest point
+            _SHORTEST_CACHE[key] = ShortestPath(posture=env.nearest_goal_point(),
+                                                distance=env.shortest_distance())
+        elif config.env == "armar3":
             _SHORTEST_CACHE[key] = nearest_touching_posture_joints(env)
         else:
             _SHORTEST_CACHE[key] = nearest_touching_posture(env, env.target, env.radius)

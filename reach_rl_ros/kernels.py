@@ -228,8 +228,52 @@ class BruteForceIndex:
         return np.sort(found.ids - learner * self.count)
 
 
-def make_index(layouts: list[KernelLayout], config: KernelConfig) -> GridIndex | BruteForceIndex:
-    """The active-set lookup the config asks for."""
+class GaussianIndex:
+    """Probabilistic kernels (the report's eq. 1): kernel k fires with probability
+    p_k = min(1, A·exp(−δ_k²/2σ²)), drawn afresh on every call from the learner's own stream.
+
+    Every kernel is tested (the report's arena has 500); draws are one uniform number per
+    kernel per call, so a learner's activations depend only on its own seed.
+    """
+
+    def __init__(self, layouts: list[KernelLayout], config: KernelConfig,
+                 rngs: list[np.random.Generator]) -> None:
+        if len(rngs) != len(layouts):
+            raise ValueError("GaussianIndex needs one random stream per layout")
+        self.dims = layouts[0].dims
+        self.count = layouts[0].count
+        self.n_learners = len(layouts)
+        self._centers_t = np.stack([lay.centers.T for lay in layouts])  # (B, dims, K)
+        self._rngs = rngs
+        self._inv_two_sigma2 = 1.0 / (2.0 * config.sigma**2)
+        self._amplitude = config.amplitude
+
+    def probabilities(self, learners: np.ndarray, states: np.ndarray) -> np.ndarray:
+        """Firing probabilities (n, K) of every kernel at one state per learner."""
+        d2 = squared_distances(self._centers_t[learners], states)
+        return np.minimum(1.0, self._amplitude * np.exp(-d2 * self._inv_two_sigma2))
+
+    def active(self, learners: np.ndarray, states: np.ndarray) -> ActiveSet:
+        p = self.probabilities(learners, states)
+        draws = np.stack([self._rngs[b].random(self.count) for b in learners.tolist()])
+        rows, kernels = np.nonzero(draws < p)
+        ids = learners[rows] * self.count + kernels
+        return ActiveSet(rows=rows, ids=ids, counts=np.bincount(rows, minlength=len(learners)))
+
+    def active_ids(self, learner: int, state: np.ndarray) -> np.ndarray:
+        found = self.active(np.array([learner]), np.asarray(state, dtype=float)[None, :])
+        return np.sort(found.ids - learner * self.count)
+
+
+def make_index(layouts: list[KernelLayout], config: KernelConfig,
+               rngs: list[np.random.Generator] | None = None
+               ) -> GridIndex | BruteForceIndex | GaussianIndex:
+    """The active-set lookup the config asks for (``rngs``: one stream per layout, used by
+    the gaussian activation only)."""
+    if config.activation == "gaussian":
+        if rngs is None:
+            raise ValueError("gaussian kernels need a random stream per learner")
+        return GaussianIndex(layouts, config, rngs)
     if config.index == "brute_force":
         return BruteForceIndex(layouts, config)
     return GridIndex(layouts, config)

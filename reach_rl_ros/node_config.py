@@ -379,7 +379,8 @@ SECTION_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     # Never narrower than what the config accepts: the config has the last word, with its own
     # message (e.g. for open bounds such as a step length of exactly 0).
     "kernels": {"count": (1, 10_000_000), "diameter_min": (0.0, BIG),
-                "diameter_max": (0.0, BIG), "space_size": (0.0, BIG), "cell_size": (0.0, BIG)},
+                "diameter_max": (0.0, BIG), "space_size": (0.0, BIG), "cell_size": (0.0, BIG),
+                "sigma": (0.0, BIG), "amplitude": (0.0, BIG)},
     "action": {"step_length": (0.0, BIG), "smoothing": (0.0, 1.0),
                "noise_fraction": (0.0, 1.0), "max_retries": (1, 1_000_000)},
     "learning": {"learning_rate": (0.0, 1.0), "discount": (0.0, 1.0)},
@@ -444,7 +445,8 @@ class LearnerNodeConfig:
     kernels: KernelConfig = field(
         default_factory=KernelConfig,
         metadata=_section("kernels", ("count", "diameter_min", "diameter_max", "space_size",
-                                      "cell_size", "index")))
+                                      "cell_size", "index", "activation", "sigma",
+                                      "amplitude")))
     action: ActionConfig = field(default_factory=ActionConfig, metadata=_section("action"))
     learning: LearningConfig = field(default_factory=LearningConfig,
                                      metadata=_section("learning"))

@@ -33,7 +33,9 @@ from .rewards import constraint_punishment, step_reward, unit_rewards
 
 
 def next_path_limit(limit: int, reached: bool, steps: int, config: PathLimitConfig) -> int:
-    """Eq. 7: l(n+1) = 2.5·k(n) after a success, l(n) + 20 after a failure."""
+    """Eq. 7: l(n+1) = 2.5·k(n) after a success, l(n) + 20 after a failure (or a fixed one)."""
+    if config.fixed:
+        return config.initial
     if reached:
         return max(1, int(np.ceil(config.success_factor * steps)))
     return limit + config.failure_increment
@@ -68,13 +70,15 @@ class LearnerBatch:
         self.limit_config = path_limit
         self.n = len(seeds)
         self.dims = env.dims
-        layout_rngs, step_rngs = [], []
+        layout_rngs, step_rngs, fire_rngs = [], [], []
         for seed in seeds:
-            layout_seq, step_seq = np.random.SeedSequence(seed).spawn(2)
+            # spawn(3)'s first two children equal spawn(2)'s: binary runs are unchanged.
+            layout_seq, step_seq, fire_seq = np.random.SeedSequence(seed).spawn(3)
             layout_rngs.append(np.random.default_rng(layout_seq))
             step_rngs.append(np.random.default_rng(step_seq))
+            fire_rngs.append(np.random.default_rng(fire_seq))
         self.layouts = [KernelLayout.sample(kernels, self.dims, rng) for rng in layout_rngs]
-        self.index = make_index(self.layouts, kernels)
+        self.index = make_index(self.layouts, kernels, fire_rngs)
         self.q = QField(self.n, kernels.count, self.dims)
         self.streams = NormalStreams(step_rngs, self.dims)
         self._dim_columns = 2 * np.arange(self.dims)

@@ -289,3 +289,59 @@ def test_reach_covers_a_radius_that_is_a_multiple_of_the_cell():
     state = np.array([5000.0, np.nextafter(1500.0, 0.0)])
     assert brute_force_active(layout, state)[0, 0]
     assert list(GridIndex([layout], config).active_ids(0, state)) == [0]
+
+
+# ------------------------------------------------------------------ gaussian (the report)
+
+
+def _gaussian(count: int = 500, seed: int = 0) -> tuple:
+    from reach_rl_ros.kernels import GaussianIndex
+
+    config = KernelConfig(count=count, activation="gaussian", sigma=283.0, amplitude=2.5)
+    layout = KernelLayout.sample(config, 2, np.random.default_rng(seed))
+    return GaussianIndex([layout], config, [np.random.default_rng(seed + 1)]), layout
+
+
+def test_gaussian_probability_is_the_formula_capped_at_one() -> None:
+    index, layout = _gaussian()
+    state = np.array([[5000.0, 5000.0]])
+    p = index.probabilities(np.array([0]), state)[0]
+    d2 = np.sum((layout.centers - state) ** 2, axis=1)
+    np.testing.assert_allclose(p, np.minimum(1.0, 2.5 * np.exp(-d2 / (2 * 283.0**2))))
+    assert p.max() <= 1.0
+
+
+def test_gaussian_firing_rates_match_the_probabilities() -> None:
+    index, layout = _gaussian()
+    state = np.array([[4000.0, 6000.0]])
+    learners = np.array([0])
+    p = index.probabilities(learners, state)[0]
+    draws = 4000
+    counts = np.zeros(layout.count)
+    for _ in range(draws):
+        counts[index.active(learners, state).ids] += 1
+    rates = counts / draws
+    likely = p > 0.05
+    assert likely.sum() >= 2
+    # Binomial standard error: 5 sigma bands, and nothing fires that cannot.
+    np.testing.assert_allclose(rates[likely], p[likely],
+                               atol=float(5 * np.sqrt(0.25 / draws)))
+    assert counts[p == 0.0].sum() == 0
+
+
+def test_gaussian_coverage_is_about_four_and_a_half() -> None:
+    """The report: "a coverage of about 4.5 kernels overlapping" (SEED_NOTES: ≈ 4.6)."""
+    index, _ = _gaussian()
+    rng = np.random.default_rng(3)
+    states = rng.uniform(1000, 9000, size=(400, 2))  # away from the borders
+    expected = index.probabilities(np.zeros(400, dtype=int), states).sum(axis=1)
+    assert 4.0 < expected.mean() < 5.2
+
+
+def test_gaussian_draws_are_seeded_per_learner() -> None:
+    a, _ = _gaussian(seed=4)
+    b, _ = _gaussian(seed=4)
+    state = np.array([[5000.0, 5000.0]])
+    for _ in range(20):
+        np.testing.assert_array_equal(a.active(np.array([0]), state).ids,
+                                      b.active(np.array([0]), state).ids)

@@ -1,0 +1,257 @@
+"""Coaching (the report): a frozen teacher leads the arm; the learner learns from the
+difference between its own "virtual" step and the teacher's (efferent copy).
+
+One repeat of the report's protocol:
+
+1. the **teacher** — an agent trained by the ordinary learning on the same task — is frozen;
+2. **coaching phase** (``coached_trials``): every step is the teacher's (its policy, smoothing,
+   noise, retry); the learner forms its virtual step the same way from its own Q values
+   (smoothed with its own previous virtual step, no noise: it is not executed) and is
+   punished by the difference of the two final steps (in step lengths):
+   ``euclidean`` eq. 8 with p = ‖Δᵗ − Δˡ‖, ``directional`` eq. 8 with p_j = |Δᵗ_j − Δˡ_j| per
+   direction, ``no_recurrence`` eq. 9 (target −p, no γ·Q(s′)); the units along the learner's
+   virtual directions learn (``punish_units``); no goal reward;
+3. at the **release**, negative weights are turned positive by swapping each kernel's
+   increase/decrease weights and changing their sign (which leaves Δ, and so the policy, as it
+   was: SEED_NOTES point 8);
+4. **coach-free phase** (``free_trials``) with the ordinary rule.
+
+``none`` skips 2 and 3: the same learner (same seed) learns alone, the baseline.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .actions import action_deltas, normalised_steps, smooth
+from .agent import LEARNER, ReachingAgent, TrialResult, run_trials
+from .config import ConfigError, ExperimentConfig, _choice, _in_range, _positive_int
+from .envs.base import Environment
+
+VARIANTS = ("euclidean", "directional", "no_recurrence")
+"""The report's three coaching rules; ``none`` is the baseline without a coach."""
+RUN_OF = 3
+"""Convergence: the first coach-free trial that starts a run of this many successes."""
+
+
+@dataclass(frozen=True)
+class CoachingConfig:
+    teacher_trials: int = 40
+    """Ordinary learning trials that make the teacher (then frozen)."""
+    coached_trials: int = 20
+    free_trials: int = 20
+    coached_discount: float = 0.5
+    """γ of eq. 8 (the recurrence) while coached; the coach-free phase uses learning.discount."""
+    no_recurrence_p: str = "euclidean"
+    """Which punishment eq. 9 uses: euclidean or directional (the report does not say)."""
+    punish_units: str = "virtual"
+    """virtual: the units along the learner's own virtual step learn; teacher: those along the
+    teacher's step."""
+    flip_at_release: bool = True
+
+    def __post_init__(self) -> None:
+        _positive_int("coaching.teacher_trials", self.teacher_trials)
+        _positive_int("coaching.coached_trials", self.coached_trials, minimum=0)
+        _positive_int("coaching.free_trials", self.free_trials)
+        _in_range("coaching.coached_discount", self.coached_discount, 0.0, 1.0,
+                  high_open=True)
+        _choice("coaching.no_recurrence_p", self.no_recurrence_p, ("euclidean", "directional"))
+        _choice("coaching.punish_units", self.punish_units, ("virtual", "teacher"))
+        if not isinstance(self.flip_at_release, bool):
+            raise ConfigError("coaching.flip_at_release must be true or false")
+
+
+def arena_defaults() -> ExperimentConfig:
+    """The report's arena setup: 500 gaussian kernels (σ 283, A 2.5), step 400, c = 0.9,
+    7 % noise, trials of at most 300 steps; reward D + constraint punishment 35 for the
+    ordinary learning (the report does not say which reward the teacher learned with)."""
+    return ExperimentConfig(env="arena2d").with_overrides({
+        "kernels.count": 500, "kernels.activation": "gaussian", "kernels.sigma": 283.0,
+        "kernels.amplitude": 2.5, "action.step_length": 400.0, "action.smoothing": 0.9,
+        "path_limit.initial": 300, "path_limit.fixed": True})
+
+
+def _agent(config: ExperimentConfig, env: Environment, seed: Any) -> ReachingAgent:
+    return ReachingAgent(seed, env.dims, config.kernels, config.action, config.learning,
+                         config.reward, config.path_limit, env.low, env.high)
+
+
+def flip_negative(weights: np.ndarray) -> np.ndarray:
+    """Per kernel and direction with a negative weight: (θ_i, θ_d) → (−θ_d, −θ_i)."""
+    w = np.array(weights, dtype=float, copy=True)
+    negative = (w < 0).any(axis=-1)
+    increase, decrease = w[..., 0].copy(), w[..., 1].copy()
+    w[..., 0] = np.where(negative, -decrease, increase)
+    w[..., 1] = np.where(negative, -increase, decrease)
+    return w
+
+
+def punishment(teacher_step: np.ndarray, virtual_step: np.ndarray, kind: str,
+               step_length: float) -> np.ndarray:
+    """p per direction (dims,), in step lengths: the norm of the difference for all
+    directions (euclidean) or each direction's own absolute difference (directional)."""
+    diff = (np.asarray(teacher_step) - np.asarray(virtual_step)) / step_length
+    if kind == "euclidean":
+        return np.full(diff.shape[-1], float(np.linalg.norm(diff)))
+    return np.abs(diff)
+
+
+def coached_trial(teacher: ReachingAgent, learner: ReachingAgent, env: Environment,
+                  variant: str, coaching: CoachingConfig) -> TrialResult:
+    """One trial led by the teacher; the learner learns from its virtual steps (eqs. 8, 9)."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown coaching variant {variant!r}; known: {', '.join(VARIANTS)}")
+    feasible = getattr(env, "feasible", None)
+    start = np.asarray(env.start, dtype=float)[None]
+    hand, distance, _ = env.measure(start, env.hand(start))
+    teacher.begin_trial(start[0], float(distance[0]), learn=False, phase="coached")
+    state = start
+    act = learner.action
+    dims = learner.dims
+    columns_base = 2 * np.arange(dims)
+    previous_virtual = np.zeros((1, dims))
+    active = learner.index.active(LEARNER, state)
+    kind = {"euclidean": "euclidean", "directional": "directional",
+            "no_recurrence": coaching.no_recurrence_p}[variant]
+    while True:
+        proposal = teacher.propose()[None]
+        while feasible is not None and not feasible(proposal, state)[0]:
+            proposal = teacher.retry()[None]
+        teacher_step = teacher.intended_step()
+        q = learner.q.q_values(active)
+        current, _ = normalised_steps(action_deltas(q), act.step_length,
+                                      learner.streams.draw(LEARNER), active.counts)
+        virtual = smooth(current, previous_virtual, act.smoothing)
+        p = punishment(teacher_step[0], virtual[0], kind, act.step_length)[None]
+        driving = virtual if coaching.punish_units == "virtual" else teacher_step
+        columns = columns_base + (driving < 0)
+        new_hand, new_distance, touched = env.measure(proposal, hand)
+        new_active = learner.index.active(LEARNER, proposal)
+        targets = -p
+        if variant != "no_recurrence" and coaching.coached_discount > 0.0:
+            q_next = np.take_along_axis(learner.q.q_values(new_active).reshape(1, -1),
+                                        columns, axis=1)
+            targets = targets + coaching.coached_discount * q_next
+        learner.q.update(active, columns, targets, learner.learning.learning_rate)
+        previous_virtual = virtual
+        active = new_active
+        result = teacher.observe(proposal[0], float(new_distance[0]), bool(touched[0]))
+        hand, state = new_hand, proposal
+        if result is not None:
+            learner.q.commit(0)  # coached learning is never undone
+            return result
+
+
+def run_repeat(config: ExperimentConfig, coaching: CoachingConfig, repeat: int,
+               variants: tuple[str, ...]) -> dict[str, Any]:
+    """One repeat: train the teacher, then each variant with a fresh learner of the same seed.
+
+    The teacher and every variant's learner get their own seeds derived from
+    ``(protocol.seed, repeat)``, so variants of a repeat are paired (same teacher, same learner
+    layout and stream).
+    """
+    from .experiment import make_env
+
+    env = make_env(config)
+    base = (config.protocol.seed, repeat)
+    teacher = _agent(config, env, (*base, 1))
+    teacher_results = run_trials(teacher, env, coaching.teacher_trials)
+    out: dict[str, Any] = {"repeat": repeat, "teacher": [_row(r) for r in teacher_results],
+                           "variants": {}}
+    for variant in variants:
+        learner = _agent(config, env, (*base, 2))
+        coached = []
+        if variant != "none":
+            for _ in range(coaching.coached_trials):
+                coached.append(coached_trial(teacher, learner, env, variant, coaching))
+            if coaching.flip_at_release:
+                learner.q.set_learner_weights(0, flip_negative(learner.weights()))
+        free = run_trials(learner, env, coaching.free_trials)
+        out["variants"][variant] = {"coached": [_row(r) for r in coached],
+                                    "free": [_row(r) for r in free]}
+    return out
+
+
+def _row(result: TrialResult) -> dict[str, Any]:
+    return {"steps": result.steps, "reached": result.reached}
+
+
+def convergence_trial(reached: list[bool], run: int = RUN_OF) -> int:
+    """The first trial (1-based) that starts ``run`` successes in a row; len + 1 if none."""
+    for i in range(len(reached) - run + 1):
+        if all(reached[i:i + run]):
+            return i + 1
+    return len(reached) + 1
+
+
+def summarise_coaching(repeats: list[dict[str, Any]], variants: tuple[str, ...],
+                       optimal_steps: float) -> dict[str, Any]:
+    summary: dict[str, Any] = {}
+    for variant in variants:
+        free = [r["variants"][variant]["free"] for r in repeats]
+        reached = np.array([[t["reached"] for t in f] for f in free], dtype=bool)
+        steps = np.array([[t["steps"] for t in f] for f in free], dtype=float)
+        conv = np.array([convergence_trial(list(row)) for row in reached], dtype=float)
+        ok = steps[reached]
+        summary[variant] = {
+            "repeats": len(free),
+            "convergence_trial_median": float(np.median(conv)),
+            "convergence_trial_mean": float(conv.mean()),
+            "convergence_trial_quartiles": [float(np.percentile(conv, 25)),
+                                            float(np.percentile(conv, 75))],
+            "never_converged": int(np.sum(conv > reached.shape[1])),
+            "converged_within_2": float(np.mean(conv <= 2)),
+            "success_rate_after_release": float(reached.mean()),
+            "first_release_trial_success": float(reached[:, 0].mean()),
+            "steps_after_release_mean": float(ok.mean()) if ok.size else float("nan"),
+            "steps_after_release_sd": float(ok.std()) if ok.size else float("nan"),
+            "steps_over_optimal": (float(ok.mean()) / optimal_steps if ok.size
+                                   else float("nan")),
+            "median_steps_per_trial": [float(np.median(col)) for col in steps.T],
+            "success_per_trial": [float(col.mean()) for col in reached.T],
+        }
+    teacher = np.array([[t["reached"] for t in r["teacher"][-10:]] for r in repeats])
+    teacher_steps = np.array([[t["steps"] for t in r["teacher"][-10:]] for r in repeats],
+                             dtype=float)
+    summary["teacher"] = {"success_last_10": float(teacher.mean()),
+                          "steps_last_10_mean": float(teacher_steps[teacher].mean())
+                          if teacher.any() else float("nan")}
+    summary["optimal_steps"] = optimal_steps
+    return summary
+
+
+def run_coach_experiment(config: ExperimentConfig, coaching: CoachingConfig,
+                         variants: tuple[str, ...], jobs: int = 1,
+                         progress: Any = None) -> dict[str, Any]:
+    """Every repeat of the coaching protocol on ``jobs`` processes, with the summary."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from .experiment import shortest_path_for
+
+    for v in variants:
+        if v not in (*VARIANTS, "none"):
+            raise ConfigError(f"unknown variant {v!r}; known: {', '.join((*VARIANTS, 'none'))}")
+    optimal = shortest_path_for(config).steps(config.action.step_length)
+    repeats = config.protocol.repeats
+    if jobs <= 1:
+        rows = []
+        for i in range(repeats):
+            rows.append(run_repeat(config, coaching, i, variants))
+            if progress:
+                progress(1)
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = [pool.submit(run_repeat, config, coaching, i, variants)
+                       for i in range(repeats)]
+            rows = []
+            for fut in futures:
+                rows.append(fut.result())
+                if progress:
+                    progress(1)
+    return {"schema": "reach_rl_ros.coach_experiment/1", "config": config.to_dict(),
+            "coaching": dataclasses.asdict(coaching), "variants": list(variants),
+            "runs": rows, "summary": summarise_coaching(rows, variants, optimal)}

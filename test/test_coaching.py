@@ -1,0 +1,133 @@
+"""reach_rl_ros.coaching: the coaching equations on hand-computed cases, the sign flip, the
+protocol's bookkeeping and its determinism."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from reach_rl_ros.agent import ReachingAgent
+from reach_rl_ros.coaching import (
+    CoachingConfig,
+    arena_defaults,
+    coached_trial,
+    convergence_trial,
+    flip_negative,
+    punishment,
+    run_repeat,
+    summarise_coaching,
+)
+from reach_rl_ros.config import ConfigError
+from reach_rl_ros.envs import Arena2D
+
+STEP = 400.0
+
+
+def test_euclidean_punishment_is_the_norm_of_the_difference_for_every_direction() -> None:
+    p = punishment(np.array([400.0, 0.0]), np.array([0.0, 300.0]), "euclidean", STEP)
+    np.testing.assert_allclose(p, [1.25, 1.25])  # ‖(400, −300)‖ / 400 = 500 / 400
+
+
+def test_directional_punishment_is_each_directions_own_difference() -> None:
+    p = punishment(np.array([400.0, 0.0]), np.array([0.0, 300.0]), "directional", STEP)
+    np.testing.assert_allclose(p, [1.0, 0.75])
+    assert punishment(np.ones(2), np.ones(2), "directional", STEP).tolist() == [0.0, 0.0]
+
+
+def test_sign_flip_swaps_and_negates_and_keeps_the_policy() -> None:
+    w = np.array([[[-0.2, -0.5], [0.3, 0.1]], [[-0.4, 0.0], [0.0, 0.0]]])
+    flipped = flip_negative(w)
+    np.testing.assert_allclose(flipped[0, 0], [0.5, 0.2])  # (θi, θd) → (−θd, −θi)
+    np.testing.assert_allclose(flipped[0, 1], [0.3, 0.1])  # nothing negative: unchanged
+    np.testing.assert_allclose(flipped[1, 0], [0.0, 0.4])
+    assert (flipped >= 0).all()
+    np.testing.assert_allclose(flipped[..., 0] - flipped[..., 1], w[..., 0] - w[..., 1])
+
+
+@pytest.fixture
+def arena() -> tuple:
+    cfg = arena_defaults().with_overrides({"kernels.count": 200})
+    env = Arena2D(cfg.arena)
+
+    def agent(seed: int) -> ReachingAgent:
+        return ReachingAgent(seed, 2, cfg.kernels, cfg.action, cfg.learning, cfg.reward,
+                             cfg.path_limit, env.low, env.high)
+    return cfg, env, agent
+
+
+def _one_coached_step(agent_factory, env, variant: str, coaching: CoachingConfig):
+    """A teacher whose weights point to +x, a blank learner: one coached step by hand."""
+    teacher, learner = agent_factory(1), agent_factory(2)
+    w = np.zeros((teacher.kernels.count, 2, 2))
+    w[:, 0, 0] = 1.0  # increase x everywhere
+    teacher.q.set_learner_weights(0, w)
+    teacher.limit_config = dataclasses.replace(teacher.limit_config, initial=1, fixed=True)
+    teacher.path_limit = 1  # the trial ends after one step
+    coached_trial(teacher, learner, env, variant, coaching)
+    return learner
+
+
+def test_eq9_moves_the_virtual_units_toward_minus_p(arena) -> None:
+    cfg, env, agent = arena
+    learner = _one_coached_step(agent, env, "no_recurrence", CoachingConfig())
+    w = learner.weights()
+    touched = np.abs(w).sum(axis=(1, 2)) > 0
+    assert touched.any()
+    mu = cfg.learning.learning_rate
+    # Each active kernel's two learning units (one per direction) moved from 0 to μ·(−p): the
+    # same −p for both with the euclidean p, and nothing else changed.
+    learned = w[touched]
+    nonzero = learned[learned != 0]
+    assert nonzero.size == 2 * touched.sum()
+    assert np.all(nonzero < 0) and np.allclose(nonzero, nonzero[0])
+    assert -nonzero[0] / mu <= 2.0 + 1e-9  # p ≤ 2 step lengths (two unit vectors apart)
+
+
+def test_directional_and_euclidean_differ_and_recurrence_adds_gamma_q(arena) -> None:
+    _, env, agent = arena
+    euclid = _one_coached_step(agent, env, "euclidean",
+                               CoachingConfig(coached_discount=0.0)).weights()
+    no_rec = _one_coached_step(agent, env, "no_recurrence", CoachingConfig()).weights()
+    np.testing.assert_array_equal(euclid, no_rec)  # γ = 0: eq. 8 is eq. 9
+    directional = _one_coached_step(agent, env, "directional", CoachingConfig()).weights()
+    assert not np.array_equal(directional, no_rec)
+
+
+def test_teacher_units_option_punishes_along_the_teachers_step(arena) -> None:
+    _, env, agent = arena
+    learner = _one_coached_step(agent, env, "no_recurrence",
+                                CoachingConfig(punish_units="teacher"))
+    w = learner.weights()
+    assert (w[:, 0, 0] < 0).any()  # the teacher increased x: that unit was punished
+    assert not (w[:, 0, 1] != 0).any()
+
+
+def test_convergence_trial() -> None:
+    assert convergence_trial([True, True, True, False]) == 1
+    assert convergence_trial([False, True, True, True]) == 2
+    assert convergence_trial([True, False, True, True]) == 5  # no run of three: len + 1
+    assert convergence_trial([False] * 20) == 21
+
+
+def test_a_repeat_is_seeded_and_pairs_its_variants(arena) -> None:
+    cfg, _, _ = arena
+    cfg = cfg.with_overrides({"protocol.seed": 3})
+    coaching = CoachingConfig(teacher_trials=4, coached_trials=2, free_trials=3)
+    a = run_repeat(cfg, coaching, 0, ("euclidean", "none"))
+    b = run_repeat(cfg, coaching, 0, ("euclidean", "none"))
+    assert a == b
+    assert len(a["variants"]["euclidean"]["coached"]) == 2
+    assert a["variants"]["none"]["coached"] == []
+    summary = summarise_coaching([a, b], ("euclidean", "none"), 15.8)
+    assert set(summary["euclidean"]) >= {"convergence_trial_median", "converged_within_2",
+                                         "success_rate_after_release"}
+    assert 0.0 <= summary["none"]["success_rate_after_release"] <= 1.0
+
+
+def test_bad_coaching_config_is_refused() -> None:
+    with pytest.raises(ConfigError, match="punish_units"):
+        CoachingConfig(punish_units="both")
+    with pytest.raises(ConfigError, match="coached_discount"):
+        CoachingConfig(coached_discount=1.0)
