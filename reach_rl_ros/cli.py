@@ -392,6 +392,23 @@ def cmd_coach_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_coach_figures(args: argparse.Namespace) -> int:
+    """The report's Figs. 3 and 4 for one repeat (seeded), from a fresh run with weights."""
+    from .coaching import VARIANTS, CoachingConfig, arena_defaults, run_repeat
+    from .plots import plot_coaching_repeat
+
+    config = arena_defaults().with_overrides({"protocol.seed": args.seed})
+    repeat = run_repeat(config, CoachingConfig(), args.repeat, (*VARIANTS, "none"),
+                        keep_weights=True)
+    for path in plot_coaching_repeat(repeat, config, list(VARIANTS), args.out):
+        print(f"wrote {path}")
+    for v in (*VARIANTS, "none"):
+        free = repeat["variants"][v]["free"]
+        print(f"{v:14s} steps after release: "
+              + " ".join(f"{t['steps']}{'' if t['reached'] else 'x'}" for t in free))
+    return 0
+
+
 def cmd_defaults(args: argparse.Namespace) -> int:
     sys.stdout.write(defaults_yaml())
     return 0
@@ -451,6 +468,12 @@ def build_parser() -> argparse.ArgumentParser:
     ce.add_argument("--out", help="write the JSON result here")
     ce.add_argument("--quiet", action="store_true", help="no progress bar")
     ce.set_defaults(func=cmd_coach_experiment)
+    cf = sub.add_parser("coach-figures", help="the report's Figs. 3 and 4 (vector fields) "
+                        "for one seeded repeat in the arena")
+    cf.add_argument("--seed", type=int, default=0)
+    cf.add_argument("--repeat", type=int, default=0)
+    cf.add_argument("--out", default="results/coach_figures", help="output folder")
+    cf.set_defaults(func=cmd_coach_figures)
     dm = sub.add_parser("demo", help="the ROS 2 graph learning to reach on the simulated "
                         "ARMAR-III arm (the main job)")
     dm.add_argument("--trials", type=int, default=30)

@@ -147,7 +147,7 @@ def coached_trial(teacher: ReachingAgent, learner: ReachingAgent, env: Environme
 
 
 def run_repeat(config: ExperimentConfig, coaching: CoachingConfig, repeat: int,
-               variants: tuple[str, ...]) -> dict[str, Any]:
+               variants: tuple[str, ...], keep_weights: bool = False) -> dict[str, Any]:
     """One repeat: train the teacher, then each variant with a fresh learner of the same seed.
 
     The teacher and every variant's learner get their own seeds derived from
@@ -162,18 +162,37 @@ def run_repeat(config: ExperimentConfig, coaching: CoachingConfig, repeat: int,
     teacher_results = run_trials(teacher, env, coaching.teacher_trials)
     out: dict[str, Any] = {"repeat": repeat, "teacher": [_row(r) for r in teacher_results],
                            "variants": {}}
+    weights: dict[str, Any] = {"teacher": (teacher.layout.centers, teacher.weights())}
     for variant in variants:
         learner = _agent(config, env, (*base, 2))
         coached = []
         if variant != "none":
             for _ in range(coaching.coached_trials):
                 coached.append(coached_trial(teacher, learner, env, variant, coaching))
+            weights[f"{variant}/coached"] = (learner.layout.centers, learner.weights())
             if coaching.flip_at_release:
                 learner.q.set_learner_weights(0, flip_negative(learner.weights()))
         free = run_trials(learner, env, coaching.free_trials)
+        weights[f"{variant}/free"] = (learner.layout.centers, learner.weights())
         out["variants"][variant] = {"coached": [_row(r) for r in coached],
                                     "free": [_row(r) for r in free]}
+    if keep_weights:
+        out["weights"] = weights
     return out
+
+
+def expected_deltas(centers: np.ndarray, weights: np.ndarray, states: np.ndarray,
+                    kernels: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Δ of a gaussian-kernel policy at ``states`` (n, dims), averaged over the activation
+    (each kernel weighted by its firing probability), and whether any kernel with a
+    non-zero weight is likely to fire there (False: an undeveloped place)."""
+    d2 = ((states[:, None, :] - centers[None, :, :]) ** 2).sum(axis=-1)
+    p = np.minimum(1.0, kernels.amplitude * np.exp(-d2 / (2 * kernels.sigma**2)))
+    delta = weights[..., 0] - weights[..., 1]  # (K, dims)
+    norm = np.maximum(p.sum(axis=1, keepdims=True), 1e-12)
+    field = (p @ delta) / norm
+    developed = (p[:, np.abs(delta).sum(axis=1) > 0] > 0.05).any(axis=1)
+    return field, developed
 
 
 def _row(result: TrialResult) -> dict[str, Any]:

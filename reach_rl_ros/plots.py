@@ -202,7 +202,9 @@ def plot_file(path: str, out: str, repeat: int = 0, gallery: list[int] | None = 
               paths: list[int] | None = None, draw_paths: bool = False) -> None:
     data = json.loads(Path(path).read_text())
     schema = data.get("schema", "")
-    if schema.startswith("reach_rl_ros.experiment") and draw_paths:
+    if schema.startswith("reach_rl_ros.coach_experiment"):
+        plot_coach_summary(data, out)
+    elif schema.startswith("reach_rl_ros.experiment") and draw_paths:
         plot_hand_paths(data, out, paths)
     elif schema.startswith("reach_rl_ros.experiment") and gallery:
         plot_gallery(data, out, gallery)
@@ -213,3 +215,102 @@ def plot_file(path: str, out: str, repeat: int = 0, gallery: list[int] | None = 
     else:
         raise ValueError(f"{path}: not a reach-rl result file (schema {schema!r})")
 
+
+
+# -- coaching (the report's Figs. 3 and 4, and a summary over repeats) ---------------------
+
+_VARIANT_TITLES = {"euclidean": "Euclidean punishment", "directional": "direction-wise",
+                   "no_recurrence": "no recurrence", "none": "no coaching"}
+
+
+def _field(ax: Any, centers: np.ndarray, weights: np.ndarray, kernels: Any, arena: Any,
+           title: str, grid: int = 21) -> None:
+    """Arrows of the policy's direction on a grid; dots where it has not developed."""
+    from .coaching import expected_deltas
+
+    ticks = np.linspace(250, 9750, grid)
+    xs, ys = np.meshgrid(ticks, ticks)
+    states = np.column_stack([xs.ravel(), ys.ravel()])
+    field, developed = expected_deltas(centers, weights, states, kernels)
+    norms = np.linalg.norm(field, axis=1)
+    unit = field / np.maximum(norms, 1e-12)[:, None]
+    ok = developed & (norms > 0)
+    ax.quiver(states[ok, 0], states[ok, 1], unit[ok, 0], unit[ok, 1], angles="xy",
+              scale_units="xy", scale=1 / 330, width=0.004, color="black")
+    ax.plot(states[~ok, 0], states[~ok, 1], ".", color="0.6", ms=3)
+    cx, cy = arena.goal_centre
+    half = arena.goal_side / 2
+    ax.add_patch(_rect(cx - half, cy - half, arena.goal_side))
+    ax.plot(*arena.start, "o", color="tab:blue", ms=6)
+    ax.set_xlim(0, 10000)
+    ax.set_ylim(0, 10000)
+    ax.set_aspect("equal")
+    ax.set_xticks([0, 5000, 10000])
+    ax.set_yticks([0, 5000, 10000])
+    ax.set_title(title, fontsize=9)
+
+
+def _rect(x: float, y: float, side: float) -> Any:
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((x, y), side, side, fill=False, edgecolor="tab:red", lw=1.5)
+
+
+def plot_coaching_repeat(repeat: dict[str, Any], config: Any, variants: list[str],
+                         out_dir: str) -> list[str]:
+    """Fig. 3 (the teacher's field) and Fig. 4 A–I (fields after coaching, steps after the
+    release, fields after the coach-free trials) for one repeat run with its weights."""
+    plt = _pyplot()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    weights = repeat["weights"]
+    fig, ax = plt.subplots(figsize=(4.2, 4.2))
+    _field(ax, *weights["teacher"], config.kernels, config.arena,
+           "teacher (start: blue, goal: red; dots: undeveloped)")
+    fig.tight_layout()
+    fig3 = out / "coach_fig3_teacher.png"
+    fig.savefig(fig3, dpi=120)
+    plt.close(fig)
+    coached = [v for v in variants if v != "none"]
+    fig, axes = plt.subplots(3, len(coached), figsize=(3.6 * len(coached), 10.5),
+                             squeeze=False)
+    for col, v in enumerate(coached):
+        _field(axes[0, col], *weights[f"{v}/coached"], config.kernels, config.arena,
+               f"{_VARIANT_TITLES[v]}: after coaching")
+        free = repeat["variants"][v]["free"]
+        steps = np.array([t["steps"] for t in free])
+        reached = np.array([t["reached"] for t in free])
+        trial_bars(axes[1, col], steps, reached, None,
+                   f"{_VARIANT_TITLES[v]}: steps after release")
+        _field(axes[2, col], *weights[f"{v}/free"], config.kernels, config.arena,
+               f"{_VARIANT_TITLES[v]}: after {len(free)} coach-free trials")
+    fig.tight_layout()
+    fig4 = out / "coach_fig4.png"
+    fig.savefig(fig4, dpi=110)
+    plt.close(fig)
+    return [str(fig3), str(fig4)]
+
+
+def plot_coach_summary(result: dict[str, Any], out: str) -> None:
+    """Over all repeats: success and median steps per coach-free trial, per variant."""
+    plt = _pyplot()
+    summary = result["summary"]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
+    for v in result["variants"]:
+        s = summary[v]
+        trials = np.arange(1, len(s["success_per_trial"]) + 1)
+        label = (f"{_VARIANT_TITLES[v]} (within 2: {100 * s['converged_within_2']:.0f} %)")
+        a.plot(trials, 100 * np.array(s["success_per_trial"]), "-o", ms=3, label=label)
+        b.plot(trials, s["median_steps_per_trial"], "-o", ms=3, label=_VARIANT_TITLES[v])
+    b.axhline(summary["optimal_steps"], color="0.4", ls=":", lw=1)
+    a.set_ylabel("repeats reaching the goal (%)")
+    b.set_ylabel("median steps (failed trials at 300)")
+    b.set_yscale("log")
+    for ax in (a, b):
+        ax.set_xlabel("coach-free trial")
+    a.legend(fontsize=8)
+    n = summary[result["variants"][0]]["repeats"]
+    fig.suptitle(f"Coaching in the 2-D arena, {n} repeats: after the release", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)

@@ -107,3 +107,31 @@ def test_sweep_resume_reuses_identical_conditions(tmp_path: Path) -> None:
     stamps = [f.stat().st_mtime_ns for f in files]
     assert main([*argv, "--resume"]) == 0
     assert [f.stat().st_mtime_ns for f in files] == stamps
+
+
+def test_coach_experiment_and_its_figures(tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "c.json"
+    assert main(["coach-experiment", "--repeats", "2", "--jobs", "1", "--quiet",
+                 "--variant", "directional", "--variant", "none",
+                 "--set", "coaching.teacher_trials=3", "--set", "coaching.coached_trials=2",
+                 "--set", "coaching.free_trials=3", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["variants"] == ["directional", "none"]
+    summary = data["summary"]
+    for v in ("directional", "none"):
+        assert {"convergence_trial_median", "converged_within_2",
+                "success_rate_after_release"} <= set(summary[v])
+    assert len(data["runs"]) == 2
+    png = tmp_path / "c.png"
+    assert main(["plot", str(out), "--out", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["coach-experiment", "--set", "coaching.nope=1", "--quiet"]) == 2
+    assert "coaching.nope" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_coach_figures(tmp_path: Path) -> None:
+    assert main(["coach-figures", "--out", str(tmp_path)]) == 0
+    for name in ("coach_fig3_teacher.png", "coach_fig4.png"):
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
