@@ -21,12 +21,18 @@ class Block(importlib.abc.MetaPathFinder):
 sys.meta_path.insert(0, Block())
 import numpy as np
 from reach_rl_ros import actions, config, kernels, qfield, rewards, session, experiment, envs
+from reach_rl_ros import agent, coaching, learner_loop, sf_params, armar3_urdf, node_config
+from reach_rl_ros import joint_motion
 cfg = config.ExperimentConfig().with_overrides({"kernels.count": 500, "path_limit.initial": 30})
 env = experiment.make_env(cfg)
 batch = session.LearnerBatch(env, [(0, 0)], cfg.kernels, cfg.action, cfg.learning, cfg.reward,
                              cfg.path_limit)
 rec = batch.run(2)
 assert rec.steps.shape == (1, 2)
+arena = coaching.arena_defaults().with_overrides({"kernels.count": 100})
+small = coaching.CoachingConfig(teacher_trials=2, coached_trials=1, free_trials=2)
+row = coaching.run_repeat(arena, small, 0, ("no_recurrence",))
+assert len(row["variants"]["no_recurrence"]["free"]) == 2
 print("core ok")
 """
 
