@@ -25,7 +25,6 @@ import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -39,7 +38,7 @@ from .actions import (
 )
 from .config import ActionConfig, KernelConfig, LearningConfig, PathLimitConfig, RewardConfig
 from .envs.base import Environment
-from .kernels import ActiveSet, KernelLayout, make_index
+from .kernels import KernelLayout, make_index
 from .qfield import QField
 from .rewards import constraint_punishment, step_reward, unit_rewards
 from .session import next_path_limit
@@ -357,17 +356,6 @@ class ReachingAgent:
             raise ValueError(f"posture values must be finite, got {s}")
         return s[None, :]
 
-    def active_set(self, state: np.ndarray) -> ActiveSet:
-        return self.index.active(LEARNER, self._check_state(state))
-
-    def greedy_directions(self, states: np.ndarray) -> np.ndarray:
-        """Δ (n, dims) of the learned policy at some postures (for vector-field markers)."""
-        out = np.zeros((len(states), self.dims))
-        for i, s in enumerate(states):
-            q = self.q.q_values(self.active_set(s))
-            out[i] = action_deltas(q)[0]
-        return out
-
 
 def run_trials(agent: ReachingAgent, env: Environment, trials: int,
                learn: np.ndarray | None = None) -> list[TrialResult]:
@@ -395,8 +383,3 @@ def run_trials(agent: ReachingAgent, env: Environment, trials: int,
                 results.append(result)
                 break
     return results
-
-
-def describe(agent: ReachingAgent) -> dict[str, Any]:
-    return {"seed": agent.seed, "trial": agent.trial, "path_limit": agent.path_limit,
-            "target": agent.target, "targets": agent.targets}

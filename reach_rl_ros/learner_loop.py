@@ -17,7 +17,6 @@ the executed step the agent learns from.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -240,11 +239,6 @@ class LearnerLoop:
         step = self.config.target_resolution
         cells = np.round(position / step).astype(np.int64)
         return "target@" + ",".join(f"{c * step:.4g}" for c in cells.tolist())
-
-    def describe(self) -> dict[str, object]:
-        return {"target": self.agent.target, "trials_for_target": self.trials_for_target,
-                "path_limit": self.agent.path_limit, "mode": self.config.mode,
-                "config": dataclasses.asdict(self.config)}
 
 
 def drive_in_process(loop: LearnerLoop, env: object, target: np.ndarray, trials: int,
