@@ -144,3 +144,20 @@ def test_bad_inputs_are_errors() -> None:
         loop.on_measurement(np.array([0.1, 0.2, 0.3]), np.zeros(3), 0.0)
     with pytest.raises(ValueError, match="measurement"):
         loop.on_measurement(np.zeros(4), np.array([np.inf, 0, 0]), 0.0)
+
+
+def test_exploit_mode_steps_without_learning() -> None:
+    def approach(rec: Recorder) -> None:
+        for i in range(5):  # the hand comes closer every step (reward D > 0), never touching
+            hand = TARGET + np.array([0.3 - 0.02 * i, 0.0, 0.0])
+            rec.loop.on_measurement(rec.commands[-1], hand, 0.01 * (i + 1))
+
+    exploit = Recorder(dataclasses.replace(SMALL, mode="exploit"))
+    _in_trial(exploit)
+    approach(exploit)
+    assert exploit.loop.agent._steps == 5
+    assert not exploit.loop.agent.weights().any()
+    learn = Recorder()
+    _in_trial(learn)
+    approach(learn)
+    assert learn.loop.agent.weights().any()  # the same steps in learn mode do learn
