@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 90 min on 2 cores: the sum of the wall times recorded in docs/sweeps/).
+# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 110 min on 2 cores: the sum of the wall times recorded in docs/sweeps/).
 # Results go to results/sweeps/ (per-condition JSON with all runs) and the index files with the
 # summaries to docs/sweeps/. --resume skips conditions already run with an identical config.
 set -euo pipefail
@@ -45,6 +45,15 @@ sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment
 "${RL[@]}" experiment --env armar3 --repeats 1 --jobs 1 --trace --quiet \
     --out results/armar3_trace.json
 "${RL[@]}" plot results/armar3_trace.json --hand-paths --out docs/figures/armar3_paths.png
+
+# Coaching (the report's arena, then 4-D on the paper arm and ARMAR-III) and its figures.
+"${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet --out results/coach_arena.json
+"${RL[@]}" coach-experiment --env paper-arm --repeats 50 --jobs "$JOBS" --quiet \
+    --out results/coach_paper_arm.json
+"${RL[@]}" coach-experiment --env armar3 --repeats 20 --jobs "$JOBS" --quiet \
+    --out results/coach_armar3.json
+"${RL[@]}" plot results/coach_arena.json --out docs/figures/coach_summary.png
+"${RL[@]}" coach-figures --seed 0 --out docs/figures/
 
 # The index files (summaries and the command, no per-trial runs) are what the docs quote.
 mkdir -p docs/sweeps
