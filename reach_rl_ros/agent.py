@@ -38,7 +38,7 @@ from .actions import (
 )
 from .config import ActionConfig, KernelConfig, LearningConfig, PathLimitConfig, RewardConfig
 from .envs.base import Environment
-from .kernels import KernelLayout, make_index
+from .kernels import KernelLayout, learner_streams, make_index
 from .qfield import QField
 from .rewards import constraint_punishment, step_reward, unit_rewards
 from .session import next_path_limit
@@ -89,11 +89,11 @@ class ReachingAgent:
         self.low = np.zeros(dims) if low is None else np.asarray(low, dtype=float)
         self.high = (np.full(dims, kernels.space_size) if high is None
                      else np.asarray(high, dtype=float))
-        layout_seq, step_seq, fire_seq = np.random.SeedSequence(seed).spawn(3)
-        self.layout = KernelLayout.sample(kernels, dims, np.random.default_rng(layout_seq))
-        self.index = make_index([self.layout], kernels, [np.random.default_rng(fire_seq)])
+        layout_rng, step_rng, fire_rng = learner_streams(seed)
+        self.layout = KernelLayout.sample(kernels, dims, layout_rng)
+        self.index = make_index([self.layout], kernels, [fire_rng])
         self.q = QField(1, kernels.count, dims)
-        self.streams = NormalStreams([np.random.default_rng(step_seq)], dims)
+        self.streams = NormalStreams([step_rng], dims)
         self._columns = 2 * np.arange(dims)
         self.path_limit = path_limit.initial
         self.trial = 0

@@ -265,6 +265,18 @@ class GaussianIndex:
         return np.sort(found.ids - learner * self.count)
 
 
+def learner_streams(seed: int | tuple[int, ...]
+                    ) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
+    """A learner's three random streams from its seed: kernel layout, steps, activation.
+
+    spawn(3)'s first two children equal spawn(2)'s, so binary runs (which use the first two
+    only) are unchanged by the third, which gaussian kernels draw their firing from.
+    """
+    layout_seq, step_seq, fire_seq = np.random.SeedSequence(seed).spawn(3)
+    return (np.random.default_rng(layout_seq), np.random.default_rng(step_seq),
+            np.random.default_rng(fire_seq))
+
+
 def make_index(layouts: list[KernelLayout], config: KernelConfig,
                rngs: list[np.random.Generator] | None = None
                ) -> GridIndex | BruteForceIndex | GaussianIndex:

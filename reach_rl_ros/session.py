@@ -27,7 +27,7 @@ from .actions import (
 )
 from .config import ActionConfig, KernelConfig, LearningConfig, PathLimitConfig, RewardConfig
 from .envs.base import Environment
-from .kernels import ActiveSet, KernelLayout, make_index
+from .kernels import ActiveSet, KernelLayout, learner_streams, make_index
 from .qfield import QField
 from .rewards import constraint_punishment, step_reward, unit_rewards
 
@@ -70,17 +70,11 @@ class LearnerBatch:
         self.limit_config = path_limit
         self.n = len(seeds)
         self.dims = env.dims
-        layout_rngs, step_rngs, fire_rngs = [], [], []
-        for seed in seeds:
-            # spawn(3)'s first two children equal spawn(2)'s: binary runs are unchanged.
-            layout_seq, step_seq, fire_seq = np.random.SeedSequence(seed).spawn(3)
-            layout_rngs.append(np.random.default_rng(layout_seq))
-            step_rngs.append(np.random.default_rng(step_seq))
-            fire_rngs.append(np.random.default_rng(fire_seq))
+        layout_rngs, step_rngs, fire_rngs = zip(*(learner_streams(seed) for seed in seeds))
         self.layouts = [KernelLayout.sample(kernels, self.dims, rng) for rng in layout_rngs]
-        self.index = make_index(self.layouts, kernels, fire_rngs)
+        self.index = make_index(self.layouts, kernels, list(fire_rngs))
         self.q = QField(self.n, kernels.count, self.dims)
-        self.streams = NormalStreams(step_rngs, self.dims)
+        self.streams = NormalStreams(list(step_rngs), self.dims)
         self._dim_columns = 2 * np.arange(self.dims)
 
     # -- the protocol -------------------------------------------------------------------------

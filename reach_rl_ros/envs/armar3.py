@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..config import Armar3Config, ConfigError
-from .paper_arm import segment_touches_sphere
+from .paper_arm import measure_sphere
 
 CACHE_LIMIT = 200_000
 """Solved postures kept (a learner revisits the start and its first steps every trial)."""
@@ -109,14 +109,8 @@ class Armar3Arm:
 
     def measure(self, states: np.ndarray, previous_hands: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        hands = self.hand(states)
-        diff = hands - self.target
-        d2 = np.einsum("nd,nd->n", diff, diff)
-        if self.config.touch_detection == "endpoint":
-            touched = d2 <= self.radius**2
-        else:
-            touched = segment_touches_sphere(previous_hands, hands, self.target, self.radius)
-        return hands, np.sqrt(d2), touched
+        return measure_sphere(self.hand(states), previous_hands, self.target, self.radius,
+                              self.config.touch_detection)
 
     def limit_punishment(self, states: np.ndarray) -> np.ndarray:
         """Shared punishment (n,) rising linearly to ``limit_punishment_max`` at a joint

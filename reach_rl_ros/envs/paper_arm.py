@@ -54,14 +54,22 @@ class PaperArm:
 
     def measure(self, states: np.ndarray, previous_hands: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        hands = self.hand(states)
-        diff = hands - self.target
-        d2 = np.einsum("nd,nd->n", diff, diff)
-        if self.config.touch_detection == "endpoint":
-            touched = d2 <= self.radius**2
-        else:
-            touched = segment_touches_sphere(previous_hands, hands, self.target, self.radius)
-        return hands, np.sqrt(d2), touched
+        return measure_sphere(self.hand(states), previous_hands, self.target, self.radius,
+                              self.config.touch_detection)
+
+
+def measure_sphere(hands: np.ndarray, previous_hands: np.ndarray, target: np.ndarray,
+                   radius: float, touch_detection: str
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hands, their distances to a target sphere's centre, and touch: the end point inside
+    (``endpoint``) or the straight hand path from the previous hands crossing it (``swept``)."""
+    diff = hands - target
+    d2 = np.einsum("nd,nd->n", diff, diff)
+    if touch_detection == "endpoint":
+        touched = d2 <= radius**2
+    else:
+        touched = segment_touches_sphere(previous_hands, hands, target, radius)
+    return hands, np.sqrt(d2), touched
 
 
 def segment_touches_sphere(begin: np.ndarray, end: np.ndarray, centre: np.ndarray,
