@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 110 min on 2 cores: the sum of the wall times recorded in docs/sweeps/).
+# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 120 min on 2 cores: the sum of the wall times recorded in docs/sweeps/).
 # Results go to results/sweeps/ (per-condition JSON with all runs) and the index files with the
 # summaries to docs/sweeps/. --resume skips conditions already run with an identical config.
 set -euo pipefail
@@ -52,6 +52,15 @@ sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment
     --out results/coach_paper_arm.json
 "${RL[@]}" coach-experiment --env armar3 --repeats 20 --jobs "$JOBS" --quiet \
     --out results/coach_armar3.json
+"${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet --set coaching.punish_units=teacher \
+    --variant euclidean --variant directional --variant no_recurrence \
+    --out results/coach_arena_teacher_units.json
+"${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet \
+    --set coaching.no_recurrence_p=directional --variant no_recurrence \
+    --out results/coach_arena_norec_directional.json
+"${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet --set coaching.coached_discount=0.9 \
+    --variant euclidean --variant directional --out results/coach_arena_gamma09.json
+# (docs/sweeps/coach_*.json hold these results' config and summary, without the runs.)
 "${RL[@]}" plot results/coach_arena.json --out docs/figures/coach_summary.png
 "${RL[@]}" coach-figures --seed 0 --out docs/figures/
 
