@@ -36,7 +36,7 @@ import numpy as np
 
 from reach_rl_ros.config import Armar3Config
 from reach_rl_ros.envs import Armar3Arm
-from reach_rl_ros.learner_loop import LearnerLoop, drive_in_process
+from reach_rl_ros.learner_loop import drive_in_process
 from reach_rl_ros.node_config import LearnerNodeConfig
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,10 +49,9 @@ MODULES = {"arm_sim": "reach_rl_ros.nodes.arm_sim",
 
 def in_process(trials: int, seed: int) -> dict[str, Any]:
     config = LearnerNodeConfig(seed=seed, max_trials=trials)
-    loop = LearnerLoop(config, lambda c: None, lambda r: None)
     env = Armar3Arm(Armar3Config())
     started = time.perf_counter()
-    results = drive_in_process(loop, env, np.array(Armar3Config().target), trials)
+    _, results = drive_in_process(config, env, np.array(Armar3Config().target), trials)
     return _rates(results_dicts([dataclasses.asdict(r) for r in results]),
                   time.perf_counter() - started)
 

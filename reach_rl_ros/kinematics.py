@@ -305,17 +305,21 @@ class ArmKinematics:
         damping = cfg.ik_damping**2
         columns = self._v_solved
         oMf = data.oMf
+        def residuals() -> tuple[np.ndarray, np.ndarray, float]:
+            """Elbow and wrist residuals after a kinematics update, and the larger norm."""
+            pin.updateFramePlacement(model, data, self._elbow)
+            pin.updateFramePlacement(model, data, self._wrist)
+            r_e = goal_elbow - oMf[self._elbow].translation
+            r_w = goal_wrist - oMf[self._wrist].translation
+            return r_e, r_w, math.sqrt(max(float(r_e @ r_e), float(r_w @ r_w)))
+
         error = math.inf
         iterations = 0
         stuck = False
         for _ in range(cfg.ik_max_iterations if budget is None else budget):
             iterations += 1
             pin.computeJointJacobians(model, data, self._model_q(q))
-            pin.updateFramePlacement(model, data, self._elbow)
-            pin.updateFramePlacement(model, data, self._wrist)
-            r_elbow = goal_elbow - oMf[self._elbow].translation
-            r_wrist = goal_wrist - oMf[self._wrist].translation
-            error = math.sqrt(max(float(r_elbow @ r_elbow), float(r_wrist @ r_wrist)))
+            r_elbow, r_wrist, error = residuals()
             if error <= cfg.ik_tolerance_m or stuck:
                 break
             j_elbow = pin.getFrameJacobian(model, data, self._elbow, frame)[:3, columns]
@@ -344,11 +348,7 @@ class ArmKinematics:
             stuck = moved < 1e-13  # pinned on the limits: one last residual, then stop
         else:  # out of iterations: the last step moved q after its residual; measure q itself
             pin.forwardKinematics(model, data, self._model_q(q))
-            pin.updateFramePlacement(model, data, self._elbow)
-            pin.updateFramePlacement(model, data, self._wrist)
-            r_elbow = goal_elbow - oMf[self._elbow].translation
-            r_wrist = goal_wrist - oMf[self._wrist].translation
-            error = math.sqrt(max(float(r_elbow @ r_elbow), float(r_wrist @ r_wrist)))
+            error = residuals()[2]
         elbow = oMf[self._elbow].translation
         achieved_upper = self._axes_world @ (elbow - self._shoulder_world)
         achieved_fore = self._axes_world @ (oMf[self._wrist].translation - elbow)

@@ -241,19 +241,18 @@ class LearnerLoop:
         return "target@" + ",".join(f"{c * step:.4g}" for c in cells.tolist())
 
 
-def drive_in_process(loop: LearnerLoop, env: object, target: np.ndarray, trials: int,
-                     dt: float = 0.001) -> list[TrialResult]:
-    """Run the loop against an environment with an ideal arm, in-process (no ROS): the
-    reference the DDS loop is benchmarked against, and a test of the loop's logic.
+def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
+                     trials: int, dt: float = 0.001) -> tuple[LearnerLoop, list[TrialResult]]:
+    """Run a loop of ``config`` against an environment with an ideal arm, in-process (no
+    ROS): the reference the DDS loop is benchmarked against, and a test of the loop's logic.
 
     ``env`` is an :class:`~reach_rl_ros.envs.armar3.Armar3Arm` (or anything with its
     ``feasible``/``hand`` and a ``config`` with ``to_units``/``to_degrees``): a command the
-    joint limits cannot reach leaves the arm where it is.
+    joint limits cannot reach leaves the arm where it is. Returns the loop and its trials.
     """
     results: list[TrialResult] = []
     commands: list[np.ndarray] = []
-    loop._send_command = commands.append
-    loop._send_trial = results.append
+    loop = LearnerLoop(config, commands.append, results.append)
     to_units = env.config.to_units  # type: ignore[attr-defined]
     state = np.radians(np.asarray(loop.config.start_deg, dtype=float))
     now = 0.0
@@ -281,4 +280,4 @@ def drive_in_process(loop: LearnerLoop, env: object, target: np.ndarray, trials:
         if not commands:  # the arm stopped without reaching: let time pass
             now += loop.config.settle_time_s + dt
             measure(state)
-    return results
+    return loop, results

@@ -35,8 +35,7 @@ class Recorder:
 def test_the_loop_over_an_ideal_arm_equals_the_agent_in_process(env: Armar3Arm) -> None:
     """Through radians, measurements and refusals the loop learns exactly as the agent driven
     directly against the environment (and so as the batch experiments)."""
-    loop = Recorder().loop
-    results = drive_in_process(loop, env, TARGET, 6)
+    _, results = drive_in_process(SMALL, env, TARGET, 6)
     cfg = SMALL
     agent = ReachingAgent(cfg.seed, 4, cfg.kernels, cfg.action, cfg.learning, cfg.reward,
                           cfg.path_limit)
