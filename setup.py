@@ -47,6 +47,7 @@ setup(
             'arm_sim = reach_rl_ros.nodes.arm_sim:main',
             'kinematics = reach_rl_ros.nodes.kinematics_node:main',
             'learner = reach_rl_ros.nodes.learner_node:main',
+            'coach = reach_rl_ros.nodes.coach_node:main',
         ],
     },
 )

@@ -120,3 +120,23 @@ learner:
     path_limit.undo_failed: true
     # Keep the limit at ``initial`` (the coaching report's 300-step trials) instead of eq. 7
     path_limit.fixed: false
+    # euclidean | directional | no_recurrence: the report's coaching rules (eq. 8 with one p for all
+    # directions, eq. 8 per direction, eq. 9 without recurrence)
+    coaching.variant: "directional"
+    # Coached trials per target, then the learner learns alone; range [1, 1000000]
+    coaching.trials: 20
+    # γ of eq. 8 while coached; range [0.0, 1.0]
+    coaching.discount: 0.5
+    # Punishment eq. 9 uses: euclidean | directional
+    coaching.no_recurrence_p: "euclidean"
+    # Units that learn: virtual (along the learner's own step) | teacher (along the coach's)
+    coaching.punish_units: "virtual"
+    # On leaving coached mode turn negative weights positive by swapping increase/decrease (the
+    # policy stays)
+    coaching.flip_at_release: true
+    # Longest coached trial (steps); a coach that does not lead to the target ends the trial here;
+    # range [1, 1000000]
+    coaching.max_steps: 100
+    # Longest wait for a coach_command for the current state (s); then the coach counts as missing:
+    # the learner reports it and learns alone (ordinary rule); range [0.001, 60.0]
+    coaching.coach_timeout_s: 0.5

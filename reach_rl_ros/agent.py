@@ -12,6 +12,11 @@ proposes a posture, the arm moves there (or cannot), and a measurement comes bac
 4. :meth:`observe` the posture reached, the hand's distance and whether it touched: the eq. 5
    update, and the end of the trial with the path-length limit and the undo of a failure.
 
+A **coached** trial (``begin_trial(..., coach=CoachRule(...))``) executes a teacher's step
+instead (:meth:`propose_coached`): the agent forms its own "virtual" step alongside and
+:meth:`observe` learns from the difference of the two (the report's eqs. 8 and 9,
+:func:`coach_update`); coached learning is never undone and leaves the path-length limit alone.
+
 It draws its random numbers in the same order as the batch, so driving it against an
 environment in-process (:func:`run_trials`) reproduces ``LearnerBatch`` exactly (tested);
 that is what makes the ROS loop checkable against the experiments. Weights are kept per
@@ -36,15 +41,98 @@ from .actions import (
     smooth,
     unit_rows,
 )
-from .config import ActionConfig, KernelConfig, LearningConfig, PathLimitConfig, RewardConfig
+from .config import (
+    ActionConfig,
+    ConfigError,
+    KernelConfig,
+    LearningConfig,
+    PathLimitConfig,
+    RewardConfig,
+    _choice,
+    _in_range,
+)
 from .envs.base import Environment
-from .kernels import KernelLayout, learner_streams, make_index
+from .kernels import ActiveSet, KernelLayout, learner_streams, make_index
 from .qfield import QField
 from .rewards import constraint_punishment, step_reward, unit_rewards
 from .session import next_path_limit
 
 WEIGHTS_SCHEMA = "reach_rl_ros.weights/1"
 LEARNER = np.array([0])
+COACH_VARIANTS = ("euclidean", "directional", "no_recurrence")
+"""The report's three coaching rules."""
+
+
+@dataclass(frozen=True)
+class CoachRule:
+    """How a coached learner learns from the difference of its virtual step and the teacher's.
+
+    ``euclidean``: eq. 8 with p = ‖Δᵗ − Δˡ‖ for every direction; ``directional``: eq. 8 with
+    each direction's own |Δᵗ_j − Δˡ_j|; ``no_recurrence``: eq. 9 (target −p, no γ·Q(s′)) with
+    the p named by ``no_recurrence_p``. Steps are measured in step lengths.
+    """
+
+    variant: str = "directional"
+    discount: float = 0.5
+    """γ of eq. 8 (the recurrence) while coached."""
+    no_recurrence_p: str = "euclidean"
+    """Which punishment eq. 9 uses: euclidean or directional (the report does not say)."""
+    punish_units: str = "virtual"
+    """virtual: the units along the learner's own virtual step learn; teacher: those along the
+    teacher's step."""
+
+    def __post_init__(self) -> None:
+        _choice("coaching.variant", self.variant, COACH_VARIANTS)
+        _in_range("coaching.discount", self.discount, 0.0, 1.0, high_open=True)
+        _choice("coaching.no_recurrence_p", self.no_recurrence_p, ("euclidean", "directional"))
+        _choice("coaching.punish_units", self.punish_units, ("virtual", "teacher"))
+
+    @property
+    def punishment_kind(self) -> str:
+        return self.no_recurrence_p if self.variant == "no_recurrence" else self.variant
+
+
+def coach_punishment(teacher_step: np.ndarray, virtual_step: np.ndarray, kind: str,
+                     step_length: float) -> np.ndarray:
+    """p per direction (dims,), in step lengths: the norm of the difference for all
+    directions (euclidean) or each direction's own absolute difference (directional)."""
+    diff = (np.asarray(teacher_step) - np.asarray(virtual_step)) / step_length
+    if kind == "euclidean":
+        return np.full(diff.shape[-1], float(np.linalg.norm(diff)))
+    if kind != "directional":
+        raise ConfigError(f"unknown punishment kind {kind!r}; known: euclidean, directional")
+    return np.abs(diff)
+
+
+def flip_negative(weights: np.ndarray) -> np.ndarray:
+    """The report's switch from coached to free learning: per kernel and direction with a
+    negative weight, (θ_i, θ_d) → (−θ_d, −θ_i). Δ = θ_i − θ_d, and so the policy, is kept."""
+    w = np.array(weights, dtype=float, copy=True)
+    negative = (w < 0).any(axis=-1)
+    increase, decrease = w[..., 0].copy(), w[..., 1].copy()
+    w[..., 0] = np.where(negative, -decrease, increase)
+    w[..., 1] = np.where(negative, -increase, decrease)
+    return w
+
+
+def coach_update(q: QField, active: ActiveSet, new_active: ActiveSet, teacher_step: np.ndarray,
+                 virtual_step: np.ndarray, rule: CoachRule, step_length: float,
+                 learning_rate: float) -> None:
+    """One coached update of learner 0 (eqs. 8, 9): the units along the punished directions
+    move toward −p (+ γ·Q(s′) of the same units with the recurrence).
+
+    ``teacher_step`` and ``virtual_step`` are the final (smoothed) steps, shape (1, dims).
+    """
+    dims = virtual_step.shape[-1]
+    p = coach_punishment(teacher_step[0], virtual_step[0], rule.punishment_kind,
+                         step_length)[None]
+    driving = virtual_step if rule.punish_units == "virtual" else teacher_step
+    columns = 2 * np.arange(dims) + (driving < 0)
+    targets = -p
+    if rule.variant != "no_recurrence" and rule.discount > 0.0:
+        q_next = np.take_along_axis(q.q_values(new_active).reshape(1, -1), columns, axis=1)
+        targets = targets + rule.discount * q_next
+    q.update(active, columns, targets, learning_rate)
 
 
 @dataclass(frozen=True)
@@ -101,15 +189,28 @@ class ReachingAgent:
         self._memory: dict[str, _TargetMemory] = {}
         self._in_trial = False
         self._pending: np.ndarray | None = None
+        self._coach: CoachRule | None = None
 
     # -- trials ------------------------------------------------------------------------------
     @property
     def in_trial(self) -> bool:
         return self._in_trial
 
+    @property
+    def coached(self) -> bool:
+        """Whether the running trial is coached."""
+        return self._in_trial and self._coach is not None
+
     def begin_trial(self, state: np.ndarray, distance: float, learn: bool = True,
-                    phase: str = "train") -> None:
-        """Start a trial at the measured posture (units) with the hand ``distance`` away."""
+                    phase: str = "train", coach: CoachRule | None = None,
+                    step_limit: int | None = None) -> None:
+        """Start a trial at the measured posture (units) with the hand ``distance`` away.
+
+        With ``coach`` the trial is coached (steps from :meth:`propose_coached`); it ends at
+        the touch or after ``step_limit`` steps (default: the path-length limit).
+        """
+        if step_limit is not None and (isinstance(step_limit, bool) or int(step_limit) < 1):
+            raise ValueError(f"step_limit must be a positive number of steps, got {step_limit!r}")
         s = self._check_state(state)
         self._state = s
         self._distance = float(distance)
@@ -122,6 +223,9 @@ class ReachingAgent:
         self._tries = 0
         self._learn = bool(learn)
         self._phase = phase
+        self._coach = coach
+        self._previous_virtual = np.zeros((1, self.dims))
+        self._step_limit = self.path_limit if step_limit is None else int(step_limit)
         self._in_trial = True
         self._pending = None
 
@@ -129,14 +233,40 @@ class ReachingAgent:
         """The next posture to move to (units), inside the box [low, high]."""
         self._require_trial()
         act = self.action
-        s = self._state
         self._q = self.q.q_values(self._active).reshape(1, -1)
         current, _ = normalised_steps(action_deltas(self._q.reshape(1, self.dims, 2)),
                                       act.step_length, self.streams.draw(LEARNER),
                                       self._active.counts)
         self._intended = smooth(current, self._previous_step, act.smoothing)
+        return self._execute_intended()
+
+    def propose_coached(self, teacher_step: np.ndarray) -> np.ndarray:
+        """The posture the teacher's step leads to (units), inside the box.
+
+        ``teacher_step`` (dims,) is the teacher's normalised step (eq. 3, units). It is
+        executed like one of the agent's own: smoothed with the previous executed step (eq. 4),
+        with motor noise and a random retry at the borders. The agent's virtual step is formed
+        from its own Q values, smoothed with its previous virtual step and not executed.
+        """
+        self._require_trial()
+        if self._coach is None:
+            raise RuntimeError("propose_coached() needs a coached trial: begin_trial(coach=...)")
+        step = np.asarray(teacher_step, dtype=float).reshape(-1)
+        if step.shape != (self.dims,) or not np.all(np.isfinite(step)):
+            raise ValueError(f"a teacher step is {self.dims} finite values, got {teacher_step!r}")
+        act = self.action
+        self._q = self.q.q_values(self._active).reshape(1, -1)
+        current, _ = normalised_steps(action_deltas(self._q.reshape(1, self.dims, 2)),
+                                      act.step_length, self.streams.draw(LEARNER),
+                                      self._active.counts)
+        self._virtual = smooth(current, self._previous_virtual, act.smoothing)
+        self._intended = smooth(step[None], self._previous_step, act.smoothing)
+        return self._execute_intended()
+
+    def _execute_intended(self) -> np.ndarray:
+        s = self._state
         proposal = s + self._intended + motor_noise(self._intended, self.streams.draw(LEARNER),
-                                                    act)
+                                                    self.action)
         self._tries = 0
         while np.any((proposal < self.low) | (proposal > self.high)):
             proposal = self._random_step()
@@ -193,7 +323,12 @@ class ReachingAgent:
         r = step_reward(np.array([self._distance]), np.array([float(distance)]), touched_arr,
                         np.array([self._start_distance]), rew)
         new_active = self.index.active(LEARNER, new)
-        if self._learn:
+        if self._coach is not None:
+            if self._learn:
+                coach_update(self.q, self._active, new_active, self._intended, self._virtual,
+                             self._coach, act.step_length, lrn.learning_rate)
+            self._previous_virtual = self._virtual
+        elif self._learn:
             p = constraint_punishment(new, self.low, self.high, rew)
             if punishment:
                 p = np.maximum(p, punishment)
@@ -213,7 +348,7 @@ class ReachingAgent:
         self._return += float(r[0])
         self._active = new_active
         self._pending = None
-        if touched or self._steps >= self.path_limit:
+        if touched or self._steps >= self._step_limit:
             return self._end_trial(bool(touched))
         return None
 
@@ -224,13 +359,16 @@ class ReachingAgent:
         return self._end_trial(False)
 
     def _end_trial(self, reached: bool) -> TrialResult:
-        limit = self.path_limit
-        if self._learn:
-            if reached or not self.limit_config.undo_failed:
-                self.q.commit(0)
-            else:
-                self.q.rollback(0)
-        self.path_limit = next_path_limit(limit, reached, self._steps, self.limit_config)
+        limit = self._step_limit
+        if self._coach is not None:
+            self.q.commit(0)  # coached learning is never undone; the limit is the learner's own
+        else:
+            if self._learn:
+                if reached or not self.limit_config.undo_failed:
+                    self.q.commit(0)
+                else:
+                    self.q.rollback(0)
+            self.path_limit = next_path_limit(limit, reached, self._steps, self.limit_config)
         result = TrialResult(trial=self.trial + 1, phase=self._phase, steps=self._steps,
                              reached=reached, path_limit=limit, retries=self._retries,
                              returns=self._return)
@@ -272,6 +410,12 @@ class ReachingAgent:
     def weights(self) -> np.ndarray:
         return self.q.learner_weights(0)
 
+    def flip_negative_weights(self) -> None:
+        """Leave coaching as the report does (:func:`flip_negative`); a running trial is
+        abandoned first (and undone unless coached)."""
+        self.abort_trial()
+        self.q.set_learner_weights(0, flip_negative(self.q.learner_weights(0)))
+
     def save(self, path: str | Path) -> None:
         """Write layout, weights of every target and the trial state to an .npz file
         (the weights as of the last finished trial: a running trial may still be undone).
@@ -309,31 +453,19 @@ class ReachingAgent:
 
     def load(self, path: str | Path) -> None:
         """Read a file written by :meth:`save`. Nothing changes unless it all checks out."""
-        source = Path(path)
-        if not source.is_file():
-            raise ValueError(f"no weights file at {source}")
-        try:
-            with np.load(source, allow_pickle=False) as data:
-                meta = json.loads(str(data["meta"]))
-                centers, radii = data["centers"], data["radii"]
-                weights = data["weights"]
-        except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{source} is not a reach_rl_ros weights file: {exc}") from exc
-        if meta.get("schema") != WEIGHTS_SCHEMA:
-            raise ValueError(f"{source}: unknown schema {meta.get('schema')!r}")
+        data = read_weights(path)
+        source, meta, weights = data.path, data.meta, data.weights
         expected = (self.kernels.count, self.dims, 2)
-        keys = meta["targets"]
+        keys = data.targets
         if (meta["dims"] != self.dims or weights.shape != (len(keys), *expected)
-                or centers.shape != self.layout.centers.shape):
+                or data.centers.shape != self.layout.centers.shape):
             raise ValueError(f"{source}: weights for {meta['kernels']['count']} kernels in "
                              f"{meta['dims']} dimensions do not fit this learner "
                              f"({self.kernels.count} kernels, {self.dims} dimensions)")
-        if not (np.array_equal(centers, self.layout.centers)
-                and np.array_equal(radii, self.layout.radii)):
+        if not (np.array_equal(data.centers, self.layout.centers)
+                and np.array_equal(data.radii, self.layout.radii)):
             raise ValueError(f"{source}: its kernel layout differs from this learner's "
                              "(another seed or kernel configuration)")
-        if not np.all(np.isfinite(weights)):
-            raise ValueError(f"{source}: weights are not all finite")
         self.abort_trial()
         memory = {k: _TargetMemory(weights[i].copy(), int(meta["path_limits"][i]),
                                    int(meta["trials"][i])) for i, k in enumerate(keys)}
@@ -355,6 +487,67 @@ class ReachingAgent:
         if not np.all(np.isfinite(s)):
             raise ValueError(f"posture values must be finite, got {s}")
         return s[None, :]
+
+
+@dataclass(frozen=True)
+class WeightsFile:
+    """The contents of a weights file written by :meth:`ReachingAgent.save`, checked."""
+
+    path: Path
+    meta: dict
+    centers: np.ndarray
+    radii: np.ndarray
+    weights: np.ndarray
+    """(targets, kernels, dims, 2), in the order of :attr:`targets`."""
+
+    @property
+    def targets(self) -> list[str]:
+        return list(self.meta["targets"])
+
+    def kernel_config(self) -> KernelConfig:
+        return KernelConfig(**self.meta["kernels"])
+
+    def layout(self) -> KernelLayout:
+        return KernelLayout(self.centers, self.radii)
+
+
+def read_weights(path: str | Path) -> WeightsFile:
+    """Read and check a weights file (schema, shapes, finite values); ValueError if not."""
+    source = Path(path).expanduser()
+    if not source.is_file():
+        raise ValueError(f"no weights file at {source}")
+    try:
+        with np.load(source, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            centers, radii = data["centers"], data["radii"]
+            weights = data["weights"]
+    except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{source} is not a reach_rl_ros weights file: {exc}") from exc
+    if not isinstance(meta, dict) or meta.get("schema") != WEIGHTS_SCHEMA:
+        schema = meta.get("schema") if isinstance(meta, dict) else None
+        raise ValueError(f"{source}: unknown schema {schema!r}")
+    try:
+        keys = list(meta["targets"])
+        kernels = KernelConfig(**meta["kernels"])
+        dims = int(meta["dims"])
+        if meta["current_target"] not in keys:
+            raise ValueError("its current target is not among its targets")
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{source}: malformed metadata: {exc}") from exc
+    if (weights.shape != (len(keys), kernels.count, dims, 2)
+            or centers.shape != (kernels.count, dims) or radii.shape != (kernels.count,)):
+        raise ValueError(f"{source}: arrays do not match its metadata ({len(keys)} targets, "
+                         f"{kernels.count} kernels, {dims} dimensions)")
+    if not np.all(np.isfinite(weights)):
+        raise ValueError(f"{source}: weights are not all finite")
+    return WeightsFile(source, meta, centers, radii, weights)
+
+
+def target_key(position: np.ndarray, resolution: float) -> str:
+    """The name weights are kept under for a target position (metres, rounded per axis to
+    ``resolution``): nearby positions share one."""
+    cells = np.round(np.asarray(position, dtype=float) / resolution).astype(np.int64)
+    return "target@" + ",".join(f"{c * resolution:.4g}" for c in cells.tolist())
 
 
 def run_trials(agent: ReachingAgent, env: Environment, trials: int,

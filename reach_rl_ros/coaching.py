@@ -28,12 +28,26 @@ from typing import Any
 import numpy as np
 
 from .actions import action_deltas, normalised_steps, smooth
-from .agent import LEARNER, ReachingAgent, TrialResult, run_trials
+from .agent import (
+    COACH_VARIANTS,
+    LEARNER,
+    CoachRule,
+    ReachingAgent,
+    TrialResult,
+    coach_punishment,
+    coach_update,
+    flip_negative,
+    run_trials,
+)
 from .config import ConfigError, ExperimentConfig, _choice, _in_range, _positive_int
 from .envs.base import Environment
 
-VARIANTS = ("euclidean", "directional", "no_recurrence")
+VARIANTS = COACH_VARIANTS
 """The report's three coaching rules; ``none`` is the baseline without a coach."""
+punishment = coach_punishment
+"""p of eqs. 8 and 9 (kept under the report's word)."""
+__all__ = ["VARIANTS", "CoachingConfig", "coached_trial", "flip_negative", "punishment",
+           "run_coach_experiment", "run_repeat", "summarise_coaching"]
 RUN_OF = 3
 """Convergence: the first coach-free trial that starts a run of this many successes."""
 
@@ -64,6 +78,11 @@ class CoachingConfig:
         if not isinstance(self.flip_at_release, bool):
             raise ConfigError("coaching.flip_at_release must be true or false")
 
+    def rule(self, variant: str) -> CoachRule:
+        """The learning rule of ``variant`` with this protocol's settings."""
+        return CoachRule(variant=variant, discount=self.coached_discount,
+                         no_recurrence_p=self.no_recurrence_p, punish_units=self.punish_units)
+
 
 def arena_defaults() -> ExperimentConfig:
     """The report's arena setup: 500 gaussian kernels (σ 283, A 2.5), step 400, c = 0.9,
@@ -80,43 +99,20 @@ def _agent(config: ExperimentConfig, env: Environment, seed: Any) -> ReachingAge
                          config.reward, config.path_limit, env.low, env.high)
 
 
-def flip_negative(weights: np.ndarray) -> np.ndarray:
-    """Per kernel and direction with a negative weight: (θ_i, θ_d) → (−θ_d, −θ_i)."""
-    w = np.array(weights, dtype=float, copy=True)
-    negative = (w < 0).any(axis=-1)
-    increase, decrease = w[..., 0].copy(), w[..., 1].copy()
-    w[..., 0] = np.where(negative, -decrease, increase)
-    w[..., 1] = np.where(negative, -increase, decrease)
-    return w
-
-
-def punishment(teacher_step: np.ndarray, virtual_step: np.ndarray, kind: str,
-               step_length: float) -> np.ndarray:
-    """p per direction (dims,), in step lengths: the norm of the difference for all
-    directions (euclidean) or each direction's own absolute difference (directional)."""
-    diff = (np.asarray(teacher_step) - np.asarray(virtual_step)) / step_length
-    if kind == "euclidean":
-        return np.full(diff.shape[-1], float(np.linalg.norm(diff)))
-    return np.abs(diff)
-
-
 def coached_trial(teacher: ReachingAgent, learner: ReachingAgent, env: Environment,
                   variant: str, coaching: CoachingConfig) -> TrialResult:
     """One trial led by the teacher; the learner learns from its virtual steps (eqs. 8, 9)."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown coaching variant {variant!r}; known: {', '.join(VARIANTS)}")
+    rule = coaching.rule(variant)
     feasible = getattr(env, "feasible", None)
     start = np.asarray(env.start, dtype=float)[None]
     hand, distance, _ = env.measure(start, env.hand(start))
     teacher.begin_trial(start[0], float(distance[0]), learn=False, phase="coached")
     state = start
     act = learner.action
-    dims = learner.dims
-    columns_base = 2 * np.arange(dims)
-    previous_virtual = np.zeros((1, dims))
+    previous_virtual = np.zeros((1, learner.dims))
     active = learner.index.active(LEARNER, state)
-    kind = {"euclidean": "euclidean", "directional": "directional",
-            "no_recurrence": coaching.no_recurrence_p}[variant]
     while True:
         proposal = teacher.propose()[None]
         while feasible is not None and not feasible(proposal, state)[0]:
@@ -126,17 +122,10 @@ def coached_trial(teacher: ReachingAgent, learner: ReachingAgent, env: Environme
         current, _ = normalised_steps(action_deltas(q), act.step_length,
                                       learner.streams.draw(LEARNER), active.counts)
         virtual = smooth(current, previous_virtual, act.smoothing)
-        p = punishment(teacher_step[0], virtual[0], kind, act.step_length)[None]
-        driving = virtual if coaching.punish_units == "virtual" else teacher_step
-        columns = columns_base + (driving < 0)
         new_hand, new_distance, touched = env.measure(proposal, hand)
         new_active = learner.index.active(LEARNER, proposal)
-        targets = -p
-        if variant != "no_recurrence" and coaching.coached_discount > 0.0:
-            q_next = np.take_along_axis(learner.q.q_values(new_active).reshape(1, -1),
-                                        columns, axis=1)
-            targets = targets + coaching.coached_discount * q_next
-        learner.q.update(active, columns, targets, learner.learning.learning_rate)
+        coach_update(learner.q, active, new_active, teacher_step, virtual, rule,
+                     act.step_length, learner.learning.learning_rate)
         previous_virtual = virtual
         active = new_active
         result = teacher.observe(proposal[0], float(new_distance[0]), bool(touched[0]))

@@ -13,16 +13,26 @@ reflects it — the arm within ``reach_tolerance_deg`` of the command, or stoppe
 go there (the kinematics node refuses postures beyond the joint limits), so the agent retries
 in a random direction, as the paper does at its constraints; otherwise the posture reached is
 the executed step the agent learns from.
+
+In ``coached`` mode each step waits for the coach's step for the current state (a
+``coach_command`` that arrived after that state did) and executes it; the agent learns from
+the difference to its own virtual step. No coach_command within ``coaching.coach_timeout_s``:
+the coach counts as missing, which is reported; a trial about to start then learns alone (the
+ordinary rule), a coached trial under way ends there (its learning is kept). After
+``coaching.trials`` coached trials for a target, or when ``mode`` changes, the learner leaves
+coached mode with the report's sign flip and learns alone (``mode`` becomes learn).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from .agent import ReachingAgent, TrialResult
+from .agent import ReachingAgent, TrialResult, target_key
+from .coach import CoachLoop
 from .node_config import LearnerNodeConfig
 
 STILL_RAD = 1e-9
@@ -36,24 +46,47 @@ class _Command:
     to_start: bool
 
 
+@dataclass
+class _AwaitCoach:
+    """Waiting for the coach's step: to begin a trial (at ``radians``/``hand``) or to go on."""
+
+    begin: bool
+    since: float
+    radians: np.ndarray
+    hand: np.ndarray
+
+
 class LearnerLoop:
     """Trials over measurements and commands; the learner node's whole behaviour."""
 
     def __init__(self, config: LearnerNodeConfig, send_command: Callable[[np.ndarray], None],
                  send_trial: Callable[[TrialResult], None],
-                 log: Callable[[str, str], None] | None = None) -> None:
+                 log: Callable[[str, str], None] | None = None,
+                 mode_changed: Callable[[str], None] | None = None) -> None:
+        """``mode_changed`` hears of the loop changing its own mode (leaving coached mode),
+        so that the node's ``mode`` parameter can follow."""
         self.config = config
         self._send_command = send_command
         self._send_trial = send_trial
         self._log = log or (lambda level, text: None)
+        self._mode_changed = mode_changed or (lambda mode: None)
         self.bounds = config.bounds()
         self.agent = ReachingAgent(config.seed, 4, config.kernels, config.action,
                                    config.learning, config.reward, config.path_limit)
         self.target: np.ndarray | None = None
         self.trials_for_target = 0
+        self.coached_for_target = 0
         self._command: _Command | None = None
         self._latest: tuple[np.ndarray, np.ndarray, float] | None = None
         self._still_since: float | None = None
+        self._state_seen_at = -np.inf  # when the latest state's value first arrived
+        self._coach_step: np.ndarray | None = None
+        self._coach_at = -np.inf
+        self._awaiting: _AwaitCoach | None = None
+        self.coach_missing = 0
+        """How often the coach was missing when a coached step was due."""
+        self.coach_connected: bool | None = None
+        """Whether anyone publishes coach_command (None: unknown, e.g. in-process)."""
         self._origin: np.ndarray | None = None  # the posture (radians) the step started from
         self.path: list[np.ndarray] = []
         """Hand positions of the running trial (for the vector-field markers)."""
@@ -78,6 +111,7 @@ class LearnerLoop:
             self._log("info", f"trial {aborted.trial} abandoned for the new target (undone)")
         self.target = p
         self.trials_for_target = 0
+        self.coached_for_target = 0
         self._log("info", f"target {key}: learning for it "
                           f"({len(self.agent.targets)} target(s) known)")
         self._restart(now)
@@ -94,7 +128,11 @@ class LearnerLoop:
         if config.mode != old.mode:
             aborted = agent.abort_trial()
             if aborted is not None:
-                self._log("info", f"trial {aborted.trial} abandoned: mode is now {config.mode}")
+                kept = "kept" if aborted.phase == "coached" else "undone"
+                self._log("info", f"trial {aborted.trial} abandoned ({kept}): mode is now "
+                                  f"{config.mode}")
+            if old.mode == "coached":
+                self._leave_coaching(f"mode set to {config.mode}")
             self._restart(now)
         elif config.max_trials != old.max_trials and self._command is None:
             self._restart(now)
@@ -103,11 +141,13 @@ class LearnerLoop:
         """Forget all learning (every target) and start over."""
         self.agent.reset()
         self.trials_for_target = 0
+        self.coached_for_target = 0
         self._restart(now)
 
     def weights_loaded(self, now: float) -> None:
         """The agent's weights were replaced (load service): restart the trial."""
         self.trials_for_target = 0
+        self.coached_for_target = 0
         self._restart(now)
 
     def on_measurement(self, radians: np.ndarray, hand: np.ndarray, now: float) -> None:
@@ -122,20 +162,33 @@ class LearnerLoop:
                 self._still_since = now
         else:
             self._still_since = now
+            self._state_seen_at = now
         self._latest = (r, h, now)
         self._decide(now)
+
+    def on_coach_command(self, step_radians: np.ndarray, now: float) -> None:
+        """The coach's step (four parameters, radians) for the state it saw last."""
+        step = np.asarray(step_radians, dtype=float)
+        if step.shape != (4,) or not np.all(np.isfinite(step)):
+            raise ValueError(f"a coach command is 4 finite values, got {step_radians!r}")
+        self._coach_step, self._coach_at = step, now
+        if self._awaiting is not None:
+            self._serve_coached(now)
 
     def on_refused(self, radians: np.ndarray, now: float) -> None:
         """The kinematics refused a command (beyond the joint limits): if it is the one we wait
         for, retry at once instead of waiting for the arm to settle."""
         command = self._command
-        if (command is None or command.to_start
+        if (command is None or self._awaiting is not None or command.to_start
                 or not np.array_equal(np.asarray(radians, dtype=float), command.radians)):
             return
         self._send(self._to_radians(self.agent.retry()), now, to_start=False)
 
     def on_tick(self, now: float) -> None:
         """Clock tick: settling and timeouts are decided here too."""
+        if self._awaiting is not None:
+            self._serve_coached(now)
+            return
         if self._command is None:
             return
         if self._command.to_start and now - self._command.sent_at > self.config.step_timeout_s:
@@ -154,6 +207,7 @@ class LearnerLoop:
 
     def _restart(self, now: float) -> None:
         self._command = None
+        self._awaiting = None
         self.path = []
         if self.active:
             self._command_start(now)
@@ -168,6 +222,9 @@ class LearnerLoop:
         self._send_command(radians.copy())
 
     def _decide(self, now: float) -> None:
+        if self._awaiting is not None:
+            self._serve_coached(now)
+            return
         command, latest = self._command, self._latest
         if command is None or latest is None or self.target is None:
             return
@@ -193,9 +250,17 @@ class LearnerLoop:
             self._send(self._to_radians(self.agent.retry()), now, to_start=False)
 
     def _begin_trial(self, radians: np.ndarray, hand: np.ndarray, now: float) -> None:
-        learn = self.config.mode == "learn"
-        self.agent.begin_trial(self._to_units(radians), self._distance(hand), learn=learn,
-                               phase=self.config.mode)
+        if self.config.mode == "coached":
+            self._awaiting = _AwaitCoach(True, now, radians, hand)
+            self._serve_coached(now)
+            return
+        self._begin_ordinary(radians, hand, now)
+
+    def _begin_ordinary(self, radians: np.ndarray, hand: np.ndarray, now: float) -> None:
+        mode = self.config.mode
+        phase = "learn" if mode == "coached" else mode
+        self.agent.begin_trial(self._to_units(radians), self._distance(hand),
+                               learn=phase == "learn", phase=phase)
         self.path = [hand.copy()]
         self._origin = radians
         self._send(self._to_radians(self.agent.propose()), now, to_start=False)
@@ -207,17 +272,82 @@ class LearnerLoop:
                                     distance <= self.config.target_radius)
         self.path.append(hand.copy())
         self._origin = radians
-        if result is None:
+        if result is not None:
+            self._finish(result, now)
+        elif self.agent.coached:
+            self._awaiting = _AwaitCoach(False, now, radians, hand)
+            self._serve_coached(now)
+        else:
             self._send(self._to_radians(self.agent.propose()), now, to_start=False)
-            return
+
+    def _finish(self, result: TrialResult, now: float) -> None:
         self.trials_for_target += 1
         self.last_path = self.path
         self._command = None
+        self._awaiting = None
+        if result.phase == "coached":
+            self.coached_for_target += 1
         self._send_trial(result)
+        cfg = self.config
+        if cfg.mode == "coached" and self.coached_for_target >= cfg.coaching.trials:
+            self._leave_coaching(f"{self.coached_for_target} coached trials done")
+            self.config = dataclasses.replace(cfg, mode="learn")
+            self._mode_changed("learn")
         if not self.active and self.config.max_trials:
             self._log("info", f"{self.trials_for_target} trials done for this target "
                               "(max_trials): stopping")
         self._restart(now)
+
+    # -- coaching ------------------------------------------------------------------------------
+    def _fresh_coach_step(self) -> np.ndarray | None:
+        """The coach's step for the current state: one that arrived after the state did."""
+        if self._coach_step is None or self._coach_at < self._state_seen_at:
+            return None
+        return self._coach_step
+
+    def _serve_coached(self, now: float) -> None:
+        waiting = self._awaiting
+        assert waiting is not None
+        step = self._fresh_coach_step()
+        if step is not None:
+            self._awaiting = None
+            if waiting.begin:
+                cfg = self.config
+                self.agent.begin_trial(self._to_units(waiting.radians),
+                                       self._distance(waiting.hand), learn=True,
+                                       phase="coached", coach=cfg.coaching.rule(),
+                                       step_limit=cfg.coaching.max_steps)
+                self.path = [waiting.hand.copy()]
+                self._origin = waiting.radians
+            units = self.agent.propose_coached(self._step_to_units(step))
+            self._send(self._to_radians(units), now, to_start=False)
+            return
+        if now - waiting.since < self.config.coaching.coach_timeout_s:
+            return
+        self._awaiting = None
+        self.coach_missing += 1
+        why = {False: "no node publishes coach_command", True: "the coach did not answer",
+               None: "coach missing or stale"}[self.coach_connected]
+        silent = f"no coach_command for {self.config.coaching.coach_timeout_s} s ({why})"
+        if waiting.begin:
+            self._log("warn", f"{silent}: this trial learns alone")
+            self._begin_ordinary(waiting.radians, waiting.hand, now)
+            return
+        self._log("warn", f"{silent}: the coached trial ends here, its learning kept")
+        result = self.agent.abort_trial()
+        if result is not None:
+            self._finish(result, now)
+
+    def _leave_coaching(self, why: str) -> None:
+        if self.config.coaching.flip_at_release:
+            self.agent.flip_negative_weights()
+        self._log("info", f"leaving coached mode ({why}): learning alone from now on"
+                          + (" (negative weights flipped)" if self.config.coaching.flip_at_release
+                             else ""))
+
+    def _step_to_units(self, step_radians: np.ndarray) -> np.ndarray:
+        span = np.asarray(self.bounds.high_deg) - np.asarray(self.bounds.low_deg)
+        return np.degrees(step_radians) / span * 10000.0
 
     # -- helpers -------------------------------------------------------------------------------
     def _distance(self, hand: np.ndarray) -> float:
@@ -236,19 +366,21 @@ class LearnerLoop:
         return np.radians(self.bounds.to_degrees(units))
 
     def _target_key(self, position: np.ndarray) -> str:
-        step = self.config.target_resolution
-        cells = np.round(position / step).astype(np.int64)
-        return "target@" + ",".join(f"{c * step:.4g}" for c in cells.tolist())
+        return target_key(position, self.config.target_resolution)
 
 
 def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
-                     trials: int, dt: float = 0.001) -> tuple[LearnerLoop, list[TrialResult]]:
+                     trials: int, dt: float = 0.001, coach: CoachLoop | None = None,
+                     ) -> tuple[LearnerLoop, list[TrialResult]]:
     """Run a loop of ``config`` against an environment with an ideal arm, in-process (no
     ROS): the reference the DDS loop is benchmarked against, and a test of the loop's logic.
 
     ``env`` is an :class:`~reach_rl_ros.envs.armar3.Armar3Arm` (or anything with its
     ``feasible``/``hand`` and a ``config`` with ``to_units``/``to_degrees``): a command the
-    joint limits cannot reach leaves the arm where it is. Returns the loop and its trials.
+    joint limits cannot reach leaves the arm where it is. ``coach`` (a
+    :class:`~reach_rl_ros.coach.CoachLoop`, its output unused) sees every state right after
+    the learner and answers it at once, as the coach node would a moment later. Returns the
+    loop and its trials.
     """
     results: list[TrialResult] = []
     commands: list[np.ndarray] = []
@@ -256,10 +388,16 @@ def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
     to_units = env.config.to_units  # type: ignore[attr-defined]
     state = np.radians(np.asarray(loop.config.start_deg, dtype=float))
     now = 0.0
+    if coach is not None:
+        coach.set_target(target)
 
     def measure(radians: np.ndarray) -> None:
         units = to_units(np.degrees(radians))
         loop.on_measurement(radians, env.hand(units[None])[0], now)  # type: ignore[attr-defined]
+        if coach is not None:
+            step = coach.on_state(radians, now)
+            if step is not None:
+                loop.on_coach_command(step, now)
 
     measure(state)
     loop.set_target(target, now)
@@ -269,6 +407,8 @@ def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
                 break
             now += loop.config.settle_time_s + dt
             loop.on_tick(now)
+            if coach is not None and not commands:
+                measure(state)  # the arm's next joint state (a coach may republish for it)
             continue
         wanted = commands.pop(0)
         now += dt

@@ -27,6 +27,7 @@ import dataclasses
 import inspect
 import itertools
 import json
+import math
 import sys
 import textwrap
 import typing
@@ -35,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .agent import COACH_VARIANTS, CoachRule
 from .config import (
     ActionConfig,
     Armar3Config,
@@ -367,9 +369,10 @@ class KinematicsNodeConfig:
             raise ConfigError(f"kinematics.arm must be an ArmKinematicsConfig, got {self.arm!r}")
 
 
-LEARNER_MODES = ("learn", "exploit", "idle")
+LEARNER_MODES = ("learn", "exploit", "idle", "coached")
 """learn: trials that learn; exploit: trials with the learned policy, no learning (noise
-stays); idle: no trials (a running one is abandoned and undone)."""
+stays); idle: no trials (a running one is abandoned and undone); coached: trials that execute
+the coach's steps and learn from the difference to the learner's own (then learn)."""
 _ARMAR = Armar3Config()
 
 
@@ -395,6 +398,49 @@ SECTION_RANGES: dict[str, dict[str, tuple[float, float]]] = {
 
 def _section(name: str, read_only: tuple[str, ...] = ()) -> dict[str, Any]:
     return {READ_ONLY: read_only, RANGES: SECTION_RANGES[name]}
+
+
+@dataclass(frozen=True)
+class LearnerCoachingConfig:
+    """The learner's ``coached`` mode: the report's coaching over the coach_command topic.
+
+    While coached, each step executes the coach's step (smoothed, with motor noise) and the
+    learner learns from the difference to its own virtual step (:class:`CoachRule`); after
+    ``trials`` coached trials for a target, or when ``mode`` is changed, it leaves coached
+    mode (the report's sign flip) and learns alone (``mode`` becomes learn).
+    """
+
+    variant: str = param("directional", "euclidean | directional | no_recurrence: the "
+                         "report's coaching rules (eq. 8 with one p for all directions, eq. 8 "
+                         "per direction, eq. 9 without recurrence)",
+                         constraints="one of " + ", ".join(COACH_VARIANTS))
+    trials: int = param(20, "Coached trials per target, then the learner learns alone",
+                        range=(1, 1_000_000))
+    discount: float = param(0.5, "γ of eq. 8 while coached", range=(0.0, 1.0))
+    no_recurrence_p: str = param("euclidean", "Punishment eq. 9 uses: euclidean | directional")
+    punish_units: str = param("virtual", "Units that learn: virtual (along the learner's own "
+                              "step) | teacher (along the coach's)")
+    flip_at_release: bool = param(True, "On leaving coached mode turn negative weights "
+                                  "positive by swapping increase/decrease (the policy stays)")
+    max_steps: int = param(100, "Longest coached trial (steps); a coach that does not lead to "
+                           "the target ends the trial here", range=(1, 1_000_000))
+    coach_timeout_s: float = param(
+        0.5, "Longest wait for a coach_command for the current state (s); then the coach "
+        "counts as missing: the learner reports it and learns alone (ordinary rule)",
+        range=(0.001, 60.0))
+
+    def __post_init__(self) -> None:
+        rule = self.rule()  # validates the rule's fields with its own messages
+        del rule
+        _positive_int("learner.coaching.trials", self.trials)
+        if not isinstance(self.flip_at_release, bool):
+            raise ConfigError("learner.coaching.flip_at_release must be true or false")
+        _positive_int("learner.coaching.max_steps", self.max_steps)
+        _in_range("learner.coaching.coach_timeout_s", self.coach_timeout_s, 0.001, 60.0)
+
+    def rule(self) -> CoachRule:
+        return CoachRule(variant=self.variant, discount=self.discount,
+                         no_recurrence_p=self.no_recurrence_p, punish_units=self.punish_units)
 
 
 @dataclass(frozen=True)
@@ -454,6 +500,7 @@ class LearnerNodeConfig:
                                  metadata=_section("reward"))
     path_limit: PathLimitConfig = field(default_factory=PathLimitConfig,
                                         metadata=_section("path_limit"))
+    coaching: LearnerCoachingConfig = field(default_factory=LearnerCoachingConfig)
 
     def __post_init__(self) -> None:
         _positive_int("learner.seed", self.seed, minimum=0)
@@ -484,8 +531,108 @@ class LearnerNodeConfig:
                             start_deg=self.start_deg)
 
 
+COACH_SOURCES = ("natural_posture", "policy")
+"""natural_posture: steps toward the Soechting–Flanders posture for the target (a human-like
+coach that needs no earlier learning); policy: a policy learned earlier (a weights file)."""
+
+
+def _axis(name: str, value: Any) -> tuple[float, float, float]:
+    axis = _vector(name, value, 3)
+    norm = math.sqrt(sum(v * v for v in axis))
+    if abs(norm - 1.0) > 1e-6:
+        raise ConfigError(f"{name} must be a unit vector, got {axis} (norm {norm:.6g})")
+    return axis
+
+
+@dataclass(frozen=True)
+class CoachNodeConfig:
+    """The coach node: the teacher's step in the four arm parameters for each new state.
+
+    Defaults fit the packaged ARMAR-III right arm and the learner's defaults; ``low_deg``,
+    ``high_deg``, ``step_length`` and ``target_resolution`` must be the learner's.
+    """
+
+    source: str = param("natural_posture", "natural_posture (steps toward the Soechting–"
+                        "Flanders posture for the target) | policy (a weights file saved by an "
+                        "earlier learning run)", constraints="one of " + ", ".join(COACH_SOURCES))
+    weights_file: str = param("reach_rl_teacher.npz",
+                              "Weights file of the policy source (the learner node writes one)")
+    seed: int = param(0, "Seed of the policy's random choices (where it knows no direction)",
+                      read_only=True, range=(0, 2**31 - 1))
+    base_frame: str = param("base_link", "Frame target_pose must be given in")
+    low_deg: tuple[float, float, float, float] = param(
+        _ARMAR.low_deg, "The learner's lower parameter bounds (degrees; kernel unit 0)",
+        constraints="4 values")
+    high_deg: tuple[float, float, float, float] = param(
+        _ARMAR.high_deg, "The learner's upper parameter bounds (degrees; kernel unit 10000)",
+        constraints="4 values")
+    step_length: float = param(250.0, "Length of the coach's step in kernel units (the "
+                               "learner's action.step_length)", range=(0.0, BIG))
+    target_resolution: float = param(
+        0.01, "The learner's target_resolution (m): the policy's weights for a target are "
+        "looked up by the same rounding", range=(1e-6, 10.0))
+    new_state_deg: float = param(
+        0.01, "A state that differs from the last coached one by more than this (degrees, "
+        "any parameter) is new and gets a coach_command at once", range=(0.0, 90.0))
+    republish_s: float = param(
+        0.2, "A state that stays gets its coach_command again after this long (s), so a "
+        "learner that starts a trial there is not left waiting", range=(0.001, 60.0))
+    shoulder_position: tuple[float, float, float] = param(
+        (0.232, 0.123, 1.375), "Shoulder centre in base_frame (m), the origin of the natural "
+        "posture's target direction", constraints="3 values")
+    lateral_axis: tuple[float, float, float] = param(
+        (1.0, 0.0, 0.0), "Shoulder frame x (outward) as a unit vector in base_frame",
+        constraints="3 values")
+    forward_axis: tuple[float, float, float] = param(
+        (0.0, 1.0, 0.0), "Shoulder frame y (forward) as a unit vector in base_frame",
+        constraints="3 values")
+    up_axis: tuple[float, float, float] = param(
+        (0.0, 0.0, 1.0), "Shoulder frame z (up) as a unit vector in base_frame",
+        constraints="3 values")
+    upper_arm_length: float = param(0.3106, "Shoulder to elbow (m)", range=(1e-3, 10.0))
+    forearm_length: float = param(0.3701, "Elbow to hand (m), along the forearm",
+                                  range=(1e-3, 10.0))
+    posture_scale: float = param(
+        0.0, "Arm scale of the Soechting–Flanders regression (its distances are a human "
+        "arm's); 0: the scale whose posture puts the modelled hand nearest the target",
+        range=(0.0, 100.0))
+
+    def __post_init__(self) -> None:
+        _choice("coach.source", self.source, COACH_SOURCES)
+        _text("coach.weights_file", self.weights_file)
+        _positive_int("coach.seed", self.seed, minimum=0)
+        _text("coach.base_frame", self.base_frame)
+        if not self.base_frame:
+            raise ConfigError("coach.base_frame must not be empty")
+        bounds = Armar3Config(low_deg=self.low_deg, high_deg=self.high_deg,
+                              start_deg=self.low_deg)
+        object.__setattr__(self, "low_deg", bounds.low_deg)
+        object.__setattr__(self, "high_deg", bounds.high_deg)
+        _in_range("coach.step_length", self.step_length, 0.0, BIG, low_open=True)
+        _in_range("coach.target_resolution", self.target_resolution, 1e-6, 10.0)
+        _in_range("coach.new_state_deg", self.new_state_deg, 0.0, 90.0)
+        _in_range("coach.republish_s", self.republish_s, 0.001, 60.0)
+        object.__setattr__(self, "shoulder_position",
+                           _vector("coach.shoulder_position", self.shoulder_position, 3))
+        axes = [_axis(f"coach.{n}", getattr(self, n))
+                for n in ("lateral_axis", "forward_axis", "up_axis")]
+        for n, a in zip(("lateral_axis", "forward_axis", "up_axis"), axes, strict=True):
+            object.__setattr__(self, n, a)
+        gram = [[sum(x * y for x, y in zip(a, b, strict=True)) for b in axes] for a in axes]
+        if any(abs(gram[i][j] - (i == j)) > 1e-6 for i in range(3) for j in range(3)):
+            raise ConfigError("coach.lateral_axis, forward_axis and up_axis must be orthonormal")
+        _in_range("coach.upper_arm_length", self.upper_arm_length, 1e-3, 10.0)
+        _in_range("coach.forearm_length", self.forearm_length, 1e-3, 10.0)
+        _in_range("coach.posture_scale", self.posture_scale, 0.0, 100.0)
+
+    def bounds(self) -> Armar3Config:
+        """The parameter box (degrees ↔ kernel units), as the learner's."""
+        return Armar3Config(low_deg=self.low_deg, high_deg=self.high_deg,
+                            start_deg=self.low_deg)
+
+
 NODE_CONFIGS: dict[str, type] = {"arm_sim": ArmSimConfig, "kinematics": KinematicsNodeConfig,
-                                 "learner": LearnerNodeConfig}
+                                 "learner": LearnerNodeConfig, "coach": CoachNodeConfig}
 """Node name → its config class (node name = executable name)."""
 
 

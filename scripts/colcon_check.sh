@@ -88,11 +88,12 @@ if not os.path.isdir(libexec):
     errors.append(f"{libexec} (ros2 run's executable folder) is missing")
 else:
     # What `ros2 run reach_rl_ros <name>` looks up: <prefix>/lib/<package>/<name>, executable.
-    for name in ("arm_sim", "kinematics", "learner", "reach-rl"):
+    for name in ("arm_sim", "kinematics", "learner", "coach", "reach-rl"):
         exe = os.path.join(libexec, name)
         if not (os.path.isfile(exe) and os.access(exe, os.X_OK)):
             errors.append(f"{exe} is missing or not executable")
 for data in ("config/arm_sim.yaml", "config/kinematics.yaml", "config/learner.yaml",
+             "config/coach.yaml",
              "config/experiment.yaml", "urdf/armar3.urdf", "launch/reach.launch.py"):
     if not os.path.isfile(os.path.join(share, data)):
         errors.append(f"{share}/{data} is missing")

@@ -46,7 +46,8 @@ MAX_DOMAIN_ID = 101
 _domains = itertools.count(int(os.environ.get("REACH_RL_ROS_TEST_DOMAIN", "60")))
 NODE_MODULES = {"arm_sim": "reach_rl_ros.nodes.arm_sim",
                 "kinematics": "reach_rl_ros.nodes.kinematics_node",
-                "learner": "reach_rl_ros.nodes.learner_node"}
+                "learner": "reach_rl_ros.nodes.learner_node",
+                "coach": "reach_rl_ros.nodes.coach_node"}
 """Executable (= node) name → module, for ``python -m``; others may be given as modules."""
 
 

@@ -221,3 +221,88 @@ def test_saving_mid_trial_keeps_only_finished_trials(tmp_path: Path) -> None:
     other = _agent(cfg)
     other.load(tmp_path / "mid.npz")
     np.testing.assert_array_equal(other.weights(), finished)
+
+
+# -- coached trials (the report's eqs. 8, 9 through the agent) -------------------------------
+
+def _one_kernel(q_weights: np.ndarray | None = None):
+    from reach_rl_ros.kernels import ActiveSet
+    from reach_rl_ros.qfield import QField
+
+    q = QField(1, 1, 2)
+    if q_weights is not None:
+        q.set_learner_weights(0, q_weights)
+    one = ActiveSet(rows=np.array([0]), ids=np.array([0]), counts=np.array([1]))
+    return q, one
+
+
+@pytest.mark.parametrize("variant, expected", [
+    # teacher (250, 0), virtual (0, -250), step 250: difference (1, 1) step lengths;
+    # virtual's units: x increase (col 0), y decrease (col 3); μ = 0.5, Q(s') of those = 0.4
+    ("euclidean", {0: 0.5 * (-np.sqrt(2) + 0.5 * 0.4), 3: 0.5 * (-np.sqrt(2) + 0.5 * 0.4)}),
+    ("directional", {0: 0.5 * (-1.0 + 0.5 * 0.4), 3: 0.5 * (-1.0 + 0.5 * 0.4)}),
+    ("no_recurrence", {0: 0.5 * -np.sqrt(2), 3: 0.5 * -np.sqrt(2)}),
+])
+def test_coach_update_by_hand(variant: str, expected: dict[int, float]) -> None:
+    from reach_rl_ros.agent import CoachRule, coach_update
+
+    q, one = _one_kernel(np.full((1, 2, 2), 0.4))  # s' = s: one kernel, 0.4 everywhere
+    next_active = one
+    rule = CoachRule(variant=variant, discount=0.5)
+    coach_update(q, one, next_active, np.array([[250.0, 0.0]]), np.array([[0.0, -250.0]]),
+                 rule, 250.0, 0.5)
+    w = q.learner_weights(0).reshape(-1)
+    for column, value in expected.items():
+        # θ ← θ + μ(−p + γ·Q(s′) − θ) with θ = Q(s′) = 0.4
+        assert w[column] == pytest.approx(0.4 + value - 0.5 * 0.4)
+    untouched = [c for c in range(4) if c not in expected]
+    assert np.all(w[untouched] == 0.4)
+
+
+def test_a_coached_trial_executes_the_teachers_step_and_is_never_undone() -> None:
+    from reach_rl_ros.agent import CoachRule
+
+    cfg = _config("paper-arm", **{"action.noise_fraction": 0.0})
+    agent = _agent(cfg)
+    limit = agent.path_limit
+    start = np.full(4, 5000.0)
+    agent.begin_trial(start, 3.0, phase="coached", coach=CoachRule("directional"),
+                      step_limit=3)
+    assert agent.coached
+    teacher = np.array([250.0, 0.0, 0.0, 0.0])
+    c = cfg.action.smoothing
+    posture = agent.propose_coached(teacher)
+    np.testing.assert_allclose(posture, start + c * teacher)  # smoothed from rest, no noise
+    result = None
+    state = posture
+    for _ in range(3):
+        result = agent.observe(state, 3.0, False)
+        if result is None:
+            state = agent.propose_coached(teacher)
+    assert result is not None and result.phase == "coached" and not result.reached
+    assert result.steps == 3 and result.path_limit == 3
+    assert agent.path_limit == limit  # the learner's own limit is left alone
+    w = agent.weights()
+    assert np.abs(w).sum() > 0  # failed, but coached learning is kept
+    np.testing.assert_array_equal(w, agent.q.committed_weights(0))
+    with pytest.raises(RuntimeError, match="coached trial"):
+        agent.begin_trial(start, 3.0)
+        agent.propose_coached(teacher)
+    agent.begin_trial(start, 3.0, coach=CoachRule())
+    with pytest.raises(ValueError, match="finite"):
+        agent.propose_coached(np.array([np.nan, 0, 0, 0]))
+    with pytest.raises(ValueError, match="step_limit"):
+        agent.begin_trial(start, 3.0, step_limit=0)
+
+
+def test_leaving_coaching_flips_negative_weights_and_keeps_the_policy() -> None:
+    from reach_rl_ros.agent import flip_negative
+
+    agent = _agent(_config("paper-arm"))
+    rng = np.random.default_rng(0)
+    w = rng.normal(size=agent.weights().shape)
+    agent.q.set_learner_weights(0, w)
+    agent.flip_negative_weights()
+    np.testing.assert_array_equal(agent.weights(), flip_negative(w))
+    np.testing.assert_allclose(agent.weights()[..., 0] - agent.weights()[..., 1],
+                               w[..., 0] - w[..., 1])

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from reach_rl_ros.agent import ReachingAgent, TrialResult, run_trials
+from reach_rl_ros.coach import CoachLoop
 from reach_rl_ros.config import Armar3Config, KernelConfig, PathLimitConfig
 from reach_rl_ros.envs import Armar3Arm
 from reach_rl_ros.learner_loop import LearnerLoop, drive_in_process
-from reach_rl_ros.node_config import LearnerNodeConfig
+from reach_rl_ros.node_config import CoachNodeConfig, LearnerNodeConfig
 
 SMALL = LearnerNodeConfig(seed=3, kernels=KernelConfig(count=2000),
                           path_limit=PathLimitConfig(initial=300))
@@ -160,3 +161,133 @@ def test_exploit_mode_steps_without_learning() -> None:
     _in_trial(learn)
     approach(learn)
     assert learn.loop.agent.weights().any()  # the same steps in learn mode do learn
+
+
+# -- coached mode ------------------------------------------------------------------------------
+
+def _coached(trials: int = 3, **coaching: object) -> LearnerNodeConfig:
+    return dataclasses.replace(SMALL, mode="coached", coaching=dataclasses.replace(
+        SMALL.coaching, trials=trials, **coaching))
+
+
+def _coach() -> CoachLoop:
+    coach = CoachLoop(CoachNodeConfig(), lambda step: None)
+    coach.set_target(TARGET)
+    return coach
+
+
+def test_coached_trials_follow_the_coach_then_the_learner_is_released(env: Armar3Arm) -> None:
+    loop, results = drive_in_process(_coached(3), env, TARGET, 5, coach=_coach())
+    assert [r.phase for r in results] == ["coached"] * 3 + ["learn"] * 2
+    assert all(r.reached and r.steps <= 25 for r in results[:3])  # the coach leads there
+    assert loop.config.mode == "learn" and loop.coached_for_target == 3
+    assert loop.coach_missing == 0
+    again, same = drive_in_process(_coached(3), env, TARGET, 5, coach=_coach())
+    assert [(r.steps, r.reached) for r in same] == [(r.steps, r.reached) for r in results]
+    np.testing.assert_array_equal(again.agent.weights(), loop.agent.weights())  # seeded
+
+
+def test_the_release_is_announced_and_flips_negative_weights() -> None:
+    from reach_rl_ros.agent import flip_negative
+
+    modes: list[str] = []
+    at_release: list[np.ndarray] = []
+    commands: list[np.ndarray] = []
+    loop = LearnerLoop(_coached(1), commands.append,
+                       lambda result: at_release.append(loop.agent.weights()),
+                       mode_changed=modes.append)
+    coach = _coach()
+    start = np.radians(SMALL.start_deg)
+    loop.set_target(TARGET, 0.0)
+    loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.0)
+    assert not loop.agent.in_trial and len(commands) == 1  # waiting for the coach
+    loop.on_coach_command(coach.step_radians(start), 0.001)
+    assert loop.agent.coached and len(commands) == 2
+    loop.on_measurement(commands[-1], np.array([0.3, 0.52, 1.12]), 0.01)
+    assert len(commands) == 2  # the next step waits for the coach's answer to this state
+    loop.on_coach_command(coach.step_radians(commands[-1]), 0.011)
+    loop.on_measurement(commands[-1], TARGET, 0.02)  # touched: the coached trial ends
+    assert len(at_release) == 1 and (at_release[0] < 0).any()  # learned from punishment
+    assert modes == ["learn"] and loop.config.mode == "learn"
+    np.testing.assert_array_equal(loop.agent.weights(), flip_negative(at_release[0]))
+
+
+def test_an_old_coach_command_is_not_used_for_a_new_state() -> None:
+    commands: list[np.ndarray] = []
+    loop = LearnerLoop(_coached(5), commands.append, lambda result: None)
+    coach = _coach()
+    start = np.radians(SMALL.start_deg)
+    loop.set_target(TARGET, 0.0)
+    loop.on_coach_command(coach.step_radians(start), 0.0)
+    loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.001)  # arrived after the command
+    assert not loop.agent.in_trial
+    loop.on_coach_command(coach.step_radians(start), 0.002)
+    assert loop.agent.coached
+
+
+def test_a_missing_coach_is_reported_and_the_learner_learns_alone(env: Armar3Arm) -> None:
+    logs: list[tuple[str, str]] = []
+    loop, results = drive_in_process(_coached(3), env, TARGET, 2)  # no coach at all
+    assert [r.phase for r in results] == ["learn", "learn"]
+    assert loop.coach_missing == 2 and loop.config.mode == "coached"
+    rec = Recorder(_coached(3))
+    rec.loop._log = lambda level, text: logs.append((level, text))
+    start = np.radians(SMALL.start_deg)
+    rec.loop.set_target(TARGET, 0.0)
+    rec.loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.0)
+    rec.loop.on_tick(0.2)
+    assert not rec.loop.agent.in_trial  # still waiting
+    rec.loop.on_tick(0.6)
+    assert rec.loop.agent.in_trial and not rec.loop.agent.coached  # alone, ordinary rule
+    assert any(level == "warn" and "no coach_command" in text for level, text in logs)
+
+
+def test_a_coach_falling_silent_ends_the_coached_trial_and_keeps_its_learning() -> None:
+    rec = Recorder(_coached(3))
+    coach = _coach()
+    start = np.radians(SMALL.start_deg)
+    rec.loop.set_target(TARGET, 0.0)
+    rec.loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.0)
+    rec.loop.on_coach_command(coach.step_radians(start), 0.001)
+    rec.loop.on_measurement(rec.commands[-1], np.array([0.3, 0.52, 1.12]), 0.01)
+    learned = rec.loop.agent.weights()
+    assert learned.any()
+    rec.loop.on_tick(0.6)  # no answer to the new state
+    assert [(r.phase, r.reached, r.steps) for r in rec.trials] == [("coached", False, 1)]
+    np.testing.assert_array_equal(rec.loop.agent.weights(), learned)  # kept, not undone
+    assert rec.loop.coached_for_target == 1 and rec.loop.coach_missing == 1
+
+
+def test_changing_the_mode_leaves_coaching_with_the_flip() -> None:
+    from reach_rl_ros.agent import flip_negative
+
+    rec = Recorder(_coached(3))
+    coach = _coach()
+    start = np.radians(SMALL.start_deg)
+    rec.loop.set_target(TARGET, 0.0)
+    rec.loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.0)
+    rec.loop.on_coach_command(coach.step_radians(start), 0.001)
+    rec.loop.on_measurement(rec.commands[-1], np.array([0.3, 0.52, 1.12]), 0.01)
+    learned = rec.loop.agent.weights()
+    rec.loop.set_config(dataclasses.replace(SMALL, mode="learn"), 0.02)
+    np.testing.assert_array_equal(rec.loop.agent.weights(), flip_negative(learned))
+    assert rec.trials == [] and not rec.loop.agent.in_trial  # abandoned, learning kept
+
+
+def test_coaching_speeds_up_learning_alone_in_process(env: Armar3Arm) -> None:
+    """Five coached trials with the natural-posture coach, then alone, against learning alone
+    from the start (same seeds, default config): the coached learners converge (3 reached
+    in a row) sooner. Measured for seeds 0-7: coached 1,1,3,1,1,1,1,1; alone 7,4,2,1,4,1,4,7."""
+    from reach_rl_ros.coaching import convergence_trial
+
+    base = LearnerNodeConfig(autosave=False, load_on_start=False)
+    alone, coached = [], []
+    for seed in (0, 1, 2, 3):
+        cfg = dataclasses.replace(base, seed=seed)
+        _, a = drive_in_process(cfg, env, TARGET, 6)
+        five = dataclasses.replace(cfg.coaching, trials=5)
+        _, c = drive_in_process(dataclasses.replace(cfg, mode="coached", coaching=five), env,
+                                TARGET, 11, coach=_coach())
+        alone.append(convergence_trial([r.reached for r in a]))
+        coached.append(convergence_trial([r.reached for r in c[5:]]))
+    assert max(coached) <= 3 and sum(coached) < sum(alone), (coached, alone)

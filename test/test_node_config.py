@@ -254,3 +254,36 @@ print("ok")
                          text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+@pytest.mark.parametrize("kwargs, needle", [
+    ({"source": "oracle"}, "coach.source"),
+    ({"step_length": 0.0}, "coach.step_length"),
+    ({"republish_s": 0.0}, "coach.republish_s"),
+    ({"low_deg": (0.0, 0.0, 0.0)}, "low_deg"),
+    ({"shoulder_position": (0.0, math.nan, 1.0)}, "coach.shoulder_position[1]"),
+    ({"lateral_axis": (1.0, 1.0, 0.0)}, "coach.lateral_axis"),
+    ({"posture_scale": -1.0}, "coach.posture_scale"),
+    ({"base_frame": ""}, "coach.base_frame"),
+])
+def test_coach_config_errors_name_the_field(kwargs: dict[str, Any], needle: str) -> None:
+    from reach_rl_ros.node_config import CoachNodeConfig
+
+    with pytest.raises(ConfigError, match=re.escape(needle)):
+        CoachNodeConfig(**kwargs)
+
+
+@pytest.mark.parametrize("kwargs, needle", [
+    ({"variant": "shouting"}, "coaching.variant"),
+    ({"trials": 0}, "learner.coaching.trials"),
+    ({"discount": 1.0}, "coaching.discount"),
+    ({"punish_units": "both"}, "coaching.punish_units"),
+    ({"max_steps": 0}, "learner.coaching.max_steps"),
+    ({"coach_timeout_s": 0.0}, "learner.coaching.coach_timeout_s"),
+    ({"flip_at_release": 1}, "learner.coaching.flip_at_release"),
+])
+def test_learner_coaching_errors_name_the_field(kwargs: dict[str, Any], needle: str) -> None:
+    from reach_rl_ros.node_config import LearnerCoachingConfig
+
+    with pytest.raises(ConfigError, match=re.escape(needle)):
+        LearnerCoachingConfig(**kwargs)

@@ -98,7 +98,7 @@ def test_launch_file_compiles_and_names_the_installed_nodes():
     py_compile.compile(str(launch), doraise=True)
     text = launch.read_text()
     setup = (REPO / "setup.py").read_text()
-    for node in ("arm_sim", "kinematics", "learner"):
+    for node in ("arm_sim", "kinematics", "learner", "coach"):
         assert f"executable='{node}'" in text
         assert f"'{node} = reach_rl_ros.nodes." in setup
         assert f"'{node}.yaml'" in text and (REPO / "config" / f"{node}.yaml").is_file()

@@ -1,8 +1,9 @@
 """learner: the paper's learner over topics (its logic: :mod:`reach_rl_ros.learner_loop`).
 
 Subscribes ``arm_parameter_states`` (the four parameters, looked up by name) with
-``hand_pose`` (paired by stamp), ``target_pose`` and ``arm_parameter_command_refused`` (the
-kinematics node's echo of a command beyond the joint limits: retry at once); publishes
+``hand_pose`` (paired by stamp), ``target_pose``, ``coach_command`` (the coach's step, used in
+``coached`` mode) and ``arm_parameter_command_refused`` (the kinematics node's echo of a
+command beyond the joint limits: retry at once); publishes
 ``arm_parameter_command``,
 ``~/trial_result`` (one JSON object per trial) and ``~/vector_field`` (arrows along the hand's
 steps of the last trial). Services ``~/reset``, ``~/save``, ``~/load`` (std_srvs/Trigger; the
@@ -27,6 +28,7 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import Point, PoseStamped
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
@@ -64,7 +66,8 @@ class LearnerNode(Node):
                                                   STATE_QOS)
         self._trial_pub = self.create_publisher(String, "~/trial_result", 10)
         self._field_pub = self.create_publisher(MarkerArray, "~/vector_field", 1)
-        self.loop = LearnerLoop(cfg, self._publish_command, self._publish_trial, self._log)
+        self.loop = LearnerLoop(cfg, self._publish_command, self._publish_trial, self._log,
+                                mode_changed=self._mode_changed)
         path = Path(cfg.weights_file).expanduser()
         if cfg.load_on_start and path.is_file():
             try:
@@ -81,6 +84,10 @@ class LearnerNode(Node):
         self.create_subscription(PoseStamped, "target_pose", self._on_target, 10)
         self.create_subscription(Float64MultiArray, "arm_parameter_command_refused",
                                  self._on_refused, STATE_QOS)
+        self._coach_sub = self.create_subscription(Float64MultiArray, "coach_command",
+                                                   self._on_coach, STATE_QOS)
+        self._coaches = 0
+        self.loop.coach_connected = False
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(Trigger, "~/save", self._on_save)
         self.create_service(Trigger, "~/load", self._on_load)
@@ -161,6 +168,12 @@ class LearnerNode(Node):
         self.loop.set_config(cfg, self._now())
         self.get_logger().info(f"parameters changed: {', '.join(sorted(changed))}")
 
+    def _mode_changed(self, mode: str) -> None:
+        """The loop left coached mode by itself: the mode parameter follows."""
+        result = self.set_parameters([Parameter("mode", value=mode)])[0]
+        if not result.successful:
+            self.get_logger().error(f"could not set mode to {mode}: {result.reason}")
+
     # -- messages ----------------------------------------------------------------------------
     def _on_states(self, msg: JointState) -> None:
         try:
@@ -212,11 +225,25 @@ class LearnerNode(Node):
             return
         self.loop.set_target(target, self._now())
 
+    def _on_coach(self, msg: Float64MultiArray) -> None:
+        step = np.array(msg.data, dtype=float)
+        if step.shape != (4,) or not np.all(np.isfinite(step)):
+            self.get_logger().warning(f"dropped coach_command {step.tolist()}: expected 4 finite "
+                                      f"values ({', '.join(PARAMETER_NAMES)}, radians)",
+                                      throttle_duration_sec=WARN_EVERY_S)
+            return
+        self.loop.on_coach_command(step, self._now())
+
     def _on_refused(self, msg: Float64MultiArray) -> None:
         if len(msg.data) == 4:
             self.loop.on_refused(np.array(msg.data, dtype=float), self._now())
 
     def _on_tick(self) -> None:
+        coaches = self._coach_sub.get_publisher_count()
+        if coaches != self._coaches:  # a coach appeared or went: say so (it matters when coached)
+            self._coaches = coaches
+            self.loop.coach_connected = coaches > 0
+            self.get_logger().info(f"coach_command has {coaches} publisher(s)")
         self.loop.on_tick(self._now())
 
     # -- services ----------------------------------------------------------------------------

@@ -1,0 +1,46 @@
+# coach node parameters at their defaults (reach_rl_ros.node_config.CoachNodeConfig).
+# Regenerate with
+#   python -m reach_rl_ros.node_config coach > config/coach.yaml
+coach:
+  ros__parameters:
+    # natural_posture (steps toward the Soechting–Flanders posture for the target) | policy (a
+    # weights file saved by an earlier learning run)
+    source: "natural_posture"
+    # Weights file of the policy source (the learner node writes one)
+    weights_file: "reach_rl_teacher.npz"
+    # Seed of the policy's random choices (where it knows no direction); range [0, 2147483647];
+    # read-only at run time
+    seed: 0
+    # Frame target_pose must be given in
+    base_frame: "base_link"
+    # The learner's lower parameter bounds (degrees; kernel unit 0)
+    low_deg: [0.0, -30.0, 0.0, -120.0]
+    # The learner's upper parameter bounds (degrees; kernel unit 10000)
+    high_deg: [120.0, 180.0, 180.0, 180.0]
+    # Length of the coach's step in kernel units (the learner's action.step_length); range [0.0,
+    # 1000000000.0]
+    step_length: 250.0
+    # The learner's target_resolution (m): the policy's weights for a target are looked up by the
+    # same rounding; range [1e-06, 10.0]
+    target_resolution: 0.01
+    # A state that differs from the last coached one by more than this (degrees, any parameter) is
+    # new and gets a coach_command at once; range [0.0, 90.0]
+    new_state_deg: 0.01
+    # A state that stays gets its coach_command again after this long (s), so a learner that starts
+    # a trial there is not left waiting; range [0.001, 60.0]
+    republish_s: 0.2
+    # Shoulder centre in base_frame (m), the origin of the natural posture's target direction
+    shoulder_position: [0.232, 0.123, 1.375]
+    # Shoulder frame x (outward) as a unit vector in base_frame
+    lateral_axis: [1.0, 0.0, 0.0]
+    # Shoulder frame y (forward) as a unit vector in base_frame
+    forward_axis: [0.0, 1.0, 0.0]
+    # Shoulder frame z (up) as a unit vector in base_frame
+    up_axis: [0.0, 0.0, 1.0]
+    # Shoulder to elbow (m); range [0.001, 10.0]
+    upper_arm_length: 0.3106
+    # Elbow to hand (m), along the forearm; range [0.001, 10.0]
+    forearm_length: 0.3701
+    # Arm scale of the Soechting–Flanders regression (its distances are a human arm's); 0: the scale
+    # whose posture puts the modelled hand nearest the target; range [0.0, 100.0]
+    posture_scale: 0.0

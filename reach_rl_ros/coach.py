@@ -1,0 +1,208 @@
+"""The coach node's logic without ROS: a teacher's step for each new state of the arm.
+
+The coach watches the arm (its four parameters, radians) and the target and answers every new
+state with the teacher's step: the direction the teacher would move in, normalised to the
+learner's step length (eq. 3), in radians of the four parameters. The learner in ``coached``
+mode executes it (smoothing and motor noise are the executing arm's, as for its own steps) and
+learns from the difference to its own virtual step (:mod:`reach_rl_ros.agent`).
+
+Two teachers:
+
+* :class:`NaturalPostureTeacher` — steps straight (in kernel units) toward the
+  Soechting–Flanders posture for the target: a human-like coach that needs no earlier
+  learning. The regression's distances are a human arm's; by default the coach picks the arm
+  scale whose posture puts a two-segment model of the robot's arm nearest the target.
+* :class:`PolicyTeacher` — a policy learned earlier: Q(increase) − Q(decrease) of the weights
+  a learner saved for this target (eqs. 1–3), frozen.
+
+numpy only: the coach needs no kinematics library.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from .actions import action_deltas, normalised_steps
+from .agent import LEARNER, read_weights, target_key
+from .kernels import make_index
+from .node_config import CoachNodeConfig
+from .qfield import QField
+from .sf_params import directions, natural_posture
+
+SCALES = np.geomspace(0.25, 4.0, 241)
+"""Arm scales tried when fitting the natural posture (then refined around the best)."""
+
+
+class NaturalPostureTeacher:
+    """Straight steps toward the Soechting–Flanders posture for the target."""
+
+    def __init__(self, config: CoachNodeConfig) -> None:
+        self.config = config
+        self.bounds = config.bounds()
+        self._axes = np.array([config.lateral_axis, config.forward_axis, config.up_axis])
+        self._goal: tuple[tuple[float, ...], np.ndarray] | None = None
+
+    def to_shoulder_frame(self, position: np.ndarray) -> np.ndarray:
+        """A base-frame point (m) in the shoulder frame (x lateral, y forward, z up)."""
+        return self._axes @ (np.asarray(position, dtype=float)
+                             - np.asarray(self.config.shoulder_position))
+
+    def model_hand(self, params: np.ndarray) -> np.ndarray:
+        """The hand (shoulder frame, m) of a two-segment arm in posture ``params`` (..., 4)."""
+        upper, fore = directions(params)
+        return self.config.upper_arm_length * upper + self.config.forearm_length * fore
+
+    def scale_for(self, target_shoulder: np.ndarray) -> float:
+        """The regression scale whose posture brings the modelled hand nearest the target."""
+        t = np.asarray(target_shoulder, dtype=float)
+
+        def misses(scales: np.ndarray) -> np.ndarray:
+            # natural_posture(t, s) only sees distance/s: scale the target instead (vectorised)
+            postures = natural_posture(t[None, :] / scales[:, None])
+            return np.linalg.norm(self.model_hand(postures) - t, axis=-1)
+
+        best = SCALES[int(np.argmin(misses(SCALES)))]
+        fine = best * np.geomspace(0.98, 1.02, 201)
+        return float(fine[int(np.argmin(misses(fine)))])
+
+    def posture_deg(self, target: np.ndarray) -> np.ndarray:
+        """The natural posture (degrees) for a base-frame target, clipped to the bounds."""
+        t = self.to_shoulder_frame(target)
+        scale = self.config.posture_scale or self.scale_for(t)
+        degrees = np.degrees(natural_posture(t / scale))
+        return np.clip(degrees, self.bounds.low_deg, self.bounds.high_deg)
+
+    def step_units(self, state_units: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """One step (kernel units) toward the posture: the step length, or what is left."""
+        key = tuple(np.asarray(target, dtype=float).tolist())
+        if self._goal is None or self._goal[0] != key:
+            self._goal = (key, self.bounds.to_units(self.posture_deg(target)))
+        left = self._goal[1] - np.asarray(state_units, dtype=float)
+        norm = float(np.linalg.norm(left))
+        length = self.config.step_length
+        return left if norm <= length else left * (length / norm)
+
+
+class PolicyTeacher:
+    """A learned policy, frozen: the normalised Δ of the weights saved for each target."""
+
+    def __init__(self, path: str | Path, step_length: float, seed: int) -> None:
+        data = read_weights(path)
+        self.path = data.path
+        self.step_length = step_length
+        kernels = data.kernel_config()
+        self.dims = int(data.meta["dims"])
+        rng = np.random.default_rng(seed)
+        fire_rng, self._direction_rng = rng.spawn(2)
+        self.index = make_index([data.layout()], kernels, [fire_rng])
+        self._weights = {key: data.weights[i] for i, key in enumerate(data.targets)}
+        self._q = QField(1, kernels.count, self.dims)
+        self._loaded: str | None = None
+
+    @property
+    def targets(self) -> list[str]:
+        return sorted(self._weights)
+
+    def knows(self, key: str) -> bool:
+        return key in self._weights
+
+    def step_units(self, state_units: np.ndarray, key: str) -> np.ndarray:
+        """The policy's step (kernel units) at a state, for the target named ``key``."""
+        if key not in self._weights:
+            raise KeyError(f"{self.path} has no policy for {key}; it knows "
+                           f"{', '.join(self.targets)}")
+        if self._loaded != key:
+            self._q.set_learner_weights(0, self._weights[key])
+            self._loaded = key
+        s = np.asarray(state_units, dtype=float).reshape(1, self.dims)
+        active = self.index.active(LEARNER, s)
+        q = self._q.q_values(active).reshape(1, self.dims, 2)
+        step, _ = normalised_steps(action_deltas(q), self.step_length,
+                                   self._direction_rng.standard_normal((1, self.dims)),
+                                   active.counts)
+        return step[0]
+
+
+class CoachLoop:
+    """The coach node's whole behaviour: targets and states in, teacher steps out."""
+
+    def __init__(self, config: CoachNodeConfig, send_step: Callable[[np.ndarray], None],
+                 log: Callable[[str, str], None] | None = None) -> None:
+        """Raises ValueError when the policy source's weights file cannot be used."""
+        self._send_step = send_step
+        self._log = log or (lambda level, text: None)
+        self.config = config
+        self.teacher = self._teacher(config)
+        self.target: np.ndarray | None = None
+        self._coached: np.ndarray | None = None  # the state (radians) last answered
+        self._answered_at = -np.inf
+        self.commands = 0
+
+    @staticmethod
+    def _teacher(config: CoachNodeConfig) -> NaturalPostureTeacher | PolicyTeacher:
+        if config.source == "policy":
+            return PolicyTeacher(config.weights_file, config.step_length, config.seed)
+        return NaturalPostureTeacher(config)
+
+    def set_config(self, config: CoachNodeConfig) -> None:
+        """New parameters; ValueError (nothing changed) when the new teacher cannot be made."""
+        teacher = self._teacher(config)
+        self.config, self.teacher = config, teacher
+        self._coached = None  # answer the next state at once
+        self._report_policy_gap()
+
+    def set_target(self, position: np.ndarray) -> None:
+        p = np.asarray(position, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"target position must be 3 finite numbers, got {p}")
+        changed = self.target is None or not np.array_equal(p, self.target)
+        self.target = p
+        if changed:
+            self._coached = None
+            self._report_policy_gap()
+
+    def _report_policy_gap(self) -> None:
+        teacher = self.teacher
+        if self.target is not None and isinstance(teacher, PolicyTeacher):
+            key = target_key(self.target, self.config.target_resolution)
+            if not teacher.knows(key):
+                self._log("warn", f"{teacher.path} has no policy for {key} (it knows "
+                                  f"{', '.join(teacher.targets)}): not coaching this target")
+
+    def on_state(self, radians: np.ndarray, now: float) -> np.ndarray | None:
+        """A state of the arm (four parameters, radians): the step sent for it, if any."""
+        r = np.asarray(radians, dtype=float)
+        if r.shape != (4,) or not np.all(np.isfinite(r)):
+            raise ValueError(f"a state is 4 finite parameters, got {radians!r}")
+        if self.target is None:
+            return None
+        new = (self._coached is None or np.max(np.abs(np.degrees(r - self._coached)))
+               > self.config.new_state_deg)
+        if not new and now - self._answered_at < self.config.republish_s:
+            return None
+        step = self.step_radians(r)
+        if step is None:
+            return None
+        self._coached, self._answered_at = r, now
+        self.commands += 1
+        self._send_step(step)
+        return step
+
+    def step_radians(self, radians: np.ndarray) -> np.ndarray | None:
+        """The teacher's step (radians) at a state, or None when it has none for the target."""
+        assert self.target is not None
+        bounds = self.config.bounds()
+        units = bounds.to_units(np.degrees(radians))
+        teacher = self.teacher
+        if isinstance(teacher, PolicyTeacher):
+            key = target_key(self.target, self.config.target_resolution)
+            if not teacher.knows(key):
+                return None
+            step = teacher.step_units(units, key)
+        else:
+            step = teacher.step_units(units, self.target)
+        span = np.asarray(bounds.high_deg) - np.asarray(bounds.low_deg)
+        return np.radians(step * span / 10000.0)

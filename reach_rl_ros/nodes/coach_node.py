@@ -1,0 +1,110 @@
+"""coach: the teacher's step for every new arm state (its logic: :mod:`reach_rl_ros.coach`).
+
+Subscribes ``arm_parameter_states`` (the four parameters, looked up by name) and
+``target_pose`` (base frame); publishes ``coach_command`` (std_msgs/Float64MultiArray: the
+teacher's step in the four parameters, radians, in the order of
+:data:`reach_rl_ros.sf_params.PARAMETER_NAMES`) for each new state, and again for a state that
+stays (``republish_s``). The teacher is chosen by ``source``: ``natural_posture`` (toward the
+Soechting–Flanders posture for the target) or ``policy`` (a weights file saved by an earlier
+learning run; it must hold weights for the target). A learner in ``coached`` mode executes
+the steps and learns from them.
+
+    python -m reach_rl_ros.nodes.coach_node --ros-args --params-file config/coach.yaml
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ..coach import CoachLoop
+from ..joint_motion import positions_by_name
+from ..node_config import CoachNodeConfig
+from ..sf_params import PARAMETER_NAMES
+from . import STATE_QOS, run
+from .parameters import ConfigParameters
+
+NAME = "coach"
+WARN_EVERY_S = 2.0
+
+
+class CoachNode(Node):
+    """A teacher over topics; translations only."""
+
+    def __init__(self, **node_options: Any) -> None:
+        """``node_options`` go to rclpy's Node (e.g. ``context`` for several graphs)."""
+        super().__init__(NAME, **node_options)
+        self.params = ConfigParameters(self, CoachNodeConfig(), check=self._check,
+                                       on_change=self._on_change)
+        cfg = self.params.config
+        self._pub = self.create_publisher(Float64MultiArray, "coach_command", STATE_QOS)
+        try:
+            self.loop = CoachLoop(cfg, self._publish, self._log)
+        except ValueError as exc:
+            self.params.fail(f"coach cannot start with source {cfg.source}: {exc}")
+        self.create_subscription(JointState, "arm_parameter_states", self._on_states, STATE_QOS)
+        self.create_subscription(PoseStamped, "target_pose", self._on_target, 10)
+        what = (f"policy {cfg.weights_file}" if cfg.source == "policy"
+                else "the Soechting–Flanders natural posture")
+        self.get_logger().info(f"coaching toward {what}; waiting for target_pose in "
+                               f"{cfg.base_frame}")
+
+    def _log(self, level: str, text: str) -> None:
+        logger = self.get_logger()  # one call site per severity: rclpy insists on that
+        if level == "warn":
+            logger.warning(text, throttle_duration_sec=WARN_EVERY_S)
+        else:
+            logger.info(text)
+
+    def _publish(self, step: np.ndarray) -> None:
+        self._pub.publish(Float64MultiArray(data=[float(v) for v in step]))
+
+    # -- parameters --------------------------------------------------------------------------
+    def _check(self, cfg: CoachNodeConfig) -> None:
+        """A new teacher must be makeable (e.g. the policy file exists and fits) before the
+        change is accepted; ValueError refuses it with the reason."""
+        CoachLoop(cfg, lambda step: None)
+
+    def _on_change(self, cfg: CoachNodeConfig, changed: frozenset[str]) -> None:
+        self.loop.set_config(cfg)
+
+    # -- messages ----------------------------------------------------------------------------
+    def _on_states(self, msg: JointState) -> None:
+        try:
+            radians = positions_by_name(msg.name, msg.position, PARAMETER_NAMES)
+        except ValueError as exc:
+            self.get_logger().warning(f"dropped arm_parameter_states: {exc}",
+                                      throttle_duration_sec=WARN_EVERY_S)
+            return
+        self.loop.on_state(radians, self.get_clock().now().nanoseconds * 1e-9)
+
+    def _on_target(self, msg: PoseStamped) -> None:
+        frame = self.loop.config.base_frame
+        p = msg.pose.position
+        target = [p.x, p.y, p.z]
+        if msg.header.frame_id != frame:
+            self.get_logger().warning(f"dropped target_pose in frame {msg.header.frame_id!r}: "
+                                      f"targets must be given in {frame!r}",
+                                      throttle_duration_sec=WARN_EVERY_S)
+            return
+        if not all(math.isfinite(v) for v in target):
+            self.get_logger().warning(f"dropped target_pose {target}: not finite",
+                                      throttle_duration_sec=WARN_EVERY_S)
+            return
+        self.loop.set_target(np.array(target, dtype=float))
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run(CoachNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

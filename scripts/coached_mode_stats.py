@@ -1,0 +1,94 @@
+"""The learner node's coached mode, in-process: coached trials with the coach node's logic,
+then learning alone, against the same seeds learning alone from the start.
+
+It drives :class:`~reach_rl_ros.learner_loop.LearnerLoop` (the learner node's logic) against
+the ARMAR-III environment with :class:`~reach_rl_ros.coach.CoachLoop` (the coach node's
+logic) answering every state, exactly as the nodes do over topics but without DDS, so many
+seeds fit in a minute. The numbers in docs/RESULTS.md ("Coaching over topics") come from
+
+    .venv/bin/python scripts/coached_mode_stats.py --seeds 20 --coached-trials 5
+    .venv/bin/python scripts/coached_mode_stats.py --seeds 20 --coached-trials 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from reach_rl_ros.agent import TrialResult
+from reach_rl_ros.coach import CoachLoop
+from reach_rl_ros.coaching import convergence_trial
+from reach_rl_ros.config import Armar3Config
+from reach_rl_ros.envs import Armar3Arm
+from reach_rl_ros.learner_loop import drive_in_process
+from reach_rl_ros.node_config import CoachNodeConfig, LearnerNodeConfig
+
+OPTIMAL_STEPS = 12.6
+"""Shortest path of the default ARMAR-III task in steps (docs/RESULTS.md)."""
+
+
+def summary(runs: list[list[TrialResult]]) -> dict[str, float]:
+    reached = np.array([[r.reached for r in run] for run in runs])
+    steps = np.array([[r.steps for r in run] for run in runs], dtype=float)
+    conv = np.array([convergence_trial(list(row)) for row in reached], dtype=float)
+    good = reached & (steps <= 2 * OPTIMAL_STEPS)
+    first_good = np.array([int(np.argmax(row)) + 1 if row.any() else row.size + 1
+                           for row in good], dtype=float)
+    return {"convergence_median": float(np.median(conv)), "convergence_mean": float(conv.mean()),
+            "converged_within_2": float(np.mean(conv <= 2)),
+            "first_within_2x_optimal_median": float(np.median(first_good)),
+            "steps_first_3_median": float(np.median(steps[:, :3].sum(axis=1))),
+            "success": float(reached.mean())}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--coached-trials", type=int, default=5)
+    parser.add_argument("--free-trials", type=int, default=10)
+    parser.add_argument("--variant", action="append",
+                        help="euclidean | directional | no_recurrence (repeatable; default "
+                             "directional)")
+    parser.add_argument("--out", type=Path, help="write the per-seed trials and summary here")
+    args = parser.parse_args(argv)
+    variants = args.variant or ["directional"]
+    env = Armar3Arm(Armar3Config())
+    target = np.array(Armar3Config().target)
+    base = LearnerNodeConfig(autosave=False, load_on_start=False)
+    runs: dict[str, list[list[TrialResult]]] = {"none": [], **{v: [] for v in variants}}
+    started = time.perf_counter()
+    for seed in range(args.seeds):
+        cfg = dataclasses.replace(base, seed=seed)
+        runs["none"].append(drive_in_process(cfg, env, target, args.free_trials)[1])
+        for variant in variants:
+            coaching = dataclasses.replace(cfg.coaching, trials=args.coached_trials,
+                                           variant=variant)
+            coach = CoachLoop(CoachNodeConfig(), lambda step: None)
+            _, results = drive_in_process(dataclasses.replace(cfg, mode="coached",
+                                                              coaching=coaching),
+                                          env, target, args.coached_trials + args.free_trials,
+                                          coach=coach)
+            assert all(r.phase == "coached" for r in results[:args.coached_trials])
+            runs[variant].append(results[args.coached_trials:])
+    out = {"seeds": args.seeds, "coached_trials": args.coached_trials,
+           "free_trials": args.free_trials, "seconds": time.perf_counter() - started,
+           "summary": {k: summary(v) for k, v in runs.items()},
+           "runs": {k: [[(r.steps, r.reached) for r in run] for run in v]
+                    for k, v in runs.items()}}
+    for name, row in out["summary"].items():
+        print(f"{name:14s} " + "  ".join(f"{k} {v:.3g}" for k, v in row.items()))
+    print(f"{out['seconds']:.0f} s")
+    if args.out:
+        args.out.write_text(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

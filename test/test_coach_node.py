@@ -1,0 +1,214 @@
+"""The coach node in its own process: teacher steps over topics, its parameters and bad input,
+and the four-process graph in which coaching speeds up learning alone."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped
+from rosgraph import Inbox, Probe, RosGraph
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from reach_rl_ros.agent import ReachingAgent, run_trials, target_key
+from reach_rl_ros.coach import CoachLoop
+from reach_rl_ros.coaching import convergence_trial
+from reach_rl_ros.config import Armar3Config, ExperimentConfig
+from reach_rl_ros.experiment import make_env
+from reach_rl_ros.node_config import CoachNodeConfig
+from reach_rl_ros.sf_params import PARAMETER_NAMES
+
+pytestmark = pytest.mark.ros
+
+TARGET = Armar3Config().target
+START = np.radians(Armar3Config().start_deg)
+
+
+@pytest.fixture
+def graph(tmp_path: Path) -> Iterator[RosGraph]:
+    with RosGraph(tmp_path) as g:
+        yield g
+
+
+def target_pose(position=TARGET, frame: str = "base_link") -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.frame_id = frame
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in position)
+    msg.pose.orientation.w = 1.0
+    return msg
+
+
+def parameter_states(radians: np.ndarray, order: tuple[int, ...] = (0, 1, 2, 3)) -> JointState:
+    msg = JointState()
+    msg.name = [PARAMETER_NAMES[i] for i in order]
+    msg.position = [float(radians[i]) for i in order]
+    return msg
+
+
+def expected_step(config: CoachNodeConfig, radians: np.ndarray) -> np.ndarray:
+    loop = CoachLoop(config, lambda step: None)
+    loop.set_target(np.array(TARGET))
+    step = loop.step_radians(radians)
+    assert step is not None
+    return step
+
+
+def _talk_to_coach(probe: Probe) -> tuple:
+    target = probe.publisher(PoseStamped, "target_pose")
+    states = probe.publisher(JointState, "arm_parameter_states")
+    assert probe.wait_for_subscribers(target, timeout=20.0), "the coach does not listen"
+    assert probe.wait_for_subscribers(states)
+    return target, states, probe.subscribe(Float64MultiArray, "coach_command")
+
+
+def stream_until_answered(probe: Probe, states, msg: JointState, commands: Inbox,
+                          timeout: float = 10.0) -> bool:
+    """Publish a state every 50 ms (as the arm's 100 Hz stream would) until the coach answers;
+    a single message could arrive before the coach has the target and go unanswered."""
+    count = len(commands)
+    deadline = timeout / 0.05
+    while len(commands) <= count and deadline > 0:
+        states.publish(msg)
+        probe.spin_for(0.05)
+        deadline -= 1
+    return len(commands) > count
+
+
+def test_the_coach_answers_each_new_state_with_the_teachers_step(graph: RosGraph,
+                                                                 tmp_path: Path) -> None:
+    probe = graph.probe
+    coach = graph.start("coach")
+    target, states, commands = _talk_to_coach(probe)
+    target.publish(target_pose())
+    assert stream_until_answered(probe, states, parameter_states(START, order=(2, 0, 3, 1)),
+                                 commands), coach.log()  # looked up by name
+    np.testing.assert_allclose(commands.last.data, expected_step(CoachNodeConfig(), START))
+    moved = START + np.radians([3.0, -2.0, 0.0, 1.0])
+    assert stream_until_answered(probe, states, parameter_states(moved), commands)
+    np.testing.assert_allclose(commands.last.data, expected_step(CoachNodeConfig(), moved))
+
+    # Bad input is dropped with a reason; bad parameters are refused; the node stays up.
+    target.publish(target_pose(frame="world"))
+    target.publish(target_pose(position=(0.3, math.nan, 1.4)))
+    bad = JointState()
+    bad.name, bad.position = ["upper_arm_elevation"], [0.1]
+    states.publish(bad)
+    for text in ("dropped target_pose in frame 'world'", "not finite", "lacks"):
+        assert coach.wait_for_log(text, timeout=10.0), (text, coach.log())
+    refused = probe.set_parameters("coach", {"source": "policy",
+                                             "weights_file": str(tmp_path / "none.npz")})[0]
+    assert not refused.successful and "no weights file" in refused.reason
+    refused = probe.set_parameters("coach", {"step_length": -1.0})[0]
+    assert not refused.successful
+    assert probe.set_parameters("coach", {"step_length": 125.0})[0].successful
+    assert stream_until_answered(probe, states, parameter_states(START), commands)
+    np.testing.assert_allclose(commands.last.data,
+                               expected_step(CoachNodeConfig(step_length=125.0), START))
+    assert coach.running
+
+
+def test_a_policy_coach_steps_along_a_saved_policy(graph: RosGraph, tmp_path: Path) -> None:
+    cfg = ExperimentConfig(env="armar3")
+    agent = ReachingAgent(0, 4, cfg.kernels, cfg.action, cfg.learning, cfg.reward,
+                          cfg.path_limit)
+    agent.target = target_key(np.array(TARGET), 0.01)
+    run_trials(agent, make_env(cfg), 3)
+    weights = tmp_path / "teacher.npz"
+    agent.save(weights)
+    policy = CoachNodeConfig(source="policy", weights_file=str(weights))
+    probe = graph.probe
+    graph.start("coach", params={"source": "policy", "weights_file": str(weights)})
+    target, states, commands = _talk_to_coach(probe)
+    target.publish(target_pose())
+    assert stream_until_answered(probe, states, parameter_states(START), commands)
+    np.testing.assert_allclose(commands.last.data, expected_step(policy, START))
+
+
+def test_a_coach_without_its_policy_file_does_not_start(graph: RosGraph, tmp_path: Path) -> None:
+    coach = graph.start("coach", params={"source": "policy",
+                                         "weights_file": str(tmp_path / "missing.npz")},
+                        check_exit=False)
+    assert coach.wait(timeout=30.0) == 1
+    assert "no weights file" in coach.log(), coach.log()
+
+
+def _trials(inbox: Inbox) -> list[dict]:
+    return [json.loads(m.data) for m in inbox.messages]
+
+
+def _learn(graph: RosGraph, weights: Path, trials: int, **params: object) -> list[dict]:
+    probe = graph.probe
+    inbox = probe.subscribe(String, "learner/trial_result")
+    learner = graph.start("learner", params={"weights_file": str(weights), "max_trials": trials,
+                                             **params})
+    # the learner sees the coach (discovery takes a moment; before that it would learn alone)
+    assert learner.wait_for_log("coach_command has 1 publisher", timeout=20.0), learner.log()
+    pub = probe.publisher(PoseStamped, "target_pose")
+    assert probe.wait_for_subscribers(pub, timeout=20.0, count=2)  # learner and coach
+    pub.publish(target_pose())
+    assert probe.spin_until(lambda: len(inbox) >= trials, timeout=180.0), (
+        len(inbox), learner.log()[-3000:])
+    assert learner.stop() == 0
+    graph.nodes.remove(learner)
+    return _trials(inbox)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_coached_trials_over_topics_speed_up_learning_alone(graph: RosGraph, tmp_path: Path,
+                                                            seed: int) -> None:
+    """arm_sim, kinematics, coach (natural posture) and learner in four processes. Five
+    coached trials, then alone: the learner converges (3 reached in a row) sooner than the
+    same seed learning alone from the start. In-process (test_learner_loop) seeds 0 and 1
+    converge at free trial 1 and 1 after coaching, at 7 and 4 alone."""
+    graph.start("arm_sim")
+    graph.start("kinematics")
+    graph.start("coach")
+    alone = _learn(graph, tmp_path / "alone.npz", 6, seed=seed)
+    coached = _learn(graph, tmp_path / "coached.npz", 11, seed=seed, mode="coached",
+                     **{"coaching.trials": 5})
+    assert [r["phase"] for r in coached] == ["coached"] * 5 + ["learn"] * 6, coached
+    assert all(r["reached"] for r in coached[:5]), coached  # the coach leads to the target
+    free = coached[5:]
+    converged = convergence_trial([r["reached"] for r in free])
+    without = convergence_trial([r["reached"] for r in alone])
+    shown = ([(r["steps"], r["reached"]) for r in free],
+             [(r["steps"], r["reached"]) for r in alone])
+    print(f"seed {seed}: after coaching {shown[0]} (converged {converged}); alone {shown[1]} "
+          f"(converged {without})")
+    assert converged <= 3, shown
+    assert converged < without or (converged == without == 1), shown
+    assert sum(r["steps"] for r in free[:3]) < sum(r["steps"] for r in alone[:3]), shown
+
+
+def test_the_learner_reports_a_missing_coach_and_learns_alone(graph: RosGraph,
+                                                              tmp_path: Path) -> None:
+    """No coach: the coached learner says so and learns alone; once a coach runs, trials
+    are coached; after coaching.trials of them mode is learn again (the parameter too)."""
+    probe = graph.probe
+    graph.start("arm_sim")
+    graph.start("kinematics")
+    inbox = probe.subscribe(String, "learner/trial_result")
+    learner = graph.start("learner", params={"weights_file": str(tmp_path / "w.npz"),
+                                             "mode": "coached", "coaching.trials": 2})
+    pub = probe.publisher(PoseStamped, "target_pose")
+    assert probe.wait_for_subscribers(pub, timeout=20.0)
+    pub.publish(target_pose())
+    assert learner.wait_for_log("no node publishes coach_command", timeout=20.0), learner.log()
+    assert probe.spin_until(lambda: len(inbox) >= 1, timeout=60.0), learner.log()
+    assert _trials(inbox)[0]["phase"] == "learn"
+    graph.start("coach")
+    assert learner.wait_for_log("coach_command has 1 publisher", timeout=20.0), learner.log()
+    pub_count = probe.publisher(PoseStamped, "target_pose")
+    assert probe.wait_for_subscribers(pub_count, timeout=20.0, count=2)
+    pub_count.publish(target_pose())  # the coach learns the target too
+    assert probe.spin_until(
+        lambda: [r["phase"] for r in _trials(inbox)].count("coached") >= 2, timeout=120.0), (
+        _trials(inbox), learner.log()[-3000:])
+    assert probe.spin_until(
+        lambda: probe.get_parameters("learner", ["mode"])["mode"] == "learn", timeout=10.0)
+    assert learner.wait_for_log("leaving coached mode", timeout=10.0)
