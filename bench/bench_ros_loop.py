@@ -15,6 +15,10 @@ compared.
 
     python bench/bench_ros_loop.py                 # 12 trials, prints a table, writes JSON
     python bench/bench_ros_loop.py --trials 3      # quick
+    REACH_RL_ROS_EXECUTOR=single python bench/bench_ros_loop.py   # the Python executor
+
+The nodes (both DDS ways) spin the executor of :func:`reach_rl_ros.nodes.make_executor`; the
+table and the JSON name it.
 """
 
 from __future__ import annotations
@@ -146,12 +150,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--trials must be at least 1")
     os.environ["ROS_DOMAIN_ID"] = str(args.domain)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from reach_rl_ros.nodes import executor_kind
+
+    executor = executor_kind()  # the node processes inherit the environment that decides it
     rows = {"in_process": in_process(args.trials, args.seed),
             "dds_separate_processes": separate_processes(args.trials, args.seed, args.domain),
             "dds_one_process": one_process(args.trials, args.seed)}
     base = rows["in_process"]["commands_per_second"]
     print(f"learner loop, ARMAR-III arm, seed {args.seed}, {args.trials} trials "
-          "(commands = steps + retries)")
+          f"(commands = steps + retries), nodes on the {executor} executor")
     print(f"{'way':28s} {'commands':>9s} {'seconds':>8s} {'commands/s':>11s} "
           f"{'in-process / this':>18s}")
     for name, row in rows.items():
@@ -163,7 +170,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"goal: >= {GOAL:.0f} steps/s through DDS (separate processes): "
           f"{'met' if dds >= GOAL else 'NOT met'} ({dds:.0f})")
     data = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
-            "trials": args.trials, "seed": args.seed, "goal_steps_per_second": GOAL,
+            "trials": args.trials, "seed": args.seed, "executor": executor,
+            "goal_steps_per_second": GOAL,
             "results": rows}
     Path(args.out).write_text(json.dumps(data, indent=1))
     print(f"wrote {args.out}")
