@@ -44,10 +44,11 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
     """Run the graph until ``trials`` trials are done (or ``timeout_s``); returns the summary."""
     import rclpy
     from geometry_msgs.msg import PoseStamped
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
+    from sensor_msgs.msg import JointState
     from std_msgs.msg import String
 
+    from .nodes import STATE_QOS, make_executor
     from .nodes.arm_sim import ArmSimNode
     from .nodes.kinematics_node import KinematicsNode
     from .nodes.learner_node import LearnerNode
@@ -66,7 +67,7 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
     results: list[dict[str, Any]] = []
     started = time.monotonic()
     nodes: list[Node] = []
-    executor = SingleThreadedExecutor(context=context)
+    executor = make_executor(context)  # the events executor when rclpy has it
     try:
         nodes = [ArmSimNode(context=context), KinematicsNode(context=context),
                  LearnerNode(context=context)]
@@ -89,11 +90,19 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
                       f"{time.monotonic() - started:6.1f} s", flush=True)
 
         probe.create_subscription(String, "learner/trial_result", on_result, 10)
+        # The target goes out once the kinematics has a joint state: a start command before
+        # that is dropped, and the learner repeats it only after step_timeout_s.
+        arm_ready = [False]
+
+        def on_state(message: JointState) -> None:
+            arm_ready[0] = True
+
+        probe.create_subscription(JointState, "arm_parameter_states", on_state, STATE_QOS)
         for node in nodes:
             executor.add_node(node)
         sent = False
         while len(results) < trials and time.monotonic() - started < timeout_s:
-            if not sent and target_pub.get_subscription_count() > 0:
+            if not sent and arm_ready[0] and target_pub.get_subscription_count() > 0:
                 target_pub.publish(msg)  # once: a new target would restart learning
                 sent = True
             executor.spin_once(timeout_sec=0.05)
