@@ -325,8 +325,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     print(f"reach-rl demo: ARMAR-III right arm over ROS 2, target {target} m, "
           f"{args.trials} trials, output in {out}/", flush=True)
+    if not 0 <= args.coached_trials < args.trials:
+        raise ConfigError(f"--coached-trials must be in [0, --trials), got "
+                          f"{args.coached_trials}")
     summary = run_demo(out, args.trials, args.seed, target, args.timeout,
-                       max_joint_speed=args.max_joint_speed, quiet=args.quiet)
+                       max_joint_speed=args.max_joint_speed, quiet=args.quiet,
+                       coached_trials=args.coached_trials)
     print(f"{summary['trials_done']} trials in {summary['seconds']:.0f} s "
           f"({summary['arm_commands_per_second']:.0f} arm commands/s); last 10 trials: "
           f"{100 * summary['reached_last_10']:.0f} % reached, "
@@ -485,6 +489,9 @@ def build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--max-joint-speed", dest="max_joint_speed", type=float, default=0.0,
                     help="arm_sim's joint speed limit (rad/s; 0: instant)")
     dm.add_argument("--quiet", action="store_true", help="no line per trial")
+    dm.add_argument("--coached-trials", dest="coached_trials", type=int, default=0,
+                    help="start the coach node too: the first N trials follow its "
+                         "natural-posture steps (the learner's coached mode), then alone")
     dm.set_defaults(func=cmd_demo)
     de = sub.add_parser("defaults", help="print the default configuration as YAML")
     de.set_defaults(func=cmd_defaults)

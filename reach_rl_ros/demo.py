@@ -1,6 +1,7 @@
 """``reach-rl demo``: the whole ROS graph in one process, learning to reach on the simulated arm.
 
-arm_sim, kinematics and learner run as three nodes of one executor (talking over DDS as they
+arm_sim, kinematics and learner (and with ``coached_trials`` the coach, its natural-posture
+teacher leading the first trials) run as nodes of one executor (talking over DDS as they
 would in separate processes), with the packaged defaults written to ``<out>/params.yaml`` and
 passed as a params file. A small demo node publishes the target and prints every trial;
 the learner saves its weights after each trial. At the end ``<out>/trials.json`` holds the
@@ -21,10 +22,10 @@ from .node_config import params_yaml
 
 
 def write_params(out: Path) -> Path:
-    """The three nodes' default params files in one (one top-level key per node)."""
+    """The nodes' default params files in one (one top-level key per node)."""
     path = out / "params.yaml"
     path.write_text("\n".join(params_yaml(name) for name in ("arm_sim", "kinematics",
-                                                             "learner")))
+                                                             "learner", "coach")))
     return path
 
 
@@ -40,8 +41,11 @@ def ros_value(value: Any) -> str:
 
 def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout_s: float,
              max_joint_speed: float = 0.0, quiet: bool = False,
-             quiet_kinematics: bool = True) -> dict[str, Any]:
-    """Run the graph until ``trials`` trials are done (or ``timeout_s``); returns the summary."""
+             quiet_kinematics: bool = True, coached_trials: int = 0) -> dict[str, Any]:
+    """Run the graph until ``trials`` trials are done (or ``timeout_s``); returns the summary.
+
+    With ``coached_trials`` the coach node runs too and the learner starts in coached mode
+    for that many trials (then learns alone)."""
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from rclpy.node import Node
@@ -50,6 +54,7 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
 
     from .nodes import STATE_QOS, make_executor
     from .nodes.arm_sim import ArmSimNode
+    from .nodes.coach_node import CoachNode
     from .nodes.kinematics_node import KinematicsNode
     from .nodes.learner_node import LearnerNode
 
@@ -57,6 +62,8 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
     weights = out / "weights.npz"
     overrides = {"seed": seed, "max_trials": trials, "weights_file": str(weights),
                  "load_on_start": False, "max_joint_speed": float(max_joint_speed)}
+    if coached_trials:
+        overrides.update({"mode": "coached", "coaching.trials": int(coached_trials)})
     args = ["--ros-args", "--params-file", str(write_params(out))]
     if quiet_kinematics:  # its refusals beyond the joint limits are routine while learning
         args += ["--log-level", "kinematics:=error"]
@@ -71,6 +78,8 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
     try:
         nodes = [ArmSimNode(context=context), KinematicsNode(context=context),
                  LearnerNode(context=context)]
+        if coached_trials:
+            nodes.append(CoachNode(context=context))
         probe = Node("reach_rl_demo", context=context)
         nodes.append(probe)
         target_pub = probe.create_publisher(PoseStamped, "target_pose", 10)
@@ -84,7 +93,7 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
             data = json.loads(message.data)
             results.append(data)
             if not quiet:
-                print(f"trial {data['trial']:3d}: {data['steps']:4d} steps "
+                print(f"trial {data['trial']:3d} ({data['phase']}): {data['steps']:4d} steps "
                       f"{'reached' if data['reached'] else 'limit ran out'}"
                       f" (path limit {data['path_limit']}, {data['retries']} retries), "
                       f"{time.monotonic() - started:6.1f} s", flush=True)

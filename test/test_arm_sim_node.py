@@ -84,8 +84,9 @@ def test_states_commands_clamping_and_bad_commands(graph: RosGraph) -> None:
     for bad in ([0.1] * 6, [0.1] * 8, [math.nan] + [0.1] * 6, []):
         commands.publish(Float64MultiArray(data=bad))
     states.clear()
-    probe.spin_for(0.3)
-    assert len(states) > 10  # still publishing
+    # still publishing (a count, not a rate: the rate is the timer's, and a loaded machine
+    # may stall it for a moment)
+    assert probe.spin_until(lambda: len(states) > 10, 5.0)
     assert all(np.array_equal(positions(m, RIGHT), held) for m in states.messages)
     assert sim.wait_for_log("dropped command")
     assert "expected 7 values" in sim.log()
