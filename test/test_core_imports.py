@@ -22,7 +22,7 @@ sys.meta_path.insert(0, Block())
 import numpy as np
 from reach_rl_ros import actions, config, kernels, qfield, rewards, session, experiment, envs
 from reach_rl_ros import agent, coaching, learner_loop, sf_params, armar3_urdf, node_config
-from reach_rl_ros import joint_motion
+from reach_rl_ros import coach, joint_motion
 cfg = config.ExperimentConfig().with_overrides({"kernels.count": 500, "path_limit.initial": 30})
 env = experiment.make_env(cfg)
 batch = session.LearnerBatch(env, [(0, 0)], cfg.kernels, cfg.action, cfg.learning, cfg.reward,
@@ -33,6 +33,9 @@ arena = coaching.arena_defaults().with_overrides({"kernels.count": 100})
 small = coaching.CoachingConfig(teacher_trials=2, coached_trials=1, free_trials=2)
 row = coaching.run_repeat(arena, small, 0, ("no_recurrence",))
 assert len(row["variants"]["no_recurrence"]["free"]) == 2
+loop = coach.CoachLoop(node_config.CoachNodeConfig(), lambda step: None)
+loop.set_target(np.array([0.3, 0.62, 1.4]))
+assert loop.on_state(np.radians([15.0, 75.0, 90.0, 0.0]), 0.0) is not None
 print("core ok")
 """
 
