@@ -135,6 +135,7 @@ class CoachLoop:
         self._send_step = send_step
         self._log = log or (lambda level, text: None)
         self.config = config
+        self.bounds = config.bounds()
         self.teacher = self._teacher(config)
         self.target: np.ndarray | None = None
         self._coached: np.ndarray | None = None  # the state (radians) last answered
@@ -150,7 +151,7 @@ class CoachLoop:
     def set_config(self, config: CoachNodeConfig) -> None:
         """New parameters; ValueError (nothing changed) when the new teacher cannot be made."""
         teacher = self._teacher(config)
-        self.config, self.teacher = config, teacher
+        self.config, self.teacher, self.bounds = config, teacher, config.bounds()
         self._coached = None  # answer the next state at once
         self._report_policy_gap()
 
@@ -194,8 +195,7 @@ class CoachLoop:
     def step_radians(self, radians: np.ndarray) -> np.ndarray | None:
         """The teacher's step (radians) at a state, or None when it has none for the target."""
         assert self.target is not None
-        bounds = self.config.bounds()
-        units = bounds.to_units(np.degrees(radians))
+        units = self.bounds.to_units(np.degrees(radians))
         teacher = self.teacher
         if isinstance(teacher, PolicyTeacher):
             key = target_key(self.target, self.config.target_resolution)
@@ -204,5 +204,4 @@ class CoachLoop:
             step = teacher.step_units(units, key)
         else:
             step = teacher.step_units(units, self.target)
-        span = np.asarray(bounds.high_deg) - np.asarray(bounds.low_deg)
-        return np.radians(step * span / 10000.0)
+        return np.radians(self.bounds.step_to_degrees(step))

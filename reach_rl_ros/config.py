@@ -396,6 +396,16 @@ class Armar3Config:
         low, high = np.asarray(self.low_deg), np.asarray(self.high_deg)
         return low + np.asarray(units, dtype=float) / UNITS_PER_TURN * (high - low)
 
+    def step_to_units(self, degrees: np.ndarray) -> np.ndarray:
+        """A change of the parameters (degrees) in kernel units (no offset, unlike a posture)."""
+        span = np.asarray(self.high_deg) - np.asarray(self.low_deg)
+        return np.asarray(degrees, dtype=float) / span * UNITS_PER_TURN
+
+    def step_to_degrees(self, units: np.ndarray) -> np.ndarray:
+        """A change in kernel units as degrees of the parameters."""
+        span = np.asarray(self.high_deg) - np.asarray(self.low_deg)
+        return np.asarray(units, dtype=float) / UNITS_PER_TURN * span
+
 
 @dataclass(frozen=True)
 class ArenaConfig:

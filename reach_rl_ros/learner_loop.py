@@ -346,8 +346,7 @@ class LearnerLoop:
                              else ""))
 
     def _step_to_units(self, step_radians: np.ndarray) -> np.ndarray:
-        span = np.asarray(self.bounds.high_deg) - np.asarray(self.bounds.low_deg)
-        return np.degrees(step_radians) / span * 10000.0
+        return self.bounds.step_to_units(np.degrees(step_radians))
 
     # -- helpers -------------------------------------------------------------------------------
     def _distance(self, hand: np.ndarray) -> float:

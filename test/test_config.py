@@ -215,3 +215,13 @@ def test_from_dict_partial_reward_section_keeps_the_experiment_defaults():
     assert default.reward.punishment_max == 35.0
     cfg = ExperimentConfig.from_dict({"reward": {"structure": "B"}})
     assert cfg.reward.punishment_max == default.reward.punishment_max
+
+
+def test_armar3_steps_convert_like_differences_of_postures() -> None:
+    from reach_rl_ros.config import Armar3Config
+
+    bounds = Armar3Config()
+    a, b = np.array([10.0, 20.0, 30.0, 40.0]), np.array([12.0, 15.0, 31.0, 70.0])
+    np.testing.assert_allclose(bounds.step_to_units(b - a),
+                               bounds.to_units(b) - bounds.to_units(a))
+    np.testing.assert_allclose(bounds.step_to_degrees(bounds.step_to_units(b - a)), b - a)
