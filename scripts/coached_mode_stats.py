@@ -8,6 +8,11 @@ seeds fit in a minute. The numbers in docs/RESULTS.md ("Coaching over topics") c
 
     .venv/bin/python scripts/coached_mode_stats.py --seeds 20 --coached-trials 5
     .venv/bin/python scripts/coached_mode_stats.py --seeds 20 --coached-trials 20
+    .venv/bin/python scripts/coached_mode_stats.py --seeds 20 --coached-trials 5 --source policy
+
+With ``--source policy`` each seed's coach is a policy learned first: a learner of another
+seed (1000 + seed) learns alone for ``--teacher-trials`` trials and saves its weights, which the
+coach then reads, as the coach node would from a learner's weights file.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import argparse
 import dataclasses
 import json
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -56,6 +62,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--variant", action="append",
                         help="euclidean | directional | no_recurrence (repeatable; default "
                              "directional)")
+    parser.add_argument("--source", choices=("natural_posture", "policy"),
+                        default="natural_posture", help="the coach's teacher")
+    parser.add_argument("--teacher-trials", type=int, default=20,
+                        help="trials the policy teacher learns alone first (--source policy)")
     parser.add_argument("--out", type=Path, help="write the per-seed trials and summary here")
     args = parser.parse_args(argv)
     variants = args.variant or ["directional"]
@@ -64,26 +74,43 @@ def main(argv: Sequence[str] | None = None) -> int:
     base = LearnerNodeConfig(autosave=False, load_on_start=False)
     runs: dict[str, list[list[TrialResult]]] = {"none": [], **{v: [] for v in variants}}
     started = time.perf_counter()
+    scratch = Path(tempfile.mkdtemp(prefix="coached_mode_"))
+    teachers: list[dict[str, float]] = []
     for seed in range(args.seeds):
         cfg = dataclasses.replace(base, seed=seed)
         runs["none"].append(drive_in_process(cfg, env, target, args.free_trials)[1])
+        coach_config = CoachNodeConfig()
+        if args.source == "policy":
+            teacher, lessons = drive_in_process(dataclasses.replace(cfg, seed=1000 + seed), env,
+                                                target, args.teacher_trials)
+            weights = scratch / f"teacher_{seed}.npz"
+            teacher.agent.save(weights)
+            coach_config = CoachNodeConfig(source="policy", weights_file=str(weights))
+            last = lessons[-5:]
+            teachers.append({"reached_last_5": float(np.mean([r.reached for r in last])),
+                             "steps_last_5": float(np.mean([r.steps for r in last]))})
         for variant in variants:
             coaching = dataclasses.replace(cfg.coaching, trials=args.coached_trials,
                                            variant=variant)
-            coach = CoachLoop(CoachNodeConfig(), lambda step: None)
+            coach = CoachLoop(coach_config, lambda step: None)
             _, results = drive_in_process(dataclasses.replace(cfg, mode="coached",
                                                               coaching=coaching),
                                           env, target, args.coached_trials + args.free_trials,
                                           coach=coach)
             assert all(r.phase == "coached" for r in results[:args.coached_trials])
             runs[variant].append(results[args.coached_trials:])
-    out = {"seeds": args.seeds, "coached_trials": args.coached_trials,
+    out = {"seeds": args.seeds, "source": args.source, "teachers": teachers,
+           "coached_trials": args.coached_trials,
            "free_trials": args.free_trials, "seconds": time.perf_counter() - started,
            "summary": {k: summary(v) for k, v in runs.items()},
            "runs": {k: [[(r.steps, r.reached) for r in run] for run in v]
                     for k, v in runs.items()}}
     for name, row in out["summary"].items():
         print(f"{name:14s} " + "  ".join(f"{k} {v:.3g}" for k, v in row.items()))
+    if teachers:
+        print("teachers: last 5 trials reached "
+              f"{np.mean([t['reached_last_5'] for t in teachers]):.2f}, "
+              f"{np.mean([t['steps_last_5'] for t in teachers]):.1f} steps")
     print(f"{out['seconds']:.0f} s")
     if args.out:
         args.out.write_text(json.dumps(out, indent=1))
