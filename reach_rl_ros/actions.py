@@ -34,6 +34,23 @@ class NormalStreams:
             self._next[b] = 0
         return out
 
+    def draw_pair(self, learners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Two consecutive draws, exactly as ``draw(learners)`` twice, in fewer numpy calls."""
+        position = self._next.take(learners)
+        if position.size == 0 or position.max() >= self._block - 1:
+            return self.draw(learners), self.draw(learners)  # a refill between the two
+        flat = self._buffer.reshape(-1, self._dims)
+        at = learners * self._block + position
+        first, second = flat.take(at, axis=0), flat.take(at + 1, axis=0)
+        position += 2
+        self._next[learners] = position
+        exhausted = position == self._block
+        if exhausted.any():
+            for b in learners[exhausted].tolist():
+                self._buffer[b] = self._rngs[b].standard_normal((self._block, self._dims))
+                self._next[b] = 0
+        return first, second
+
 
 def unit_rows(vectors: np.ndarray) -> np.ndarray:
     norms = np.sqrt(np.einsum("nd,nd->n", vectors, vectors))

@@ -42,15 +42,29 @@ class KernelLayout:
         return int(self.centers.shape[1])
 
 
+_FUSED_MAX = 32768
+"""Above this many candidates per axis, squared_distances loops over axes (less memory)."""
+
+
 def squared_distances(centers: np.ndarray, states: np.ndarray) -> np.ndarray:
     """‖s − c‖² for candidate centres laid out (..., dims, m) and states (..., dims).
 
     Both the index and the brute force call this one function, summing the axes in one fixed
     order, so their float results, and hence their active sets, are identical to the last bit.
     """
+    dims = centers.shape[-2]
+    if centers.size <= _FUSED_MAX * dims:
+        # Small inputs (the grid's candidates): all axes in one call, as call overhead
+        # dominates; the same per-element arithmetic and summation order as the loop below.
+        diff = centers - states[..., :, None]
+        diff *= diff
+        total = diff[..., 0, :].copy()
+        for d in range(1, dims):
+            total += diff[..., d, :]
+        return total
     diff = centers[..., 0, :] - states[..., 0, None]
     total = diff * diff
-    for d in range(1, centers.shape[-2]):
+    for d in range(1, dims):
         diff = centers[..., d, :] - states[..., d, None]
         total += diff * diff
     return total
@@ -121,6 +135,14 @@ class GridIndex:
         # Zero-initialised buffers are mapped lazily by the OS: only visited cells cost memory.
         self._geometry = np.zeros((self.n_learners, self.n_cells, self.dims + 1, self._slots))
         self._ids = np.zeros((self.n_learners, self.n_cells, self._slots), dtype=np.int64)
+        self._flat_views()
+
+    def _flat_views(self) -> None:
+        """Views keyed by ``learner · n_cells + cell``: one flat ``take`` per lookup is much
+        cheaper than two-axis fancy indexing on the small batches of a run's tail."""
+        self._filled_flat = self._filled.reshape(-1)
+        self._geometry_flat = self._geometry.reshape(-1, self.dims + 1, self._slots)
+        self._ids_flat = self._ids.reshape(-1)
 
     def _expected_slots(self, config: KernelConfig) -> int:
         """Slots per cell: the mean candidate count (Steiner formula) plus a wide margin."""
@@ -138,7 +160,8 @@ class GridIndex:
 
     def cell_of(self, states: np.ndarray) -> np.ndarray:
         idx = np.floor(states / self.cell_size).astype(np.int64)
-        np.clip(idx, 0, self.cells_per_axis - 1, out=idx)
+        np.maximum(idx, 0, out=idx)  # np.clip's Python wrapper costs more than these two
+        np.minimum(idx, self.cells_per_axis - 1, out=idx)
         return idx @ self._strides
 
     def _fill(self, learners: np.ndarray, cells: np.ndarray) -> None:
@@ -184,17 +207,20 @@ class GridIndex:
         geometry[b, c, :, : self._slots] = self._geometry[b, c]
         ids[b, c, : self._slots] = self._ids[b, c]
         self._geometry, self._ids, self._slots = geometry, ids, slots
+        self._flat_views()
 
     def active(self, learners: np.ndarray, states: np.ndarray) -> ActiveSet:
         """The kernels active at one state per learner (``learners`` must not repeat)."""
         cells = self.cell_of(states)
-        missing = ~self._filled[learners, cells]
-        if missing.any():
+        keys = learners * self.n_cells + cells
+        filled = self._filled_flat.take(keys)
+        if np.count_nonzero(filled) < filled.size:
+            missing = ~filled
             self._fill(learners[missing], cells[missing])
-        geometry = self._geometry[learners, cells]
+        geometry = self._geometry_flat.take(keys, axis=0)
         d2 = squared_distances(geometry[:, : self.dims], states)
         rows, slots = np.nonzero(d2 < geometry[:, self.dims])
-        ids = self._ids[learners[rows], cells[rows], slots]
+        ids = self._ids_flat.take(keys.take(rows) * self._slots + slots)
         return ActiveSet(rows=rows, ids=ids, counts=np.bincount(rows, minlength=len(learners)))
 
     def active_ids(self, learner: int, state: np.ndarray) -> np.ndarray:

@@ -30,14 +30,23 @@ class QField:
 
     def q_values(self, active: ActiveSet) -> np.ndarray:
         """Eq. 1: the mean weight over active kernels, Q (n, dims, 2); 0 where none is active."""
-        n = active.counts.size
+        return self.q_values_flat(active).reshape(active.counts.size, self.dims, 2)
+
+    def q_values_flat(self, active: ActiveSet) -> np.ndarray:
+        """Q as (n, 2·dims): column 2j = increase, 2j + 1 = decrease of angle j."""
+        counts = active.counts
+        n = counts.size
+        if not active.ids.size:
+            return np.zeros((n, 2 * self.dims))
+        # Per-row segment sums: a row's value never depends on the other rows of the batch.
+        gathered = self.weights.take(active.ids, axis=0)
+        starts = np.cumsum(counts) - counts
+        if counts.min() > 0:  # the usual case: every row has kernels, no masking needed
+            return np.add.reduceat(gathered, starts) / counts[:, None]
         sums = np.zeros((n, 2 * self.dims))
-        nonempty = active.counts > 0
-        if active.ids.size:
-            # Per-row segment sums: a row's value never depends on the other rows of the batch.
-            sums[nonempty] = np.add.reduceat(self.weights[active.ids], active.starts[nonempty])
-        q = sums / np.maximum(active.counts, 1)[:, None]
-        return q.reshape(n, self.dims, 2)
+        nonempty = counts > 0
+        sums[nonempty] = np.add.reduceat(gathered, starts[nonempty])
+        return sums / np.maximum(counts, 1)[:, None]
 
     def update(self, active: ActiveSet, columns: np.ndarray, targets: np.ndarray,
                learning_rate: float, reference: np.ndarray | None = None,
@@ -56,11 +65,12 @@ class QField:
         if rows.size == 0:
             return
         self._journal(kernel_ids)
-        r = kernel_ids[:, None]
-        c = columns[rows]
-        old = self.weights[r, c]
-        base = old if reference is None else reference[rows]
-        self.weights[r, c] = old + learning_rate * (targets[rows] - base)
+        # Flat positions into the weights: one take/put instead of 2-D fancy indexing.
+        flat = self.weights.reshape(-1)
+        at = kernel_ids[:, None] * (2 * self.dims) + columns.take(rows, axis=0)
+        old = flat.take(at)
+        base = old if reference is None else reference.take(rows, axis=0)
+        flat[at] = old + learning_rate * (targets.take(rows, axis=0) - base)
 
     def _journal(self, kernel_ids: np.ndarray) -> None:
         fresh = kernel_ids[~self._dirty[kernel_ids]]

@@ -17,19 +17,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .actions import (
-    NormalStreams,
-    action_deltas,
-    motor_noise,
-    normalised_steps,
-    retry_inside,
-    smooth,
-)
+from .actions import NormalStreams, mean_normal_norm, retry_inside, unit_rows
 from .config import ActionConfig, KernelConfig, LearningConfig, PathLimitConfig, RewardConfig
 from .envs.base import Environment
-from .kernels import ActiveSet, KernelLayout, learner_streams, make_index
+from .kernels import (
+    ActiveSet,
+    BruteForceIndex,
+    GridIndex,
+    KernelLayout,
+    learner_streams,
+    make_index,
+)
 from .qfield import QField
-from .rewards import constraint_punishment, step_reward, unit_rewards
+from .rewards import step_reward, unit_rewards
 
 
 def next_path_limit(limit: int, reached: bool, steps: int, config: PathLimitConfig) -> int:
@@ -80,7 +80,13 @@ class LearnerBatch:
     # -- the protocol -------------------------------------------------------------------------
     def run(self, trials: int, learn: np.ndarray | None = None,
             trace_learner: int | None = None) -> TrialRecords:
-        """Run ``trials`` trials for every learner; ``learn[t]`` says whether trial t learns."""
+        """Run ``trials`` trials for every learner; ``learn[t]`` says whether trial t learns.
+
+        Learners are not synchronised on trials: each moves on to its next trial (its own
+        limit, undo and learn flag) as soon as its current one ends, so the batch stays full
+        until learners run out of trials. The per-learner state is kept compact (row i is
+        learner ``live[i]``), so a step needs no gather/scatter by learner id.
+        """
         n, dims = self.n, self.dims
         learn = np.ones(trials, dtype=bool) if learn is None else np.asarray(learn, dtype=bool)
         if learn.shape != (trials,):
@@ -96,111 +102,171 @@ class LearnerBatch:
         if trials == 0:
             return rec
         env, act, lrn, rew = self.env, self.action, self.learning, self.reward
+        low, high = env.low, env.high
         start = np.broadcast_to(env.start, (n, dims)).astype(float)
         start_hand, start_distance, _ = env.measure(start, env.hand(start))
+        # Row-wise (compact) state of the learners still running.
+        live = np.arange(n)
         state = start.copy()
         hand = start_hand.copy()
         distance = start_distance.copy()
+        origin_distance = start_distance.copy()
         previous_step = np.zeros((n, dims))
         steps = np.zeros(n, dtype=np.int64)
         ret = np.zeros(n)
         retries = np.zeros(n, dtype=np.int64)
         trial = np.zeros(n, dtype=np.int64)
         limit = np.full(n, self.limit_config.initial, dtype=np.int64)
-        live = np.arange(n)
         active = self.index.active(live, state)
+        # A binary kernel's activity at the start posture never changes: look it up once.
+        start_ids = (np.split(active.ids, np.cumsum(active.counts)[:-1])
+                     if isinstance(self.index, (GridIndex, BruteForceIndex)) else None)
         trace: list[np.ndarray] = []
         if trace_learner is not None:
             trace.append(state[trace_learner].copy())
-        c = act.smoothing
+        c, c_previous = act.smoothing, 1.0 - act.smoothing
+        step_length = act.step_length
+        noise_fraction, isotropic = act.noise_fraction, act.noise_model != "per_component"
+        mean_norm = mean_normal_norm(dims)
         feasible = getattr(env, "feasible", None)
         limit_punishment = getattr(env, "limit_punishment", None)
         smooth_executed = act.smooth_with == "executed"
         mean_rule = lrn.update_rule == "mean"
+        learning_rate, discount = lrn.learning_rate, lrn.discount
+        punishment_max = rew.punishment_max
+        zone = rew.punishment_zone * (high - low)
+        always_learn = bool(learn.all())
+        q_field, index, streams = self.q, self.index, self.streams
         while live.size:
             m = live.size
-            s = state[live]
-            q = self.q_values_flat(active)
-            current, _ = normalised_steps(action_deltas(q.reshape(m, dims, 2)), act.step_length,
-                                          self.streams.draw(live), active.counts)
-            intended = smooth(current, previous_step[live], c)
-            proposal = s + intended + motor_noise(intended, self.streams.draw(live), act)
-            new, tries = retry_inside(s, proposal, env.low, env.high, live, self.streams,
-                                      act.step_length, act.max_retries, feasible)
-            executed = new - s
-            previous_step[live] = executed if smooth_executed else intended
-            new_hand, new_distance, touched = env.measure(new, hand[live])
-            r = step_reward(distance[live], new_distance, touched, start_distance[live], rew)
-            new_active = self.index.active(live, new)
-            learning_now = learn[trial[live]]
-            if learning_now.any():
-                punishment = constraint_punishment(new, env.low, env.high, rew)
+            q = q_field.q_values_flat(active)
+            fallback, normals = streams.draw_pair(live)
+            # Eqs. 2-3: Δ normalised to the step length, or a random direction where Δ = 0.
+            deltas = q[:, 0::2] - q[:, 1::2]
+            norms = np.sqrt(np.einsum("nd,nd->n", deltas, deltas))
+            explore = norms <= 0.0  # also every row without active kernels (Q = 0 there)
+            if np.count_nonzero(explore):  # (cheaper than .any() on small arrays)
+                safe = np.where(explore, 1.0, norms)
+                direction = np.where(explore[:, None], unit_rows(fallback),
+                                     deltas / safe[:, None])
+            else:
+                direction = deltas / norms[:, None]
+            intended = c * (step_length * direction) + c_previous * previous_step  # eq. 4
+            if noise_fraction == 0.0:
+                noise = np.zeros_like(intended)
+            elif isotropic:
+                lengths = np.sqrt(np.einsum("nd,nd->n", intended, intended))
+                noise = (noise_fraction * lengths / mean_norm)[:, None] * normals
+            else:
+                noise = noise_fraction * np.abs(intended) * normals
+            proposal = state + intended + noise
+            if feasible is None and not (np.count_nonzero(proposal < low)
+                                         or np.count_nonzero(proposal > high)):
+                new, tries = proposal, None
+            else:
+                new, tries = retry_inside(state, proposal, low, high, live, streams,
+                                          step_length, act.max_retries, feasible)
+            executed = new - state
+            previous_step = executed if smooth_executed else intended
+            new_hand, new_distance, touched = env.measure(new, hand)
+            r = step_reward(distance, new_distance, touched, origin_distance, rew)
+            new_active = index.active(live, new)
+            learning_now = None if always_learn else learn.take(trial)
+            if learning_now is None or np.count_nonzero(learning_now):
+                if punishment_max == 0.0:
+                    punishment = np.zeros_like(new)
+                else:  # rewards.constraint_punishment, with clip as maximum + minimum
+                    border = np.minimum(new - low, high - new)
+                    punishment = punishment_max * np.minimum(
+                        np.maximum(1.0 - border / zone, 0.0), 1.0)
                 if limit_punishment is not None:
                     punishment = np.maximum(punishment, limit_punishment(new)[:, None])
                 r_units = unit_rewards(r, punishment, rew)
-                columns = self._dim_columns + (executed < 0)  # the unit that drove each angle
-                q_next = np.take_along_axis(self.q_values_flat(new_active), columns, axis=1)
-                if not lrn.bootstrap_at_touch:
-                    q_next[touched] = 0.0
-                targets = r_units + lrn.discount * q_next
-                reference = np.take_along_axis(q, columns, axis=1) if mean_rule else None
-                self.q.update(active, columns, targets, lrn.learning_rate, reference,
-                              None if learning_now.all() else learning_now)
-            state[live] = new
-            hand[live] = new_hand
-            distance[live] = new_distance
-            steps[live] += 1
-            ret[live] += r
-            retries[live] += tries
+                decrease = executed < 0  # the unit that drove each angle
+                columns = self._dim_columns + decrease
+                targets = r_units
+                # With γ = 0 the target r + 0·Q(s') is r itself, bit for bit, unless r is -0
+                # (then the sign of Q(s') decides the zero's sign): skip Q(s') otherwise.
+                if discount != 0.0 or np.count_nonzero((r_units == 0.0) & np.signbit(r_units)):
+                    q_new = q_field.q_values_flat(new_active)
+                    q_next = np.where(decrease, q_new[:, 1::2], q_new[:, 0::2])
+                    if not lrn.bootstrap_at_touch:
+                        q_next[touched] = 0.0
+                    targets = r_units + discount * q_next
+                reference = np.where(decrease, q[:, 1::2], q[:, 0::2]) if mean_rule else None
+                q_field.update(active, columns, targets, learning_rate, reference,
+                               None if learning_now is None or learning_now.all()
+                               else learning_now)
+            state = new
+            hand = new_hand
+            distance = new_distance
+            steps += 1
+            ret += r
+            if tries is not None:
+                retries += tries
             active = new_active
             if trace_learner is not None and trace_learner in live:
-                trace.append(state[trace_learner].copy())
-            ended = touched | (steps[live] >= limit[live])
-            if not ended.any():
+                trace.append(state[np.flatnonzero(live == trace_learner)[0]].copy())
+            ended = touched | (steps >= limit)
+            if not np.count_nonzero(ended):
                 continue
+            # Rows are about to be reset in place: own the arrays first.
+            state, hand, distance = state.copy(), hand.copy(), distance.copy()
+            previous_step = previous_step.copy()
             keep = np.ones(m, dtype=bool)
-            for row in np.flatnonzero(ended):
-                b = live[row]
-                t = trial[b]
+            for row in np.flatnonzero(ended).tolist():
+                b = int(live[row])
+                t = int(trial[row])
                 ok = bool(touched[row])
-                rec.steps[b, t] = steps[b]
+                n_steps = int(steps[row])
+                rec.steps[b, t] = n_steps
                 rec.reached[b, t] = ok
-                rec.path_limit[b, t] = limit[b]
-                rec.returns[b, t] = ret[b]
-                rec.retries[b, t] = retries[b]
+                rec.path_limit[b, t] = limit[row]
+                rec.returns[b, t] = ret[row]
+                rec.retries[b, t] = retries[row]
                 if learn[t]:
                     if ok or not self.limit_config.undo_failed:
-                        self.q.commit(b)
+                        q_field.commit(b)
                     else:
-                        self.q.rollback(b)
-                limit[b] = next_path_limit(int(limit[b]), ok, int(steps[b]), self.limit_config)
+                        q_field.rollback(b)
+                limit[row] = next_path_limit(int(limit[row]), ok, n_steps, self.limit_config)
                 if b == trace_learner:
-                    rec.paths[int(t)] = np.array(trace)
+                    rec.paths[t] = np.array(trace)
                     trace = [start[b].copy()]
-                trial[b] += 1
-                steps[b] = 0
-                ret[b] = 0.0
-                retries[b] = 0
-                state[b] = start[b]
-                hand[b] = start_hand[b]
-                distance[b] = start_distance[b]
-                previous_step[b] = 0.0
-                if trial[b] >= trials:
+                trial[row] = t + 1
+                steps[row] = 0
+                ret[row] = 0.0
+                retries[row] = 0
+                state[row] = start[b]
+                hand[row] = start_hand[b]
+                distance[row] = start_distance[b]
+                previous_step[row] = 0.0
+                if t + 1 >= trials:
                     keep[row] = False
             restart = ended & keep
             parts = []
             if restart.any():
                 where = np.flatnonzero(restart)
-                parts.append((where, self.index.active(live[where], state[live[where]])))
+                if start_ids is None:
+                    parts.append((where, index.active(live[where], state[where])))
+                else:
+                    ids = [start_ids[b] for b in live[where].tolist()]
+                    counts = np.array([len(i) for i in ids], dtype=np.int64)
+                    parts.append((where, ActiveSet(
+                        rows=np.repeat(np.arange(where.size), counts),
+                        ids=np.concatenate(ids), counts=counts)))
             carry = ~ended
             if carry.any():
                 parts.append((np.flatnonzero(carry), active.select(carry)))
             active = ActiveSet.merge(parts, m)
             if not keep.all():
-                live = live[keep]
-                active = active.select(keep)
+                live, active = live[keep], active.select(keep)
+                state, hand, distance = state[keep], hand[keep], distance[keep]
+                origin_distance, previous_step = origin_distance[keep], previous_step[keep]
+                steps, ret, retries = steps[keep], ret[keep], retries[keep]
+                trial, limit = trial[keep], limit[keep]
         return rec
 
     def q_values_flat(self, active: ActiveSet) -> np.ndarray:
         """Q (n, 2·dims) with column 2j = increase, 2j + 1 = decrease of angle j."""
-        return self.q.q_values(active).reshape(active.counts.size, -1)
+        return self.q.q_values_flat(active)

@@ -40,9 +40,10 @@ class PaperArm:
 
     def hand(self, states: np.ndarray) -> np.ndarray:
         a = np.asarray(states, dtype=float) * RAD_PER_UNIT
-        upper = segment_direction(a[..., 0], a[..., 1])
-        fore = segment_direction(a[..., 2], a[..., 3])
-        return self.lengths[0] * upper + self.lengths[1] * fore
+        # Both segments in one set of calls: (..., segment, azimuth/elevation).
+        pairs = a.reshape(*a.shape[:-1], 2, 2)
+        both = segment_direction(pairs[..., 0], pairs[..., 1])
+        return self.lengths[0] * both[..., 0, :] + self.lengths[1] * both[..., 1, :]
 
     def elbow(self, states: np.ndarray) -> np.ndarray:
         a = np.asarray(states, dtype=float) * RAD_PER_UNIT
