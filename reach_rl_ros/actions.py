@@ -6,6 +6,7 @@ run depends only on its own seed and never on which other learners share its bat
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 
@@ -71,6 +72,8 @@ def normalised_steps(deltas: np.ndarray, step_length: float, fallback: np.ndarra
     """
     norms = np.sqrt(np.einsum("nd,nd->n", deltas, deltas))
     explore = (norms <= 0.0) | (counts <= 0)
+    if not np.count_nonzero(explore):  # the common case, without the fallback's work
+        return step_length * (deltas / norms[:, None]), explore
     safe = np.where(explore, 1.0, norms)
     direction = np.where(explore[:, None], unit_rows(fallback), deltas / safe[:, None])
     return step_length * direction, explore
@@ -81,6 +84,7 @@ def smooth(current: np.ndarray, previous: np.ndarray, c: float) -> np.ndarray:
     return c * current + (1.0 - c) * previous
 
 
+@functools.cache
 def mean_normal_norm(dims: int) -> float:
     """E‖N(0, I_d)‖ = √2·Γ((d+1)/2)/Γ(d/2): 1.2533 for d = 2, 1.8800 for d = 4."""
     return math.sqrt(2.0) * math.exp(math.lgamma((dims + 1) / 2) - math.lgamma(dims / 2))

@@ -51,7 +51,8 @@ def constraint_punishment(states: np.ndarray, low: np.ndarray, high: np.ndarray,
         return np.zeros_like(states)
     zone = config.punishment_zone * (high - low)
     border = np.minimum(states - low, high - states)
-    return config.punishment_max * np.clip(1.0 - border / zone, 0.0, 1.0)
+    # np.minimum(np.maximum(...)) is np.clip without its per-call overhead (hot path)
+    return config.punishment_max * np.minimum(np.maximum(1.0 - border / zone, 0.0), 1.0)
 
 
 def unit_rewards(reward: np.ndarray, punishment: np.ndarray, config: RewardConfig) -> np.ndarray:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .actions import NormalStreams, mean_normal_norm, retry_inside, unit_rows
+from .actions import NormalStreams, motor_noise, normalised_steps, retry_inside, smooth
 from .config import ActionConfig, KernelConfig, LearningConfig, PathLimitConfig, RewardConfig
 from .envs.base import Environment
 from .kernels import (
@@ -29,7 +29,7 @@ from .kernels import (
     make_index,
 )
 from .qfield import QField
-from .rewards import step_reward, unit_rewards
+from .rewards import constraint_punishment, step_reward, unit_rewards
 
 
 def next_path_limit(limit: int, reached: bool, steps: int, config: PathLimitConfig) -> int:
@@ -124,41 +124,23 @@ class LearnerBatch:
         trace: list[np.ndarray] = []
         if trace_learner is not None:
             trace.append(state[trace_learner].copy())
-        c, c_previous = act.smoothing, 1.0 - act.smoothing
+        c = act.smoothing
         step_length = act.step_length
-        noise_fraction, isotropic = act.noise_fraction, act.noise_model != "per_component"
-        mean_norm = mean_normal_norm(dims)
         feasible = getattr(env, "feasible", None)
         limit_punishment = getattr(env, "limit_punishment", None)
         smooth_executed = act.smooth_with == "executed"
         mean_rule = lrn.update_rule == "mean"
         learning_rate, discount = lrn.learning_rate, lrn.discount
-        punishment_max = rew.punishment_max
-        zone = rew.punishment_zone * (high - low)
         always_learn = bool(learn.all())
         q_field, index, streams = self.q, self.index, self.streams
         while live.size:
             m = live.size
             q = q_field.q_values_flat(active)
             fallback, normals = streams.draw_pair(live)
-            # Eqs. 2-3: Δ normalised to the step length, or a random direction where Δ = 0.
-            deltas = q[:, 0::2] - q[:, 1::2]
-            norms = np.sqrt(np.einsum("nd,nd->n", deltas, deltas))
-            explore = norms <= 0.0  # also every row without active kernels (Q = 0 there)
-            if np.count_nonzero(explore):  # (cheaper than .any() on small arrays)
-                safe = np.where(explore, 1.0, norms)
-                direction = np.where(explore[:, None], unit_rows(fallback),
-                                     deltas / safe[:, None])
-            else:
-                direction = deltas / norms[:, None]
-            intended = c * (step_length * direction) + c_previous * previous_step  # eq. 4
-            if noise_fraction == 0.0:
-                noise = np.zeros_like(intended)
-            elif isotropic:
-                lengths = np.sqrt(np.einsum("nd,nd->n", intended, intended))
-                noise = (noise_fraction * lengths / mean_norm)[:, None] * normals
-            else:
-                noise = noise_fraction * np.abs(intended) * normals
+            current, _ = normalised_steps(q[:, 0::2] - q[:, 1::2], step_length, fallback,
+                                          active.counts)  # eqs. 2-3
+            intended = smooth(current, previous_step, c)  # eq. 4
+            noise = motor_noise(intended, normals, act)
             proposal = state + intended + noise
             if feasible is None and not (np.count_nonzero(proposal < low)
                                          or np.count_nonzero(proposal > high)):
@@ -173,12 +155,7 @@ class LearnerBatch:
             new_active = index.active(live, new)
             learning_now = None if always_learn else learn.take(trial)
             if learning_now is None or np.count_nonzero(learning_now):
-                if punishment_max == 0.0:
-                    punishment = np.zeros_like(new)
-                else:  # rewards.constraint_punishment, with clip as maximum + minimum
-                    border = np.minimum(new - low, high - new)
-                    punishment = punishment_max * np.minimum(
-                        np.maximum(1.0 - border / zone, 0.0), 1.0)
+                punishment = constraint_punishment(new, low, high, rew)
                 if limit_punishment is not None:
                     punishment = np.maximum(punishment, limit_punishment(new)[:, None])
                 r_units = unit_rewards(r, punishment, rew)
