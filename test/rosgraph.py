@@ -51,6 +51,18 @@ NODE_MODULES = {"arm_sim": "reach_rl_ros.nodes.arm_sim",
 """Executable (= node) name → module, for ``python -m``; others may be given as modules."""
 
 
+def target_pose(position: Sequence[float], frame: str = "base_link") -> Any:
+    """A geometry_msgs/PoseStamped at ``position`` (metres) in ``frame``, as a user sends it
+    on target_pose."""
+    from geometry_msgs.msg import PoseStamped
+
+    msg = PoseStamped()
+    msg.header.frame_id = frame
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in position)
+    msg.pose.orientation.w = 1.0
+    return msg
+
+
 def next_domain_id() -> int:
     """A ROS domain id not used before in this test session."""
     domain = next(_domains)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rosgraph
 from geometry_msgs.msg import PoseStamped
 from rosgraph import Inbox, Probe, RosGraph
 from sensor_msgs.msg import JointState
@@ -36,11 +37,7 @@ def graph(tmp_path: Path) -> Iterator[RosGraph]:
 
 
 def target_pose(position=TARGET, frame: str = "base_link") -> PoseStamped:
-    msg = PoseStamped()
-    msg.header.frame_id = frame
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in position)
-    msg.pose.orientation.w = 1.0
-    return msg
+    return rosgraph.target_pose(position, frame)
 
 
 def parameter_states(radians: np.ndarray, order: tuple[int, ...] = (0, 1, 2, 3)) -> JointState:

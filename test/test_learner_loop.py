@@ -242,7 +242,8 @@ def test_a_missing_coach_is_reported_and_the_learner_learns_alone(env: Armar3Arm
     assert any(level == "warn" and "no coach_command" in text for level, text in logs)
 
 
-def test_a_coach_falling_silent_ends_the_coached_trial_and_keeps_its_learning() -> None:
+def _one_coached_step() -> Recorder:
+    """A coached trial that has taken one step and waits for the coach's next answer."""
     rec = Recorder(_coached(3))
     coach = _coach()
     start = np.radians(SMALL.start_deg)
@@ -250,6 +251,12 @@ def test_a_coach_falling_silent_ends_the_coached_trial_and_keeps_its_learning() 
     rec.loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.0)
     rec.loop.on_coach_command(coach.step_radians(start), 0.001)
     rec.loop.on_measurement(rec.commands[-1], np.array([0.3, 0.52, 1.12]), 0.01)
+    assert rec.loop.agent.coached
+    return rec
+
+
+def test_a_coach_falling_silent_ends_the_coached_trial_and_keeps_its_learning() -> None:
+    rec = _one_coached_step()
     learned = rec.loop.agent.weights()
     assert learned.any()
     rec.loop.on_tick(0.6)  # no answer to the new state
@@ -261,13 +268,7 @@ def test_a_coach_falling_silent_ends_the_coached_trial_and_keeps_its_learning() 
 def test_changing_the_mode_leaves_coaching_with_the_flip() -> None:
     from reach_rl_ros.agent import flip_negative
 
-    rec = Recorder(_coached(3))
-    coach = _coach()
-    start = np.radians(SMALL.start_deg)
-    rec.loop.set_target(TARGET, 0.0)
-    rec.loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.0)
-    rec.loop.on_coach_command(coach.step_radians(start), 0.001)
-    rec.loop.on_measurement(rec.commands[-1], np.array([0.3, 0.52, 1.12]), 0.01)
+    rec = _one_coached_step()
     learned = rec.loop.agent.weights()
     rec.loop.set_config(dataclasses.replace(SMALL, mode="learn"), 0.02)
     np.testing.assert_array_equal(rec.loop.agent.weights(), flip_negative(learned))
