@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +33,8 @@ from .node_config import CoachNodeConfig
 from .qfield import QField
 from .sf_params import directions, natural_posture
 
+STAMP_PREFIX = "stamp "
+"""coach_command's layout label: ``stamp <sec>.<nanosec>`` of the state a step answers."""
 SCALES = np.geomspace(0.25, 4.0, 241)
 """Arm scales tried when fitting the natural posture (then refined around the best)."""
 
@@ -127,12 +130,17 @@ class PolicyTeacher:
 
 
 class CoachLoop:
-    """The coach node's whole behaviour: targets and states in, teacher steps out."""
+    """The coach node's whole behaviour: targets and states in, teacher steps out.
 
-    def __init__(self, config: CoachNodeConfig, send_step: Callable[[np.ndarray], None],
+    ``send_step(step, stamp)`` gets each step (radians) with the stamp of the state it answers
+    (whatever :meth:`on_state` was given), so that a learner can tell which state it is for.
+    """
+
+    def __init__(self, config: CoachNodeConfig,
+                 send_step: Callable[[np.ndarray, Any], None] | None = None,
                  log: Callable[[str, str], None] | None = None) -> None:
         """Raises ValueError when the policy source's weights file cannot be used."""
-        self._send_step = send_step
+        self._send_step = send_step or (lambda step, stamp: None)
         self._log = log or (lambda level, text: None)
         self.config = config
         self.bounds = config.bounds()
@@ -173,8 +181,9 @@ class CoachLoop:
                 self._log("warn", f"{teacher.path} has no policy for {key} (it knows "
                                   f"{', '.join(teacher.targets)}): not coaching this target")
 
-    def on_state(self, radians: np.ndarray, now: float) -> np.ndarray | None:
-        """A state of the arm (four parameters, radians): the step sent for it, if any."""
+    def on_state(self, radians: np.ndarray, now: float, stamp: Any = None) -> np.ndarray | None:
+        """A state of the arm (four parameters, radians; ``stamp`` its message's): the step
+        sent for it, if any."""
         r = np.asarray(radians, dtype=float)
         if r.shape != (4,) or not np.all(np.isfinite(r)):
             raise ValueError(f"a state is 4 finite parameters, got {radians!r}")
@@ -189,7 +198,7 @@ class CoachLoop:
             return None
         self._coached, self._answered_at = r, now
         self.commands += 1
-        self._send_step(step)
+        self._send_step(step, stamp)
         return step
 
     def step_radians(self, radians: np.ndarray) -> np.ndarray | None:
@@ -205,3 +214,23 @@ class CoachLoop:
         else:
             step = teacher.step_units(units, self.target)
         return np.radians(self.bounds.step_to_degrees(step))
+
+
+def stamp_label(stamp: tuple[int, int]) -> str:
+    """The coach_command layout label naming the state message (sec, nanosec) answered."""
+    sec, nanosec = stamp
+    return f"{STAMP_PREFIX}{int(sec)}.{int(nanosec):09d}"
+
+
+def coach_stamp(message: Any) -> tuple[int, int] | None:
+    """The (sec, nanosec) a coach_command answers, from its layout label; None when it has
+    none (e.g. another coach), so that the learner matches it by arrival time instead."""
+    dims = getattr(getattr(message, "layout", None), "dim", None) or []
+    label = getattr(dims[0], "label", "") if dims else ""
+    if not label.startswith(STAMP_PREFIX):
+        return None
+    sec, _, nanosec = label[len(STAMP_PREFIX):].partition(".")
+    if not (sec.isdigit() and nanosec.isdigit() and len(nanosec) == 9):
+        return None
+    return int(sec), int(nanosec)
+

@@ -14,13 +14,15 @@ go there (the kinematics node refuses postures beyond the joint limits), so the 
 in a random direction, as the paper does at its constraints; otherwise the posture reached is
 the executed step the agent learns from.
 
-In ``coached`` mode each step waits for the coach's step for the current state (a
-``coach_command`` that arrived after that state did) and executes it; the agent learns from
-the difference to its own virtual step. No coach_command within ``coaching.coach_timeout_s``:
-the coach counts as missing, which is reported; a trial about to start then learns alone (the
-ordinary rule), a coached trial under way ends there (its learning is kept). After
-``coaching.trials`` coached trials for a target, or when ``mode`` changes, the learner leaves
-coached mode with the report's sign flip and learns alone (``mode`` becomes learn).
+In ``coached`` mode each step waits for the coach's step for the current state and executes it:
+a ``coach_command`` stamped with a state stamp at or after the one at which the current state
+first arrived (for a coach that sends no stamps: one that arrived after it did); the agent
+learns from the difference to its own virtual step. No coach_command within
+``coaching.coach_timeout_s``: the coach counts as missing, which is reported; a trial about to
+start then learns alone (the ordinary rule), a coached trial under way ends there (its learning
+is kept). After ``coaching.trials`` coached trials for a target, or when ``mode`` changes, the
+learner leaves coached mode with the report's sign flip and learns alone (``mode`` becomes
+learn).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -80,8 +83,10 @@ class LearnerLoop:
         self._latest: tuple[np.ndarray, np.ndarray, float] | None = None
         self._still_since: float | None = None
         self._state_seen_at = -np.inf  # when the latest state's value first arrived
+        self._state_seen_stamp: Any = None  # and the stamp it arrived with
         self._coach_step: np.ndarray | None = None
         self._coach_at = -np.inf
+        self._coach_stamp: Any = None
         self._awaiting: _AwaitCoach | None = None
         self.coach_missing = 0
         """How often the coach was missing when a coached step was due."""
@@ -150,8 +155,10 @@ class LearnerLoop:
         self.coached_for_target = 0
         self._restart(now)
 
-    def on_measurement(self, radians: np.ndarray, hand: np.ndarray, now: float) -> None:
-        """A state of the arm: its four parameters and the hand of the same joint state."""
+    def on_measurement(self, radians: np.ndarray, hand: np.ndarray, now: float,
+                       stamp: Any = None) -> None:
+        """A state of the arm: its four parameters and the hand of the same joint state
+        (``stamp``: the state message's, comparable, e.g. (sec, nanosec); None if unknown)."""
         r = np.asarray(radians, dtype=float)
         h = np.asarray(hand, dtype=float)
         if r.shape != (4,) or h.shape != (3,) or not (np.all(np.isfinite(r))
@@ -162,16 +169,17 @@ class LearnerLoop:
                 self._still_since = now
         else:
             self._still_since = now
-            self._state_seen_at = now
+            self._state_seen_at, self._state_seen_stamp = now, stamp
         self._latest = (r, h, now)
         self._decide(now)
 
-    def on_coach_command(self, step_radians: np.ndarray, now: float) -> None:
-        """The coach's step (four parameters, radians) for the state it saw last."""
+    def on_coach_command(self, step_radians: np.ndarray, now: float, stamp: Any = None) -> None:
+        """The coach's step (four parameters, radians) for the state with ``stamp`` (None: for
+        the state it saw last)."""
         step = np.asarray(step_radians, dtype=float)
         if step.shape != (4,) or not np.all(np.isfinite(step)):
             raise ValueError(f"a coach command is 4 finite values, got {step_radians!r}")
-        self._coach_step, self._coach_at = step, now
+        self._coach_step, self._coach_at, self._coach_stamp = step, now, stamp
         if self._awaiting is not None:
             self._serve_coached(now)
 
@@ -300,10 +308,18 @@ class LearnerLoop:
 
     # -- coaching ------------------------------------------------------------------------------
     def _fresh_coach_step(self) -> np.ndarray | None:
-        """The coach's step for the current state: one that arrived after the state did."""
-        if self._coach_step is None or self._coach_at < self._state_seen_at:
+        """The coach's step for the current state: one for a state message at or after the
+        one the current state first came with; without stamps, one that arrived after it.
+
+        The stamps matter: an answer for the previous state (a trial's last, or one delayed
+        by a busy coach) may still be on its way when the next state arrives."""
+        if self._coach_step is None:
             return None
-        return self._coach_step
+        if self._coach_stamp is not None and self._state_seen_stamp is not None:
+            fresh = self._coach_stamp >= self._state_seen_stamp
+        else:
+            fresh = self._coach_at >= self._state_seen_at
+        return self._coach_step if fresh else None
 
     def _serve_coached(self, now: float) -> None:
         waiting = self._awaiting
@@ -396,7 +412,7 @@ def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
         if coach is not None:
             step = coach.on_state(radians, now)
             if step is not None:
-                loop.on_coach_command(step, now)
+                loop.on_coach_command(step, now)  # no stamps needed: nothing is in flight
 
     measure(state)
     loop.set_target(target, now)

@@ -92,7 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for variant in variants:
             coaching = dataclasses.replace(cfg.coaching, trials=args.coached_trials,
                                            variant=variant)
-            coach = CoachLoop(coach_config, lambda step: None)
+            coach = CoachLoop(coach_config)
             _, results = drive_in_process(dataclasses.replace(cfg, mode="coached",
                                                               coaching=coaching),
                                           env, target, args.coached_trials + args.free_trials,

@@ -25,7 +25,8 @@ class Sent:
         self.logs: list[tuple[str, str]] = []
 
     def loop(self, config: CoachNodeConfig = DEFAULT) -> CoachLoop:
-        return CoachLoop(config, self.steps.append, lambda lvl, text: self.logs.append((lvl, text)))
+        return CoachLoop(config, lambda step, stamp: self.steps.append(step),
+                         lambda lvl, text: self.logs.append((lvl, text)))
 
 
 def test_natural_posture_steps_are_a_step_long_and_end_at_the_posture() -> None:
@@ -154,12 +155,11 @@ def test_a_policy_without_the_target_is_reported_and_sends_nothing(tmp_path: Pat
 
 def test_bad_coach_configs_and_files_are_clear_errors(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="no weights file"):
-        CoachLoop(CoachNodeConfig(source="policy", weights_file=str(tmp_path / "no.npz")),
-                  lambda step: None)
+        CoachLoop(CoachNodeConfig(source="policy", weights_file=str(tmp_path / "no.npz")))
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="not a reach_rl_ros weights file"):
-        CoachLoop(CoachNodeConfig(source="policy", weights_file=str(junk)), lambda step: None)
+        CoachLoop(CoachNodeConfig(source="policy", weights_file=str(junk)))
     with pytest.raises(ConfigError, match="source"):
         CoachNodeConfig(source="oracle")
     with pytest.raises(ConfigError, match="unit vector"):
@@ -168,7 +168,27 @@ def test_bad_coach_configs_and_files_are_clear_errors(tmp_path: Path) -> None:
         CoachNodeConfig(forward_axis=(1.0, 0.0, 0.0))
     with pytest.raises(ConfigError, match="step_length"):
         CoachNodeConfig(step_length=0.0)
-    loop = CoachLoop(DEFAULT, lambda step: None)
+    loop = CoachLoop(DEFAULT)
     with pytest.raises(ValueError, match="no weights file"):
         loop.set_config(CoachNodeConfig(source="policy", weights_file=str(tmp_path / "x")))
     assert loop.config == DEFAULT  # nothing changed
+
+
+def test_the_stamp_label_names_the_state_answered() -> None:
+    from types import SimpleNamespace
+
+    from reach_rl_ros.coach import coach_stamp, stamp_label
+
+    def message(label: str | None) -> SimpleNamespace:
+        dims = [] if label is None else [SimpleNamespace(label=label)]
+        return SimpleNamespace(layout=SimpleNamespace(dim=dims))
+
+    assert stamp_label((12, 5)) == "stamp 12.000000005"
+    assert coach_stamp(message(stamp_label((1797150752, 565867382)))) == (1797150752, 565867382)
+    for label in (None, "", "step", "stamp 12", "stamp 12.5", "stamp x.000000005"):
+        assert coach_stamp(message(label)) is None, label  # matched by arrival time instead
+    sent = Sent()
+    loop = CoachLoop(DEFAULT, lambda step, stamp: sent.steps.append(stamp))
+    loop.set_target(TARGET)
+    loop.on_state(np.radians([15.0, 75.0, 90.0, 0.0]), 0.0, stamp=(3, 4))
+    assert sent.steps == [(3, 4)]  # the stamp of the state answered goes with the step

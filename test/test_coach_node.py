@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from reach_rl_ros.agent import ReachingAgent, run_trials, target_key
-from reach_rl_ros.coach import CoachLoop
+from reach_rl_ros.coach import CoachLoop, coach_stamp
 from reach_rl_ros.coaching import convergence_trial
 from reach_rl_ros.config import Armar3Config, ExperimentConfig
 from reach_rl_ros.experiment import make_env
@@ -48,7 +48,7 @@ def parameter_states(radians: np.ndarray, order: tuple[int, ...] = (0, 1, 2, 3))
 
 
 def expected_step(config: CoachNodeConfig, radians: np.ndarray) -> np.ndarray:
-    loop = CoachLoop(config, lambda step: None)
+    loop = CoachLoop(config)
     loop.set_target(np.array(TARGET))
     step = loop.step_radians(radians)
     assert step is not None
@@ -82,9 +82,11 @@ def test_the_coach_answers_each_new_state_with_the_teachers_step(graph: RosGraph
     coach = graph.start("coach")
     target, states, commands = _talk_to_coach(probe)
     target.publish(target_pose())
-    assert stream_until_answered(probe, states, parameter_states(START, order=(2, 0, 3, 1)),
-                                 commands), coach.log()  # looked up by name
+    first = parameter_states(START, order=(2, 0, 3, 1))  # looked up by name
+    first.header.stamp.sec, first.header.stamp.nanosec = 7, 250
+    assert stream_until_answered(probe, states, first, commands), coach.log()
     np.testing.assert_allclose(commands.last.data, expected_step(CoachNodeConfig(), START))
+    assert coach_stamp(commands.last) == (7, 250)  # names the state it answers
     moved = START + np.radians([3.0, -2.0, 0.0, 1.0])
     assert stream_until_answered(probe, states, parameter_states(moved), commands)
     np.testing.assert_allclose(commands.last.data, expected_step(CoachNodeConfig(), moved))
@@ -175,7 +177,9 @@ def test_coached_trials_over_topics_speed_up_learning_alone(graph: RosGraph, tmp
     without = convergence_trial([r["reached"] for r in alone])
     shown = ([(r["steps"], r["reached"]) for r in free],
              [(r["steps"], r["reached"]) for r in alone])
-    print(f"seed {seed}: after coaching {shown[0]} (converged {converged}); alone {shown[1]} "
+    led = [(r["steps"], r["retries"]) for r in coached[:5]]
+    print(f"seed {seed}: coached {led} after coaching {shown[0]} (converged {converged}); "
+          f"alone {shown[1]} "
           f"(converged {without})")
     assert converged <= 3, shown
     assert converged < without or (converged == without == 1), shown

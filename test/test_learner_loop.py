@@ -171,7 +171,7 @@ def _coached(trials: int = 3, **coaching: object) -> LearnerNodeConfig:
 
 
 def _coach() -> CoachLoop:
-    coach = CoachLoop(CoachNodeConfig(), lambda step: None)
+    coach = CoachLoop(CoachNodeConfig())
     coach.set_target(TARGET)
     return coach
 
@@ -223,6 +223,27 @@ def test_an_old_coach_command_is_not_used_for_a_new_state() -> None:
     assert not loop.agent.in_trial
     loop.on_coach_command(coach.step_radians(start), 0.002)
     assert loop.agent.coached
+
+
+def test_stamps_tell_which_state_a_coach_command_answers() -> None:
+    """An answer for the previous state that arrives late is not taken for the new one; an
+    answer that overtook its own state's measurement is."""
+    commands: list[np.ndarray] = []
+    loop = LearnerLoop(_coached(5), commands.append, lambda result: None)
+    coach = _coach()
+    start = np.radians(SMALL.start_deg)
+    loop.set_target(TARGET, 0.0)
+    loop.on_measurement(start + 0.1, np.array([0.3, 0.5, 1.1]), 0.0, stamp=(1, 0))
+    loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.01, stamp=(2, 0))  # at the start
+    assert not loop.agent.in_trial
+    loop.on_coach_command(coach.step_radians(start + 0.1), 0.02, stamp=(1, 0))  # late, old
+    assert not loop.agent.in_trial
+    loop.on_coach_command(coach.step_radians(start), 0.03, stamp=(2, 0))
+    assert loop.agent.coached
+    step = len(commands)
+    loop.on_coach_command(coach.step_radians(commands[-1]), 0.04, stamp=(3, 0))  # overtook
+    loop.on_measurement(commands[-1], np.array([0.3, 0.52, 1.12]), 0.05, stamp=(3, 0))
+    assert len(commands) == step + 1  # the next step went out at once
 
 
 def test_a_missing_coach_is_reported_and_the_learner_learns_alone(env: Armar3Arm) -> None:

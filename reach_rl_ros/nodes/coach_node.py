@@ -1,13 +1,13 @@
 """coach: the teacher's step for every new arm state (its logic: :mod:`reach_rl_ros.coach`).
 
-Subscribes ``arm_parameter_states`` (the four parameters, looked up by name) and
-``target_pose`` (base frame); publishes ``coach_command`` (std_msgs/Float64MultiArray: the
-teacher's step in the four parameters, radians, in the order of
-:data:`reach_rl_ros.sf_params.PARAMETER_NAMES`) for each new state, and again for a state that
-stays (``republish_s``). The teacher is chosen by ``source``: ``natural_posture`` (toward the
-Soechting–Flanders posture for the target) or ``policy`` (a weights file saved by an earlier
-learning run; it must hold weights for the target). A learner in ``coached`` mode executes
-the steps and learns from them.
+Subscribes ``arm_parameter_states`` (the four parameters, looked up by name) and ``target_pose``
+(base frame); publishes ``coach_command`` (std_msgs/Float64MultiArray: the teacher's step in the
+four parameters, radians, in the order of :data:`reach_rl_ros.sf_params.PARAMETER_NAMES`; its
+one layout dimension is labelled ``stamp <sec>.<nanosec>`` with the stamp of the state it
+answers) for each new state, and again for a state that stays (``republish_s``). The teacher is
+chosen by ``source``: ``natural_posture`` (toward the Soechting–Flanders posture for the target)
+or ``policy`` (a weights file saved by an earlier learning run; it must hold weights for the
+target). A learner in ``coached`` mode executes the steps and learns from them.
 
     python -m reach_rl_ros.nodes.coach_node --ros-args --params-file config/coach.yaml
 """
@@ -23,9 +23,9 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from ..coach import CoachLoop
+from ..coach import CoachLoop, stamp_label
 from ..joint_motion import positions_by_name
 from ..node_config import CoachNodeConfig
 from ..sf_params import PARAMETER_NAMES
@@ -64,14 +64,17 @@ class CoachNode(Node):
         else:
             logger.info(text)
 
-    def _publish(self, step: np.ndarray) -> None:
-        self._pub.publish(Float64MultiArray(data=[float(v) for v in step]))
+    def _publish(self, step: np.ndarray, stamp: tuple[int, int] | None) -> None:
+        msg = Float64MultiArray(data=[float(v) for v in step])
+        if stamp is not None:  # which state this answers (the data stays the 4 values)
+            msg.layout.dim = [MultiArrayDimension(label=stamp_label(stamp), size=4, stride=4)]
+        self._pub.publish(msg)
 
     # -- parameters --------------------------------------------------------------------------
     def _check(self, cfg: CoachNodeConfig) -> None:
         """A new teacher must be makeable (e.g. the policy file exists and fits) before the
         change is accepted; ValueError refuses it with the reason."""
-        CoachLoop(cfg, lambda step: None)
+        CoachLoop(cfg)
 
     def _on_change(self, cfg: CoachNodeConfig, changed: frozenset[str]) -> None:
         self.loop.set_config(cfg)
@@ -84,7 +87,8 @@ class CoachNode(Node):
             self.get_logger().warning(f"dropped arm_parameter_states: {exc}",
                                       throttle_duration_sec=WARN_EVERY_S)
             return
-        self.loop.on_state(radians, self.get_clock().now().nanoseconds * 1e-9)
+        stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
+        self.loop.on_state(radians, self.get_clock().now().nanoseconds * 1e-9, stamp)
 
     def _on_target(self, msg: PoseStamped) -> None:
         frame = self.loop.config.base_frame

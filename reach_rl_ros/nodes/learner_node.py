@@ -35,6 +35,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..agent import TrialResult
+from ..coach import coach_stamp
 from ..joint_motion import positions_by_name
 from ..learner_loop import LearnerLoop
 from ..node_config import LearnerNodeConfig
@@ -187,7 +188,7 @@ class LearnerNode(Node):
         if hand is None:
             self._pending = (stamp, radians)  # its hand_pose is still on the way
             return
-        self._measure(radians, hand)
+        self._measure(radians, hand, stamp)
 
     def _on_hand(self, msg: PoseStamped) -> None:
         frame = self.loop.config.base_frame
@@ -205,10 +206,10 @@ class LearnerNode(Node):
         if self._pending is not None and self._pending[0] == stamp:
             radians = self._pending[1]
             self._pending = None
-            self._measure(radians, hand)
+            self._measure(radians, hand, stamp)
 
-    def _measure(self, radians: np.ndarray, hand: np.ndarray) -> None:
-        self.loop.on_measurement(radians, hand, self._now())
+    def _measure(self, radians: np.ndarray, hand: np.ndarray, stamp: tuple[int, int]) -> None:
+        self.loop.on_measurement(radians, hand, self._now(), stamp)
 
     def _on_target(self, msg: PoseStamped) -> None:
         frame = self.loop.config.base_frame
@@ -232,7 +233,7 @@ class LearnerNode(Node):
                                       f"values ({', '.join(PARAMETER_NAMES)}, radians)",
                                       throttle_duration_sec=WARN_EVERY_S)
             return
-        self.loop.on_coach_command(step, self._now())
+        self.loop.on_coach_command(step, self._now(), coach_stamp(msg))
 
     def _on_refused(self, msg: Float64MultiArray) -> None:
         if len(msg.data) == 4:
