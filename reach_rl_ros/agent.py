@@ -233,10 +233,7 @@ class ReachingAgent:
         """The next posture to move to (units), inside the box [low, high]."""
         self._require_trial()
         act = self.action
-        self._q = self.q.q_values(self._active).reshape(1, -1)
-        current, _ = normalised_steps(action_deltas(self._q.reshape(1, self.dims, 2)),
-                                      act.step_length, self.streams.draw(LEARNER),
-                                      self._active.counts)
+        current = self._own_step()
         self._intended = smooth(current, self._previous_step, act.smoothing)
         return self._execute_intended()
 
@@ -255,13 +252,18 @@ class ReachingAgent:
         if step.shape != (self.dims,) or not np.all(np.isfinite(step)):
             raise ValueError(f"a teacher step is {self.dims} finite values, got {teacher_step!r}")
         act = self.action
-        self._q = self.q.q_values(self._active).reshape(1, -1)
-        current, _ = normalised_steps(action_deltas(self._q.reshape(1, self.dims, 2)),
-                                      act.step_length, self.streams.draw(LEARNER),
-                                      self._active.counts)
+        current = self._own_step()
         self._virtual = smooth(current, self._previous_virtual, act.smoothing)
         self._intended = smooth(step[None], self._previous_step, act.smoothing)
         return self._execute_intended()
+
+    def _own_step(self) -> np.ndarray:
+        """Eqs. 1–3 at the current state (1, dims), before smoothing; keeps Q(s) for eq. 5."""
+        self._q = self.q.q_values(self._active).reshape(1, -1)
+        current, _ = normalised_steps(action_deltas(self._q.reshape(1, self.dims, 2)),
+                                      self.action.step_length, self.streams.draw(LEARNER),
+                                      self._active.counts)
+        return current
 
     def _execute_intended(self) -> np.ndarray:
         s = self._state

@@ -31,6 +31,12 @@ EXECUTOR_ENV = "REACH_RL_ROS_EXECUTOR"
 """Environment variable choosing the nodes' executor: ``events`` (default) or ``single``."""
 
 
+def header_stamp(header: object) -> tuple[int, int]:
+    """A message header's stamp as a comparable (sec, nanosec)."""
+    stamp = header.stamp  # type: ignore[attr-defined]
+    return int(stamp.sec), int(stamp.nanosec)
+
+
 def executor_kind() -> str:
     """Which executor :func:`make_executor` builds: ``events`` or ``single``."""
     choice = os.environ.get(EXECUTOR_ENV, "events").strip().lower()

@@ -29,7 +29,7 @@ from ..coach import CoachLoop, stamp_label
 from ..joint_motion import positions_by_name
 from ..node_config import CoachNodeConfig
 from ..sf_params import PARAMETER_NAMES
-from . import STATE_QOS, run
+from . import STATE_QOS, header_stamp, run
 from .parameters import ConfigParameters
 
 NAME = "coach"
@@ -87,8 +87,8 @@ class CoachNode(Node):
             self.get_logger().warning(f"dropped arm_parameter_states: {exc}",
                                       throttle_duration_sec=WARN_EVERY_S)
             return
-        stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
-        self.loop.on_state(radians, self.get_clock().now().nanoseconds * 1e-9, stamp)
+        self.loop.on_state(radians, self.get_clock().now().nanoseconds * 1e-9,
+                           header_stamp(msg.header))
 
     def _on_target(self, msg: PoseStamped) -> None:
         frame = self.loop.config.base_frame

@@ -40,7 +40,7 @@ from ..joint_motion import positions_by_name
 from ..learner_loop import LearnerLoop
 from ..node_config import LearnerNodeConfig
 from ..sf_params import PARAMETER_NAMES
-from . import STATE_QOS, run
+from . import STATE_QOS, header_stamp, run
 from .parameters import ConfigParameters
 
 NAME = "learner"
@@ -48,11 +48,6 @@ WARN_EVERY_S = 2.0
 TICK_S = 0.01
 HANDS_KEPT = 64
 """Hand poses kept to pair with parameter states of the same stamp."""
-
-
-def _stamp(msg_header: object) -> tuple[int, int]:
-    stamp = msg_header.stamp  # type: ignore[attr-defined]
-    return int(stamp.sec), int(stamp.nanosec)
 
 
 class LearnerNode(Node):
@@ -183,7 +178,7 @@ class LearnerNode(Node):
             self.get_logger().warning(f"dropped arm_parameter_states: {exc}",
                                       throttle_duration_sec=WARN_EVERY_S)
             return
-        stamp = _stamp(msg.header)
+        stamp = header_stamp(msg.header)
         hand = self._hands.get(stamp)
         if hand is None:
             self._pending = (stamp, radians)  # its hand_pose is still on the way
@@ -199,7 +194,7 @@ class LearnerNode(Node):
                 f"dropped hand_pose in frame {msg.header.frame_id!r} ({hand.tolist()}): expected "
                 f"finite values in {frame!r}", throttle_duration_sec=WARN_EVERY_S)
             return
-        stamp = _stamp(msg.header)
+        stamp = header_stamp(msg.header)
         self._hands[stamp] = hand
         while len(self._hands) > HANDS_KEPT:
             self._hands.popitem(last=False)
