@@ -102,3 +102,4 @@ protocol:
   repeats: 50
   seed: 0
   learn_during_test: true
+  engine: auto

@@ -142,7 +142,8 @@ def cmd_experiment(args: argparse.Namespace) -> int:
                    result["summary"])
     t = result["timing"]
     print(f"{t['steps']} steps in {t['wall_seconds']:.1f} s wall "
-          f"({t['steps'] / max(t['compute_seconds'], 1e-9):.0f} steps/s per process)")
+          f"({t['steps'] / max(t['compute_seconds'], 1e-9):.0f} steps/s per process, "
+          f"engine {'+'.join(t['engines'])})")
     if args.out:
         write_json(args.out, result)
         print(f"wrote {args.out}")

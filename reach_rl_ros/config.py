@@ -254,6 +254,7 @@ def _name_list(name: str, value: Any, length: int) -> tuple[str, ...]:
 
 ARMAR3_SIDES = ("right", "left")
 ENVIRONMENTS = ("paper-arm", "armar3", "arena2d")
+ENGINES = ("auto", "numpy", "compiled")
 
 
 def armar3_joint_names(side: str) -> tuple[str, ...]:
@@ -440,6 +441,10 @@ class ProtocolConfig:
     seed: int = 0
     learn_during_test: bool = True
     """The paper's wording suggests learning goes on during the 100 test trials."""
+    engine: str = "auto"
+    """How the trial loop runs; never what it computes. numpy: the lock-stepped numpy loop;
+    compiled: the same loop compiled with numba (reach_rl_ros.compiled; bit-identical, about
+    100× faster per step); auto: compiled where numba is installed and the run is supported."""
 
     def __post_init__(self) -> None:
         _positive_int("protocol.train_trials", self.train_trials, minimum=0)
@@ -450,6 +455,7 @@ class ProtocolConfig:
         _positive_int("protocol.seed", self.seed, minimum=0)
         if not isinstance(self.learn_during_test, bool):
             raise ConfigError("protocol.learn_during_test must be true or false")
+        _choice("protocol.engine", self.engine, ENGINES)
 
 
 @dataclass(frozen=True)

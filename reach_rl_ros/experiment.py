@@ -46,9 +46,10 @@ def run_chunk(config: ExperimentConfig, repeats: list[int],
                             np.full(p.test_trials, p.learn_during_test)])
     started = time.perf_counter()
     rec = batch.run(p.train_trials + p.test_trials, learn=learn,
-                    trace_learner=0 if trace_first else None)
+                    trace_learner=0 if trace_first else None, engine=p.engine)
     seconds = time.perf_counter() - started
-    return {"repeats": repeats, "records": rec, "seconds": seconds}
+    return {"repeats": repeats, "records": rec, "seconds": seconds,
+            "engine": batch.last_engine}
 
 
 def _chunks(repeats: int, size: int) -> list[list[int]]:
@@ -97,6 +98,7 @@ def run_condition(config: ExperimentConfig, jobs: int = 1, chunk_size: int | Non
             "compute_seconds": sum(part["seconds"] for part in parts),
             "jobs": jobs,
             "steps": int(records.steps.sum()),
+            "engines": sorted({part["engine"] for part in parts}),
         },
     }
     if paths:

@@ -18,7 +18,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .actions import NormalStreams, motor_noise, normalised_steps, retry_inside, smooth
-from .config import ActionConfig, KernelConfig, LearningConfig, PathLimitConfig, RewardConfig
+from .config import (
+    ENGINES,
+    ActionConfig,
+    KernelConfig,
+    LearningConfig,
+    PathLimitConfig,
+    RewardConfig,
+)
 from .envs.base import Environment
 from .kernels import (
     ActiveSet,
@@ -30,6 +37,31 @@ from .kernels import (
 )
 from .qfield import QField
 from .rewards import constraint_punishment, step_reward, unit_rewards
+
+
+def select_engine(requested: str, batch: LearnerBatch, trace_learner: int | None) -> str:
+    """The engine that will run ``batch``: "numpy" or "compiled" (see ProtocolConfig.engine).
+
+    "compiled" is an error, naming why, where numba is missing or the run is not supported;
+    "auto" then quietly takes numpy.
+    """
+    if requested == "numpy":
+        return "numpy"
+    if requested not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {requested!r}")
+    try:
+        from . import compiled
+    except ImportError as exc:
+        if requested == "compiled":
+            raise RuntimeError(f"engine 'compiled' needs numba ({exc}); install numba, or use "
+                               "engine 'numpy' or 'auto'") from exc
+        return "numpy"
+    reason = compiled.unsupported(batch, trace_learner)
+    if reason is None:
+        return "compiled"
+    if requested == "compiled":
+        raise ValueError(f"{reason}; use engine 'numpy' or 'auto'")
+    return "numpy"
 
 
 def next_path_limit(limit: int, reached: bool, steps: int, config: PathLimitConfig) -> int:
@@ -76,11 +108,16 @@ class LearnerBatch:
         self.q = QField(self.n, kernels.count, self.dims)
         self.streams = NormalStreams(list(step_rngs), self.dims)
         self._dim_columns = 2 * np.arange(self.dims)
+        self.last_engine = "numpy"
+        """The engine that ran the last :meth:`run`."""
 
     # -- the protocol -------------------------------------------------------------------------
     def run(self, trials: int, learn: np.ndarray | None = None,
-            trace_learner: int | None = None) -> TrialRecords:
+            trace_learner: int | None = None, engine: str = "numpy") -> TrialRecords:
         """Run ``trials`` trials for every learner; ``learn[t]`` says whether trial t learns.
+
+        ``engine`` (see :func:`select_engine`) picks the numpy loop below or its compiled twin;
+        both give the same records, weights and random-stream positions, bit for bit.
 
         Learners are not synchronised on trials: each moves on to its next trial (its own
         limit, undo and learn flag) as soon as its current one ends, so the batch stays full
@@ -100,6 +137,12 @@ class LearnerBatch:
             learned=np.tile(learn, (n, 1)),
         )
         if trials == 0:
+            return rec
+        self.last_engine = select_engine(engine, self, trace_learner)
+        if self.last_engine == "compiled":
+            from . import compiled
+
+            compiled.run(self, trials, learn, rec)
             return rec
         env, act, lrn, rew = self.env, self.action, self.learning, self.reward
         low, high = env.low, env.high

@@ -22,3 +22,7 @@ def test_bench_core_quick_runs(tmp_path: Path) -> None:
     assert data["quick"] is True
     assert {row["grid"]["kernels"] for row in data["per_step"]} == {1000, 10000}
     assert data["condition"]["steps"] > 0 and data["baseline"]["steps"] > 0
+    # Both engines ran the same condition and agreed on every trial.
+    assert data["condition_compiled"]["engine"] == "compiled"
+    assert data["condition"]["engine"] == "numpy"
+    assert data["compiled_runs_identical"] is True

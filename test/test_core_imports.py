@@ -1,4 +1,5 @@
-"""The learning core imports and runs with numpy alone (no ROS, Pinocchio, scipy, matplotlib)."""
+"""The learning core imports and runs with numpy alone (no ROS, Pinocchio, scipy, matplotlib,
+numba: the compiled engine is optional)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ SCRIPT = """
 import importlib.abc, sys
 
 class Block(importlib.abc.MetaPathFinder):
-    BLOCKED = ("rclpy", "pinocchio", "scipy", "matplotlib", "yaml", "tqdm")
+    BLOCKED = ("rclpy", "pinocchio", "scipy", "matplotlib", "yaml", "tqdm", "numba")
     def find_spec(self, name, path=None, target=None):
         if name.split(".")[0] in self.BLOCKED:
             raise ImportError(f"blocked in this test: {name}")
@@ -29,6 +30,15 @@ batch = session.LearnerBatch(env, [(0, 0)], cfg.kernels, cfg.action, cfg.learnin
                              cfg.path_limit)
 rec = batch.run(2)
 assert rec.steps.shape == (1, 2)
+tiny = cfg.with_overrides({"protocol.repeats": 1, "protocol.train_trials": 1,
+                           "protocol.test_trials": 1})
+assert tiny.protocol.engine == "auto"
+assert experiment.run_chunk(tiny, [0])["engine"] == "numpy"
+try:
+    experiment.run_chunk(tiny.with_overrides({"protocol.engine": "compiled"}), [0])
+    raise AssertionError("engine 'compiled' ran without numba")
+except RuntimeError as exc:
+    assert "needs numba" in str(exc), exc
 arena = coaching.arena_defaults().with_overrides({"kernels.count": 100})
 small = coaching.CoachingConfig(teacher_trials=2, coached_trials=1, free_trials=2)
 row = coaching.run_repeat(arena, small, 0, ("no_recurrence",))
