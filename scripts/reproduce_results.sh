@@ -39,6 +39,14 @@ sweep --name mu_gamma_high --repeats 20 --grid learning.learning_rate=0.95,0.99 
     --grid learning.discount=0,0.05,0.15
 sweep --name discount50 --repeats 50 --grid learning.learning_rate=0.9 \
     --grid learning.discount=0,0.15,0.3
+# μ = 1 against μ = 0.9 (and a hair below 1), over four seeds of 50 repeats each, at punishment
+# 35 and 100 (the compiled engine makes 200 repeats a few seconds).
+sweep --name mu_one_seeds --repeats 50 --reward D --punishment 35 \
+    --grid learning.learning_rate=0.9,0.999999,1.0 --grid protocol.seed=0,1,2,3
+sweep --name mu_one_p100_seeds --repeats 50 --reward D --punishment 100 \
+    --grid learning.learning_rate=0.9,1.0 --grid protocol.seed=0,1,2,3
+sweep --name mu_one_goals --repeats 50 --reward D --set learning.learning_rate=1.0 \
+    --grid reward.punishment_max=35,100 --grid "paper_arm.target=-0.6,-1.0,-1.2|1.2,-0.8,0.6"
 # The ARMAR-III arm (IK in the loop: about 12 min on 2 cores) and its 3-D hand-path figure.
 sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment_max=35 \
     --vary reward.punishment_max=0
