@@ -169,15 +169,23 @@ def _block_sum(weights: np.ndarray, rows: np.ndarray, lo: int, n: int, col: int)
         for i in range(lo, lo + n):
             res += weights[rows[i], col]
         return res
-    r = np.empty(8)
-    for j in range(8):
-        r[j] = weights[rows[lo + j], col]
+    r0, r1 = weights[rows[lo], col], weights[rows[lo + 1], col]
+    r2, r3 = weights[rows[lo + 2], col], weights[rows[lo + 3], col]
+    r4, r5 = weights[rows[lo + 4], col], weights[rows[lo + 5], col]
+    r6, r7 = weights[rows[lo + 6], col], weights[rows[lo + 7], col]
     i = 8
     while i < n - n % 8:
-        for j in range(8):
-            r[j] += weights[rows[lo + i + j], col]
+        at = lo + i
+        r0 += weights[rows[at], col]
+        r1 += weights[rows[at + 1], col]
+        r2 += weights[rows[at + 2], col]
+        r3 += weights[rows[at + 3], col]
+        r4 += weights[rows[at + 4], col]
+        r5 += weights[rows[at + 5], col]
+        r6 += weights[rows[at + 6], col]
+        r7 += weights[rows[at + 7], col]
         i += 8
-    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
     while i < n:
         res += weights[rows[lo + i], col]
         i += 1
@@ -290,17 +298,24 @@ def _step_reward(previous: float, current: float, touched: bool, origin: float,
 
 
 @njit(cache=True)
+def _cell_of(s: np.ndarray, h: float, cells: int) -> int:
+    """The grid cell (flat index) of a posture or kernel centre, clamped into the grid."""
+    key = 0
+    for d in range(4):
+        i = int(np.floor(s[d] / h))
+        i = min(max(i, 0), cells - 1)
+        key = key * cells + i
+    return key
+
+
+@njit(cache=True)
 def _bucket_centres(centers: np.ndarray, h: float, cells: int) -> tuple[np.ndarray, np.ndarray]:
     """Kernels sorted by the cell of their centre (counting sort): starts and members."""
     k_count = centers.shape[0]
     keys = np.empty(k_count, dtype=np.int64)
     starts = np.zeros(cells**4 + 1, dtype=np.int64)
     for k in range(k_count):
-        key = 0
-        for d in range(4):
-            i = int(np.floor(centers[k, d] / h))
-            i = min(max(i, 0), cells - 1)
-            key = key * cells + i
+        key = _cell_of(centers[k], h, cells)
         keys[k] = key
         starts[key + 1] += 1
     for c in range(cells**4):
@@ -311,16 +326,6 @@ def _bucket_centres(centers: np.ndarray, h: float, cells: int) -> tuple[np.ndarr
         members[fill[keys[k]]] = k
         fill[keys[k]] += 1
     return starts, members
-
-
-@njit(cache=True)
-def _cell_of(s: np.ndarray, h: float, cells: int) -> int:
-    key = 0
-    for d in range(4):
-        i = int(np.floor(s[d] / h))
-        i = min(max(i, 0), cells - 1)
-        key = key * cells + i
-    return key
 
 
 @njit(cache=True)
