@@ -49,12 +49,14 @@ def parameters_from_directions(upper: np.ndarray, fore: np.ndarray) -> np.ndarra
     """
     u = np.asarray(upper, dtype=float)
     f = np.asarray(fore, dtype=float)
+    # Yaws from the raw components: normalising first can flush a tiny component to zero
+    # (and so turn the yaw of a nearly vertical segment), as the scalar version never does.
+    eta = np.arctan2(u[..., 0], u[..., 1])
+    alpha = np.arctan2(f[..., 0], f[..., 1])
     u = u / np.linalg.norm(u, axis=-1, keepdims=True)
     f = f / np.linalg.norm(f, axis=-1, keepdims=True)
     theta = np.arccos(np.clip(-u[..., 2], -1.0, 1.0))
-    eta = np.arctan2(u[..., 0], u[..., 1])
     beta = np.arccos(np.clip(f[..., 2], -1.0, 1.0))
-    alpha = np.arctan2(f[..., 0], f[..., 1])
     return np.stack([theta, eta, beta, alpha], axis=-1)
 
 

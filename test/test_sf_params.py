@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from reach_rl_ros.sf_params import (
@@ -105,6 +105,8 @@ def test_directions_invert_parameters_from_directions(u: np.ndarray, f: np.ndarr
 
 
 @given(vectors(), vectors())
+# Found on numpy 1.26: normalising f first flushed its denormal x to zero and turned the yaw.
+@example(u=np.array([0.0, 0.0, 1.0]), f=np.array([5e-324, 0.0, 2.0]))
 def test_parameters_of_segments_equals_array_version(u: np.ndarray, f: np.ndarray) -> None:
     np.testing.assert_allclose(parameters_of_segments(u, f), parameters_from_directions(u, f),
                                rtol=0, atol=1e-12)
