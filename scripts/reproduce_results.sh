@@ -45,6 +45,9 @@ sweep --name mu_one_seeds --repeats 50 --reward D --punishment 35 \
     --grid learning.learning_rate=0.9,0.999999,1.0 --grid protocol.seed=0,1,2,3
 sweep --name mu_one_p100_seeds --repeats 50 --reward D --punishment 100 \
     --grid learning.learning_rate=0.9,1.0 --grid protocol.seed=0,1,2,3
+sweep --name punishment_mu_seeds --repeats 50 --reward D \
+    --grid learning.learning_rate=0.9,1.0 --grid reward.punishment_max=0,5,35,100 \
+    --grid protocol.seed=0,1,2,3
 sweep --name mu_one_goals --repeats 50 --reward D --set learning.learning_rate=1.0 \
     --grid reward.punishment_max=35,100 --grid "paper_arm.target=-0.6,-1.0,-1.2|1.2,-0.8,0.6"
 # The ARMAR-III arm (IK in the loop: about 12 min on 2 cores) and its 3-D hand-path figure.
