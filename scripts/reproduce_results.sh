@@ -2,12 +2,15 @@
 # Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 120 min on 2 cores: the sum of the wall times recorded in docs/sweeps/).
 # Results go to results/sweeps/ (per-condition JSON with all runs) and the index files with the
 # summaries to docs/sweeps/. --resume skips conditions already run with an identical config.
+# PAPER_ARM_ONLY=1 OUT=results/verify: only the paper-arm sweeps (minutes with the compiled engine),
+# into OUT and not copied to docs/; then `scripts/compare_sweeps.py docs/sweeps results/verify`
+# says whether every committed summary was reproduced exactly.
 set -euo pipefail
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$REPO"
 bash scripts/bootstrap.sh
 RL=(.venv/bin/python -m reach_rl_ros.cli)
-OUT=results/sweeps
+OUT="${OUT:-results/sweeps}"
 JOBS="${JOBS:-2}"
 sweep() { "${RL[@]}" sweep --resume --quiet --jobs "$JOBS" --out-dir "$OUT" "$@"; }
 
@@ -50,6 +53,10 @@ sweep --name punishment_mu_seeds --repeats 50 --reward D \
     --grid protocol.seed=0,1,2,3
 sweep --name mu_one_goals --repeats 50 --reward D --set learning.learning_rate=1.0 \
     --grid reward.punishment_max=35,100 --grid "paper_arm.target=-0.6,-1.0,-1.2|1.2,-0.8,0.6"
+if [[ "${PAPER_ARM_ONLY:-0}" == 1 ]]; then
+    echo "reproduce_results: paper-arm sweeps done, in $OUT (not copied to docs/sweeps)"
+    exit 0
+fi
 # The ARMAR-III arm (IK in the loop: about 12 min on 2 cores) and its 3-D hand-path figure.
 sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment_max=35 \
     --vary reward.punishment_max=0
