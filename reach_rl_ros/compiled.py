@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, NamedTuple
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -32,6 +33,11 @@ from .envs.paper_arm import RAD_PER_UNIT, PaperArm
 
 if TYPE_CHECKING:
     from .session import LearnerBatch, TrialRecords
+
+if tuple(int(part) for part in numba.__version__.split(".")[:2]) < (0, 68):
+    # The oldest numba this engine was checked against (bit-identical on numpy 2.4 and 1.26);
+    # with an older one, engine "auto" runs numpy instead.
+    raise ImportError(f"the compiled engine needs numba >= 0.68, found {numba.__version__}")
 
 _CELLS_PER_AXIS = 10
 """The engine's own grid over each learner's kernel centres (10⁴ cells for 4-D)."""

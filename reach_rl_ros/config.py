@@ -444,7 +444,8 @@ class ProtocolConfig:
     engine: str = "auto"
     """How the trial loop runs; never what it computes. numpy: the lock-stepped numpy loop;
     compiled: the same loop compiled with numba (reach_rl_ros.compiled; bit-identical,
-    11–13× faster for a whole condition); auto: compiled where numba is installed and the run is supported."""
+    11–13× faster for a whole condition); auto: compiled where numba is installed and the
+    run is supported."""
 
     def __post_init__(self) -> None:
         _positive_int("protocol.train_trials", self.train_trials, minimum=0)

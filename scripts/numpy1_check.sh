@@ -24,7 +24,7 @@ if [[ ! -x "$VENV/bin/python" ]]; then
     "$PYTHON312" -m venv "$VENV"
 fi
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
-    'numpy<2' numba scipy matplotlib tqdm pyyaml pytest hypothesis
+    'numpy<2' 'numba>=0.68' scipy matplotlib tqdm pyyaml pytest hypothesis
 "$VENV/bin/python" -c 'import numpy, numba; print("numpy", numpy.__version__, "numba", numba.__version__)'
 
 cd "$REPO"
