@@ -13,14 +13,14 @@ kernels:
   sigma: 283.0
   amplitude: 2.5
 action:
-  step_length: 250.0
+  step_length: 400.0
   smoothing: 0.6
   noise_fraction: 0.07
   noise_model: isotropic
   smooth_with: executed
   max_retries: 1000
 learning:
-  learning_rate: 0.9
+  learning_rate: 1.0
   discount: 0.0
   update_rule: per_kernel
   bootstrap_at_touch: false

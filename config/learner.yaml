@@ -63,7 +63,8 @@ learner:
     kernels.sigma: 283.0
     # A of the gaussian activation; range [0.0, 1000000000.0]; read-only at run time
     kernels.amplitude: 2.5
-    # Length of the normalised step in kernel units (250 units = 9°); range [0.0, 1000000000.0]
+    # Length of the normalised step in kernel units (on the paper arm 400 units = 14.4°); range
+    # [0.0, 1000000000.0]
     action.step_length: 250.0
     # c of eq. 4: weight of the current step against the previous one; range [0.0, 1.0]
     action.smoothing: 0.6
@@ -76,7 +77,7 @@ learner:
     action.smooth_with: "executed"
     # range [1, 1000000]
     action.max_retries: 1000
-    # range [0.0, 1.0]
+    # μ of eq. 5; at 1 each taken unit becomes its latest target; range [0.0, 1.0]
     learning.learning_rate: 0.9
     # range [0.0, 1.0]
     learning.discount: 0.0

@@ -350,9 +350,9 @@ def cmd_coach_experiment(args: argparse.Namespace) -> int:
     """The report's protocol: teacher, coaching variants, coach-free phase, over repeats."""
     import dataclasses
 
-    from .coaching import VARIANTS, CoachingConfig, arena_defaults, run_coach_experiment
+    from .coaching import VARIANTS, CoachingConfig, coaching_defaults, run_coach_experiment
 
-    config = arena_defaults() if args.env == "arena2d" else ExperimentConfig(env=args.env)
+    config = coaching_defaults(args.env)
     coaching = CoachingConfig()
     overrides: dict[str, Any] = {}
     for item in args.set or []:

@@ -84,14 +84,30 @@ class CoachingConfig:
                          no_recurrence_p=self.no_recurrence_p, punish_units=self.punish_units)
 
 
+SLOW_LEARNER = {"action.step_length": 250.0, "learning.learning_rate": 0.9}
+"""The learner the coaching results were measured with (the experiment defaults before
+2026-12-13). With the current defaults (step 400, μ 1) the ARMAR-III learner alone reaches the
+target from its first trial, which leaves coaching little to show; docs/DECISIONS.md."""
+
+
+def coaching_defaults(env: str) -> ExperimentConfig:
+    """The setup ``reach-rl coach-experiment --env env`` runs: the arena's, or the 4-D arm's
+    with :data:`SLOW_LEARNER`."""
+    if env == "arena2d":
+        return arena_defaults()
+    return ExperimentConfig(env=env).with_overrides(SLOW_LEARNER)
+
+
 def arena_defaults() -> ExperimentConfig:
     """The report's arena setup: 500 gaussian kernels (σ 283, A 2.5), step 400, c = 0.9,
     7 % noise, trials of at most 300 steps; reward D + constraint punishment 35 for the
-    ordinary learning (the report does not say which reward the teacher learned with)."""
+    ordinary learning (the report does not say which reward the teacher learned with).
+    μ stays 0.9 (the report gives none): :data:`SLOW_LEARNER`'s."""
     return ExperimentConfig(env="arena2d").with_overrides({
         "kernels.count": 500, "kernels.activation": "gaussian", "kernels.sigma": 283.0,
         "kernels.amplitude": 2.5, "action.step_length": 400.0, "action.smoothing": 0.9,
-        "path_limit.initial": 300, "path_limit.fixed": True})
+        "path_limit.initial": 300, "path_limit.fixed": True,
+        "learning.learning_rate": SLOW_LEARNER["learning.learning_rate"]})
 
 
 def _agent(config: ExperimentConfig, env: Environment, seed: Any) -> ReachingAgent:

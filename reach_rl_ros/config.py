@@ -99,8 +99,8 @@ class KernelConfig:
 class ActionConfig:
     """Continuous action formation (eqs. 2–4), motor noise and constraint retry."""
 
-    step_length: float = 250.0
-    """Length of the normalised step in kernel units (250 units = 9°)."""
+    step_length: float = 400.0
+    """Length of the normalised step in kernel units (on the paper arm 400 units = 14.4°)."""
     smoothing: float = 0.6
     """c of eq. 4: weight of the current step against the previous one."""
     noise_fraction: float = 0.07
@@ -124,7 +124,8 @@ class ActionConfig:
 class LearningConfig:
     """The eq. 5 update."""
 
-    learning_rate: float = 0.9
+    learning_rate: float = 1.0
+    """μ of eq. 5; at 1 each taken unit becomes its latest target."""
     discount: float = 0.0
     update_rule: str = "per_kernel"
     """per_kernel: eq. 5 as printed (each active kernel moves by its own θᵏ);

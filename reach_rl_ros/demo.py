@@ -133,10 +133,11 @@ def summarise_demo(results: list[dict[str, Any]], trials: int, seconds: float,
                    target: Sequence[float]) -> dict[str, Any]:
     from .config import ExperimentConfig
     from .experiment import shortest_path_for
+    from .node_config import LearnerNodeConfig
 
     config = ExperimentConfig(env="armar3").with_overrides(
         {"armar3.target": [float(v) for v in target]})
-    optimal = shortest_path_for(config).steps(config.action.step_length)
+    optimal = shortest_path_for(config).steps(LearnerNodeConfig().action.step_length)
     steps = np.array([r["steps"] for r in results], dtype=float)
     reached = np.array([r["reached"] for r in results], dtype=bool)
     last = slice(max(0, len(results) - 10), None)

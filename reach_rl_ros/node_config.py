@@ -374,6 +374,11 @@ LEARNER_MODES = ("learn", "exploit", "idle", "coached")
 stays); idle: no trials (a running one is abandoned and undone); coached: trials that execute
 the coach's steps and learn from the difference to the learner's own (then learn)."""
 _ARMAR = Armar3Config()
+NODE_STEP_LENGTH = 250.0
+NODE_LEARNING_RATE = 0.9
+"""The nodes keep the learner their integration tests, the demo and the coaching-over-topics
+results were measured with (the experiment defaults before 2026-12-13: step 250 units, μ 0.9);
+the experiment defaults are now step 400 and μ 1 (docs/DECISIONS.md, point 1)."""
 
 
 BIG = 1e9
@@ -448,7 +453,8 @@ class LearnerNodeConfig:
     """The learner node: the paper's learner on a robot, over topics.
 
     The learning sections are the experiment's (parameters ``kernels.count``,
-    ``action.step_length``, ``learning.learning_rate``, ``reward.structure``, ...); the kernel
+    ``action.step_length``, ``learning.learning_rate``, ``reward.structure``, ...), with the
+    step and μ of :data:`NODE_STEP_LENGTH` and :data:`NODE_LEARNING_RATE`; the kernel
     layout and the seed are fixed at startup, everything else can change at run time.
     """
 
@@ -493,9 +499,12 @@ class LearnerNodeConfig:
         metadata=_section("kernels", ("count", "diameter_min", "diameter_max", "space_size",
                                       "cell_size", "index", "activation", "sigma",
                                       "amplitude")))
-    action: ActionConfig = field(default_factory=ActionConfig, metadata=_section("action"))
-    learning: LearningConfig = field(default_factory=LearningConfig,
-                                     metadata=_section("learning"))
+    action: ActionConfig = field(
+        default_factory=lambda: ActionConfig(step_length=NODE_STEP_LENGTH),
+        metadata=_section("action"))
+    learning: LearningConfig = field(
+        default_factory=lambda: LearningConfig(learning_rate=NODE_LEARNING_RATE),
+        metadata=_section("learning"))
     reward: RewardConfig = field(default_factory=lambda: RewardConfig(punishment_max=35.0),
                                  metadata=_section("reward"))
     path_limit: PathLimitConfig = field(default_factory=PathLimitConfig,
@@ -566,7 +575,7 @@ class CoachNodeConfig:
     high_deg: tuple[float, float, float, float] = param(
         _ARMAR.high_deg, "The learner's upper parameter bounds (degrees; kernel unit 10000)",
         constraints="4 values")
-    step_length: float = param(250.0, "Length of the coach's step in kernel units (the "
+    step_length: float = param(NODE_STEP_LENGTH, "Length of the coach's step in kernel units (the "
                                "learner's action.step_length)", range=(0.0, BIG))
     target_resolution: float = param(
         0.01, "The learner's target_resolution (m): the policy's weights for a target are "

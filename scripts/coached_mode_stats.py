@@ -31,20 +31,24 @@ import numpy as np
 from reach_rl_ros.agent import TrialResult
 from reach_rl_ros.coach import CoachLoop
 from reach_rl_ros.coaching import convergence_trial
-from reach_rl_ros.config import Armar3Config
+from reach_rl_ros.config import Armar3Config, ExperimentConfig
 from reach_rl_ros.envs import Armar3Arm
+from reach_rl_ros.experiment import shortest_path_for
 from reach_rl_ros.learner_loop import drive_in_process
 from reach_rl_ros.node_config import CoachNodeConfig, LearnerNodeConfig
 
-OPTIMAL_STEPS = 12.6
-"""Shortest path of the default ARMAR-III task in steps (docs/RESULTS.md)."""
+
+def default_optimal_steps() -> float:
+    """Shortest path of the default ARMAR-III task in the learner node's step length."""
+    step = LearnerNodeConfig().action.step_length
+    return float(shortest_path_for(ExperimentConfig(env="armar3")).steps(step))
 
 
-def summary(runs: list[list[TrialResult]]) -> dict[str, float]:
+def summary(runs: list[list[TrialResult]], optimal_steps: float) -> dict[str, float]:
     reached = np.array([[r.reached for r in run] for run in runs])
     steps = np.array([[r.steps for r in run] for run in runs], dtype=float)
     conv = np.array([convergence_trial(list(row)) for row in reached], dtype=float)
-    good = reached & (steps <= 2 * OPTIMAL_STEPS)
+    good = reached & (steps <= 2 * optimal_steps)
     first_good = np.array([int(np.argmax(row)) + 1 if row.any() else row.size + 1
                            for row in good], dtype=float)
     return {"convergence_median": float(np.median(conv)), "convergence_mean": float(conv.mean()),
@@ -69,6 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, help="write the per-seed trials and summary here")
     args = parser.parse_args(argv)
     variants = args.variant or ["directional"]
+    optimal = default_optimal_steps()
     env = Armar3Arm(Armar3Config())
     target = np.array(Armar3Config().target)
     base = LearnerNodeConfig(autosave=False, load_on_start=False)
@@ -102,7 +107,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = {"seeds": args.seeds, "source": args.source, "teachers": teachers,
            "coached_trials": args.coached_trials,
            "free_trials": args.free_trials, "seconds": time.perf_counter() - started,
-           "summary": {k: summary(v) for k, v in runs.items()},
+           "optimal_steps": optimal,
+           "summary": {k: summary(v, optimal) for k, v in runs.items()},
            "runs": {k: [[(r.steps, r.reached) for r in run] for run in v]
                     for k, v in runs.items()}}
     for name, row in out["summary"].items():

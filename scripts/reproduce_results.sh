@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 120 min on 2 cores: the sum of the wall times recorded in docs/sweeps/).
+# Re-run every sweep quoted in docs/RESULTS.md and docs/DECISIONS.md (about 35 min on 2 cores).
 # Results go to results/sweeps/ (per-condition JSON with all runs) and the index files with the
 # summaries to docs/sweeps/. --resume skips conditions already run with an identical config.
 # PAPER_ARM_ONLY=1 OUT=results/verify: only the paper-arm sweeps (minutes with the compiled engine),
@@ -24,42 +24,39 @@ sweep --name fig5ab_discount0.3 --repeats 50 --set learning.discount=0.3 \
 # D_away's threshold for "moving away" (the paper gives no value), with constraint punishment 35.
 sweep --name away_threshold --repeats 20 --set reward.structure=D_away \
     --vary reward.away_threshold=0.02,0.05,0.1
-# Step length (the paper gives none).
-sweep --name step_length --repeats 20 --vary action.step_length=150,400
+# Step length (the paper gives none; the report's 400 units are the default).
+sweep --name step_length --repeats 50 --vary action.step_length=150,250
 # Other tasks: two more goals and the swapped start/goal.
-sweep --name goals --repeats 50 --vary "paper_arm.target=-0.6,-1.0,-1.2|1.2,-0.8,0.6"
+sweep --name goals --repeats 50 --grid reward.punishment_max=35,100 \
+    --grid "paper_arm.target=0.3,1.2,0.9|-0.6,-1.0,-1.2|1.2,-0.8,0.6"
 sweep --name swapped --repeats 50 --swap --vary learning.discount=0  # (the default only)
-# The open readings of the seed, one at a time from the default (20 repeats each).
-sweep --name readings --repeats 20 \
+# The open readings of the seed, one at a time from the default.
+sweep --name readings --repeats 50 \
     --vary reward.punishment_mode=shared --vary path_limit.undo_failed=false \
     --vary protocol.learn_during_test=false --vary paper_arm.touch_detection=swept \
     --vary action.smooth_with=intended --vary action.noise_model=per_component \
     --vary action.noise_fraction=0 --vary learning.update_rule=mean
 # Learning rate and discount.
-sweep --name mu_gamma --repeats 20 --grid learning.learning_rate=0.5,0.7,0.9 \
+sweep --name mu_gamma --repeats 20 --grid learning.learning_rate=0.5,0.7,0.9,1.0 \
     --grid learning.discount=0,0.15,0.3
 sweep --name mu_gamma_high --repeats 20 --grid learning.learning_rate=0.95,0.99 \
     --grid learning.discount=0,0.05,0.15
-sweep --name discount50 --repeats 50 --grid learning.learning_rate=0.9 \
-    --grid learning.discount=0,0.15,0.3
-# μ = 1 against μ = 0.9 (and a hair below 1), over four seeds of 50 repeats each, at punishment
-# 35 and 100 (the compiled engine makes 200 repeats a few seconds).
-sweep --name mu_one_seeds --repeats 50 --reward D --punishment 35 \
-    --grid learning.learning_rate=0.9,0.999999,1.0 --grid protocol.seed=0,1,2,3
-sweep --name mu_one_p100_seeds --repeats 50 --reward D --punishment 100 \
-    --grid learning.learning_rate=0.9,1.0 --grid protocol.seed=0,1,2,3
+sweep --name discount50 --repeats 50 --grid learning.discount=0,0.15,0.3
+# The headline over four seeds of 50 repeats: step length 250 or 400, μ 0.9, a hair below 1,
+# or 1 (the compiled engine makes 1200 repeats half a minute).
+sweep --name seeds --repeats 50 --reward D --punishment 35 \
+    --grid action.step_length=250,400 --grid learning.learning_rate=0.9,0.999999,1.0 \
+    --grid protocol.seed=0,1,2,3
 sweep --name punishment_mu_seeds --repeats 50 --reward D \
     --grid learning.learning_rate=0.9,1.0 --grid reward.punishment_max=0,5,35,100 \
     --grid protocol.seed=0,1,2,3
-sweep --name mu_one_goals --repeats 50 --reward D --set learning.learning_rate=1.0 \
-    --grid reward.punishment_max=35,100 --grid "paper_arm.target=-0.6,-1.0,-1.2|1.2,-0.8,0.6"
 if [[ "${PAPER_ARM_ONLY:-0}" == 1 ]]; then
     echo "reproduce_results: paper-arm sweeps done, in $OUT (not copied to docs/sweeps)"
     exit 0
 fi
 # The ARMAR-III arm (IK in the loop: about 12 min on 2 cores) and its 3-D hand-path figure.
 sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment_max=35 \
-    --vary reward.punishment_max=0
+    --vary reward.punishment_max=0 --vary action.step_length=250
 "${RL[@]}" experiment --env armar3 --repeats 1 --jobs 1 --trace --quiet \
     --out results/armar3_trace.json
 "${RL[@]}" plot results/armar3_trace.json --hand-paths --out docs/figures/armar3_paths.png
@@ -70,6 +67,13 @@ sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment
     --out results/coach_paper_arm.json
 "${RL[@]}" coach-experiment --env armar3 --repeats 20 --jobs "$JOBS" --quiet \
     --out results/coach_armar3.json
+# The same on both arms with the experiment defaults' fast learner (step 400, μ 1).
+"${RL[@]}" coach-experiment --env paper-arm --repeats 50 --jobs "$JOBS" --quiet \
+    --set action.step_length=400 --set learning.learning_rate=1.0 \
+    --out results/coach_paper_arm_fast.json
+"${RL[@]}" coach-experiment --env armar3 --repeats 20 --jobs "$JOBS" --quiet \
+    --set action.step_length=400 --set learning.learning_rate=1.0 \
+    --out results/coach_armar3_fast.json
 "${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet --set coaching.punish_units=teacher \
     --variant euclidean --variant directional --variant no_recurrence \
     --out results/coach_arena_teacher_units.json

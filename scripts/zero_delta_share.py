@@ -1,6 +1,6 @@
 """How often Δ (eq. 2) is exactly zero, in all or some components, at a learning rate μ.
 
-The numbers behind docs/RESULTS.md, "Seeds, and μ = 1": eq. 3 turns any non-zero Δ into a
+The numbers behind docs/RESULTS.md, "Seeds, step length and μ": eq. 3 turns any non-zero Δ into a
 full step, so exact zeros (the random fallback direction, or no movement of an angle) are
 the only way the policy leaves a stale sign pattern. Runs the numpy engine, whose eq. 2–3
 function it wraps to count.

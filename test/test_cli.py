@@ -38,7 +38,7 @@ def test_experiment_on_the_armar3_arm(tmp_path: Path, capsys: pytest.CaptureFixt
     assert data["config"]["env"] == "armar3"
     assert data["config"]["armar3"]["target"] == [0.3, 0.62, 1.4]
     summary = data["summary"]
-    assert 10.0 < summary["optimal_steps"] < 15.0  # 12.6 measured by reach-rl task
+    assert 6.0 < summary["optimal_steps"] < 10.0  # 7.9 measured by reach-rl task (step 400)
     assert len(data["runs"]) == 2
     assert main(["task", "--env", "armar3"]) == 0
     assert "optimal_steps" in capsys.readouterr().out

@@ -13,16 +13,30 @@ from reach_rl_ros.coaching import (
     CoachingConfig,
     arena_defaults,
     coached_trial,
+    coaching_defaults,
     convergence_trial,
     flip_negative,
     punishment,
     run_repeat,
     summarise_coaching,
 )
-from reach_rl_ros.config import ConfigError
+from reach_rl_ros.config import ConfigError, ExperimentConfig
 from reach_rl_ros.envs import Arena2D
 
 STEP = 400.0
+
+
+@pytest.mark.parametrize("env", ["paper-arm", "armar3"])
+def test_coaching_keeps_the_learner_its_results_were_measured_with(env: str) -> None:
+    # The coaching tables were measured with step 250 and μ 0.9; the experiment defaults
+    # moved on (step 400, μ 1), the coaching setup did not.
+    config = coaching_defaults(env)
+    assert (config.action.step_length, config.learning.learning_rate) == (250.0, 0.9)
+    assert config.with_overrides({"action.step_length": 400.0,
+                                  "learning.learning_rate": 1.0}) == ExperimentConfig(env=env)
+    arena = coaching_defaults("arena2d")
+    assert arena == arena_defaults()
+    assert (arena.action.step_length, arena.learning.learning_rate) == (400.0, 0.9)
 
 
 def test_euclidean_punishment_is_the_norm_of_the_difference_for_every_direction() -> None:

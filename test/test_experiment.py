@@ -77,3 +77,34 @@ def test_swapped_task_starts_touching_the_old_goal_and_aims_at_the_old_start() -
     new_env = make_env(swap)
     assert np.allclose(new_env.target, env.hand(env.start[None])[0])
     assert env.distance(new_env.start[None])[0] <= env.radius * (1 + 1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_default_condition_meets_the_papers_bar(seed: int) -> None:
+    # Issue "Foundation": reward D + constraint punishment 35 over 50 repeats, ≤ 14 mean test
+    # steps and ≥ 90 % success. Measured 2026-12-13 (step 400, μ 1): seed 0 11.5 steps,
+    # 97.2 %; seed 1 10.6 steps, 98.2 % (docs/RESULTS.md, "Seeds, step length and μ"); touch
+    # only (A) on seed 0: 31.0 % success. About a second on the compiled engine.
+    config = ExperimentConfig().with_overrides({"protocol.seed": seed})
+    assert (config.reward.structure, config.reward.punishment_max) == ("D", 35.0)
+    summary = run_condition(config, jobs=1)["summary"]
+    assert summary["test_mean_steps"] <= 14.0, summary["test_mean_steps"]
+    assert summary["test_success_rate"] >= 0.90, summary["test_success_rate"]
+    assert summary["diverged_repeats"] == 0
+
+
+@pytest.mark.slow
+def test_touch_only_learns_clearly_worse_than_the_approach_reward() -> None:
+    # Fig. 5 A/B: without a distance reward (A) far fewer test trials reach the target, on far
+    # longer paths. Measured 2026-12-13, 10 repeats, no punishment: A 32.7 % in 230.7 steps,
+    # D 99.1 % in 14.5 steps.
+    def run(structure: str) -> dict[str, float]:
+        config = ExperimentConfig().with_overrides({"protocol.repeats": 10,
+                                                    "reward.structure": structure,
+                                                    "reward.punishment_max": 0.0})
+        return run_condition(config)["summary"]
+
+    touch, approach = run("A"), run("D")
+    assert touch["test_success_rate"] < approach["test_success_rate"] - 0.4
+    assert touch["test_mean_steps"] > 5 * approach["test_mean_steps"]

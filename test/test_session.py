@@ -265,7 +265,7 @@ def test_weights_equal_an_independent_replay_of_eq5(learning, reward):
 
 
 def test_first_steps_follow_eqs_2_to_4_without_noise():
-    action = ActionConfig(noise_fraction=0.0)
+    action = ActionConfig(step_length=250.0, noise_fraction=0.0)
     reward = RewardConfig(structure="B", distance_offset=10.0)
     batch = make_batch([41], kernels=KernelConfig(count=10000), action=action, reward=reward,
                        path_limit=PathLimitConfig(initial=3, failure_increment=0,
@@ -298,7 +298,7 @@ def test_first_steps_follow_eqs_2_to_4_without_noise():
 
 def test_smoothing_memory_matters_only_with_noise():
     def run(noise, smooth_with):
-        action = ActionConfig(noise_fraction=noise, smooth_with=smooth_with)
+        action = ActionConfig(step_length=250.0, noise_fraction=noise, smooth_with=smooth_with)
         batch = make_batch([42], action=action, path_limit=PathLimitConfig(initial=150))
         return batch.run(2, trace_learner=0)
 
@@ -328,17 +328,21 @@ def test_postures_stay_within_the_constraints():
 
 @pytest.mark.slow
 def test_the_default_paper_arm_learns_to_reach():
-    # The package's default experiment (paper arm, 10000 kernels, reward D with punishment 35).
-    # Measured with the defaults of 2026-12-13 (μ 0.9, γ 0.15, target (0.3, 1.2, 0.9)), seeds
-    # 0–3: first 5 trials 286 steps on average, last 10 of 40 trials 31 (ratio 0.11), 85 % of
-    # those reaching. Over 24 seeds in groups of four the ratio was 0.04–0.24 in five groups
-    # and 0.66 in one where a learner got stuck behind eq. 7's limit, so 0.4 has a wide margin
-    # for these seeds yet fails if learning stops working.
+    # The package's default experiment (paper arm, 10000 kernels, reward D with punishment 35,
+    # step 400, μ 1; the shortest path is 6.7 steps). Measured on 2026-12-13, seeds 0–3: the
+    # last 10 of 40 trials all reach the target, in 13.9 steps on average (six groups of four
+    # seeds: 9.0–13.9 steps, 93–100 % reached). The same learners frozen at zero weights walk
+    # at random: 8 of their 40 trials reach the target, and the mean trial takes 366 steps.
     cfg = ExperimentConfig()
-    batch = LearnerBatch(PaperArm(cfg.paper_arm), [0, 1, 2, 3], cfg.kernels, cfg.action,
-                         cfg.learning, cfg.reward, cfg.path_limit)
-    rec = batch.run(40)
-    first, last = rec.steps[:, :5].mean(), rec.steps[:, -10:].mean()
-    assert last < 0.4 * first, (first, last)
-    assert last < 100.0, last
-    assert rec.reached[:, -10:].mean() >= 0.6
+
+    def batch() -> LearnerBatch:
+        return LearnerBatch(PaperArm(cfg.paper_arm), [0, 1, 2, 3], cfg.kernels, cfg.action,
+                            cfg.learning, cfg.reward, cfg.path_limit)
+
+    rec = batch().run(40)
+    last = rec.steps[:, -10:].mean()
+    assert rec.reached[:, -10:].mean() >= 0.8
+    assert last < 3 * 6.7, last
+    frozen = batch().run(10, learn=np.zeros(10, dtype=bool))
+    assert frozen.reached.mean() < 0.6
+    assert frozen.steps.mean() > 5 * last, (frozen.steps.mean(), last)
