@@ -26,6 +26,8 @@ sweep --name away_threshold --repeats 20 --set reward.structure=D_away \
     --vary reward.away_threshold=0.02,0.05,0.1
 # Step length (the paper gives none; the report's 400 units are the default).
 sweep --name step_length --repeats 50 --vary action.step_length=150,250
+sweep --name step150_goals_seeds --repeats 50 --set action.step_length=150 \
+    --grid "paper_arm.target=0.3,1.2,0.9|-0.6,-1.0,-1.2|1.2,-0.8,0.6" --grid protocol.seed=0,1,2,3
 # Other tasks: two more goals and the swapped start/goal.
 sweep --name goals --repeats 50 --grid reward.punishment_max=35,100 \
     --grid "paper_arm.target=0.3,1.2,0.9|-0.6,-1.0,-1.2|1.2,-0.8,0.6"
