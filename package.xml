@@ -22,7 +22,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <!-- numba (optional, pip install numba): the compiled engine, reach_rl_ros/compiled.py -->
+  <!-- numba (optional, pip install numba): the compiled engine, reach_rl_ros/learners/compiled.py -->
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -6,7 +6,7 @@ and noisy):
 * per decide+learn step, at 1 k, 10 k, 100 k kernels: the grid index against the brute-force
   index (every kernel tested on every step), for one learner and for a batch of 50;
 * a whole 50-repeat condition (reward D, constraint punishment 35) on one process, with the
-  numpy engine (lock-stepped batch) and the compiled engine (reach_rl_ros.compiled, numba),
+  numpy engine (lock-stepped batch) and the compiled engine (reach_rl_ros.learners.compiled, numba),
   against a straightforward per-step version (one learner at a time, brute-force lookup).
   The compiled engine is timed warm (after one call that loads or compiles it); that first
   call is reported on its own.
@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config import ExperimentConfig
-from reach_rl_ros.experiment import make_env, run_condition
-from reach_rl_ros.session import LearnerBatch
+from reach_rl_ros.config.components import ExperimentConfig
+from reach_rl_ros.experiments.protocol import make_env, run_condition
+from reach_rl_ros.learners.batch import LearnerBatch
 
 
 def per_step(kernels: int, index: str, learners: int, steps: int,

@@ -5,7 +5,7 @@ posture. Baselines run in the same process (machines here are shared and noisy) 
 reported as ratios (baseline time / ours, so > 1 means ours is faster):
 
 * FK (``forward``) and parameters-only against a plain-numpy DH chain of the same arm
-  (reach_rl_ros.armar3_urdf.DH_ROWS_RIGHT), which returns the same points and parameters;
+  (reach_rl_ros.robot.armar3_urdf.DH_ROWS_RIGHT), which returns the same points and parameters;
 * IK warm (seed = the posture of the previous learner step, ≈ 3° away in parameters) and IK
   cold (default seed) against ``scipy.optimize.least_squares`` on the same elbow + wrist
   residual, with the same joint bounds, seed and Pinocchio Jacobian.
@@ -31,10 +31,10 @@ import pinocchio as pin
 import scipy
 from scipy.optimize import least_squares
 
-from reach_rl_ros import armar3_urdf
-from reach_rl_ros.config import ArmKinematicsConfig
-from reach_rl_ros.kinematics import SOLVED, ArmKinematics
-from reach_rl_ros.sf_params import parameters_of_segments
+from reach_rl_ros.robot import armar3_urdf
+from reach_rl_ros.config.components import ArmKinematicsConfig
+from reach_rl_ros.robot.kinematics import SOLVED, ArmKinematics
+from reach_rl_ros.robot.sf_params import parameters_of_segments
 
 ROOT = Path(__file__).resolve().parents[1]
 URDF = ROOT / "urdf" / "armar3.urdf"

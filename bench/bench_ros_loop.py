@@ -2,7 +2,7 @@
 
 The same learner (seed, config, target, trials) three ways, in one run:
 
-* **in-process**: :class:`~reach_rl_ros.learner_loop.LearnerLoop` driven directly against
+* **in-process**: :class:`~reach_rl_ros.node_logic.learner_loop.LearnerLoop` driven directly against
   the ARMAR-III environment (IK and FK in the loop, no messages) — the baseline;
 * **DDS, separate processes**: arm_sim, kinematics and learner each in its own process, as in
   the integration tests; the clock runs from publishing the target to the last trial result;
@@ -38,10 +38,10 @@ from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config import Armar3Config
+from reach_rl_ros.config.components import Armar3Config
+from reach_rl_ros.config.nodes import LearnerNodeConfig
 from reach_rl_ros.envs import Armar3Arm
-from reach_rl_ros.learner_loop import drive_in_process
-from reach_rl_ros.node_config import LearnerNodeConfig
+from reach_rl_ros.node_logic.learner_loop import drive_in_process
 
 ROOT = Path(__file__).resolve().parents[1]
 GOAL = 200.0

@@ -1,5 +1,5 @@
 # reach-rl experiment defaults: one section per config dataclass, one key per
-# field (reach_rl_ros/config.py documents each). Regenerate with
+# field (reach_rl_ros/config/components.py documents each). Regenerate with
 #   python -m reach_rl_ros.cli defaults > config/experiment.yaml
 env: paper-arm
 kernels:

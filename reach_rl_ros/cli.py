@@ -15,8 +15,15 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .config import ENVIRONMENTS, UNITS_PER_TURN, ConfigError, ExperimentConfig, parse_value
-from .experiment import (
+from reach_rl_ros.config.components import (
+    ENVIRONMENTS,
+    UNITS_PER_TURN,
+    ConfigError,
+    ExperimentConfig,
+    parse_value,
+)
+from reach_rl_ros.experiments.figures import FIGURES, figure_conditions
+from reach_rl_ros.experiments.protocol import (
     add_oracle,
     default_jobs,
     make_env,
@@ -24,7 +31,6 @@ from .experiment import (
     shortest_path_for,
     swapped,
 )
-from .figures import FIGURES, figure_conditions
 
 
 def _floats(text: str, count: int, name: str) -> list[float]:
@@ -233,7 +239,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_task(args: argparse.Namespace) -> int:
     """The physical limit of the configured task: shortest path and the noisy oracle."""
-    from .optimal import straight_line_oracle
+    from reach_rl_ros.experiments.optimal import straight_line_oracle
 
     config = config_from_args(args)
     env = make_env(config)
@@ -255,7 +261,7 @@ def cmd_task(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from .plots import plot_file
+    from reach_rl_ros.experiments.plots import plot_file
 
     for path in args.files:
         out = args.out if args.out and len(args.files) == 1 else str(Path(path).with_suffix(".png"))
@@ -310,7 +316,7 @@ def defaults_yaml() -> str:
     import yaml
 
     header = ("# reach-rl experiment defaults: one section per config dataclass, one key per\n"
-              "# field (reach_rl_ros/config.py documents each). Regenerate with\n"
+              "# field (reach_rl_ros/config/components.py documents each). Regenerate with\n"
               "#   python -m reach_rl_ros.cli defaults > config/experiment.yaml\n")
     return header + yaml.safe_dump(ExperimentConfig().to_dict(), sort_keys=False,
                                    default_flow_style=False)
@@ -318,7 +324,7 @@ def defaults_yaml() -> str:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """The ROS graph (arm_sim, kinematics, learner) in one process on the simulated arm."""
-    from .demo import run_demo
+    from reach_rl_ros.demo import run_demo
 
     if args.trials < 1:
         raise ConfigError(f"--trials must be at least 1, got {args.trials}")
@@ -350,7 +356,12 @@ def cmd_coach_experiment(args: argparse.Namespace) -> int:
     """The report's protocol: teacher, coaching variants, coach-free phase, over repeats."""
     import dataclasses
 
-    from .coaching import VARIANTS, CoachingConfig, coaching_defaults, run_coach_experiment
+    from reach_rl_ros.coaching.protocol import (
+        VARIANTS,
+        CoachingConfig,
+        coaching_defaults,
+        run_coach_experiment,
+    )
 
     config = coaching_defaults(args.env)
     coaching = CoachingConfig()
@@ -399,8 +410,8 @@ def cmd_coach_experiment(args: argparse.Namespace) -> int:
 
 def cmd_coach_figures(args: argparse.Namespace) -> int:
     """The report's Figs. 3 and 4 for one repeat (seeded), from a fresh run with weights."""
-    from .coaching import VARIANTS, CoachingConfig, arena_defaults, run_repeat
-    from .plots import plot_coaching_repeat
+    from reach_rl_ros.coaching.protocol import VARIANTS, CoachingConfig, arena_defaults, run_repeat
+    from reach_rl_ros.experiments.plots import plot_coaching_repeat
 
     config = arena_defaults().with_overrides({"protocol.seed": args.seed})
     repeat = run_repeat(config, CoachingConfig(), args.repeat, (*VARIANTS, "none"),

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .node_config import params_yaml
+from reach_rl_ros.config.nodes import params_yaml
 
 
 def write_params(out: Path) -> Path:
@@ -52,11 +52,11 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
 
-    from .nodes import STATE_QOS, make_executor
-    from .nodes.arm_sim import ArmSimNode
-    from .nodes.coach_node import CoachNode
-    from .nodes.kinematics_node import KinematicsNode
-    from .nodes.learner_node import LearnerNode
+    from reach_rl_ros.nodes import STATE_QOS, make_executor
+    from reach_rl_ros.nodes.arm_sim import ArmSimNode
+    from reach_rl_ros.nodes.coach_node import CoachNode
+    from reach_rl_ros.nodes.kinematics_node import KinematicsNode
+    from reach_rl_ros.nodes.learner_node import LearnerNode
 
     out.mkdir(parents=True, exist_ok=True)
     weights = out / "weights.npz"
@@ -131,9 +131,9 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
 
 def summarise_demo(results: list[dict[str, Any]], trials: int, seconds: float,
                    target: Sequence[float]) -> dict[str, Any]:
-    from .config import ExperimentConfig
-    from .experiment import shortest_path_for
-    from .node_config import LearnerNodeConfig
+    from reach_rl_ros.config.components import ExperimentConfig
+    from reach_rl_ros.config.nodes import LearnerNodeConfig
+    from reach_rl_ros.experiments.protocol import shortest_path_for
 
     config = ExperimentConfig(env="armar3").with_overrides(
         {"armar3.target": [float(v) for v in target]})
@@ -156,7 +156,7 @@ def summarise_demo(results: list[dict[str, Any]], trials: int, seconds: float,
 
 def plot_learning_curve(results: list[dict[str, Any]], summary: dict[str, Any],
                         path: Path) -> None:
-    from .plots import _pyplot, trial_bars
+    from reach_rl_ros.experiments.plots import _pyplot, trial_bars
 
     if not results:
         return

@@ -1,8 +1,8 @@
 """The learner node's coached mode, in-process: coached trials with the coach node's logic,
 then learning alone, against the same seeds learning alone from the start.
 
-It drives :class:`~reach_rl_ros.learner_loop.LearnerLoop` (the learner node's logic) against
-the ARMAR-III environment with :class:`~reach_rl_ros.coach.CoachLoop` (the coach node's
+It drives :class:`LearnerLoop` (the learner node's logic) against
+the ARMAR-III environment with :class:`~reach_rl_ros.node_logic.coach.CoachLoop` (the coach node's
 logic) answering every state, exactly as the nodes do over topics but without DDS, so many
 seeds fit in a minute. The numbers in docs/RESULTS.md ("Coaching over topics") come from
 
@@ -28,14 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
-from reach_rl_ros.agent import TrialResult
-from reach_rl_ros.coach import CoachLoop
-from reach_rl_ros.coaching import convergence_trial
-from reach_rl_ros.config import Armar3Config, ExperimentConfig
+from reach_rl_ros.coaching.protocol import convergence_trial
+from reach_rl_ros.config.components import Armar3Config, ExperimentConfig
+from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerNodeConfig
 from reach_rl_ros.envs import Armar3Arm
-from reach_rl_ros.experiment import shortest_path_for
-from reach_rl_ros.learner_loop import drive_in_process
-from reach_rl_ros.node_config import CoachNodeConfig, LearnerNodeConfig
+from reach_rl_ros.experiments.protocol import shortest_path_for
+from reach_rl_ros.learners.agent import TrialResult
+from reach_rl_ros.node_logic.coach import CoachLoop
+from reach_rl_ros.node_logic.learner_loop import drive_in_process
 
 
 def default_optimal_steps() -> float:

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from reach_rl_ros.config import KernelConfig
-from reach_rl_ros.kernels import GaussianIndex, KernelLayout
+from reach_rl_ros.config.components import KernelConfig
+from reach_rl_ros.core.kernels import GaussianIndex, KernelLayout
 
 
 def expected_active(seed: int, low: float, high: float, points: int) -> float:

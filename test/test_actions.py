@@ -1,4 +1,4 @@
-"""reach_rl_ros.actions: eqs. 2–4, motor noise, the constraint retry, per-learner streams."""
+"""reach_rl_ros.core.actions: eqs. 2–4, motor noise, the constraint retry, per-learner streams."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from reach_rl_ros.actions import (
+from reach_rl_ros.config.components import ActionConfig
+from reach_rl_ros.core.actions import (
     NormalStreams,
     action_deltas,
     motor_noise,
@@ -16,7 +17,6 @@ from reach_rl_ros.actions import (
     smooth,
     unit_rows,
 )
-from reach_rl_ros.config import ActionConfig
 
 
 def test_eq2_delta_is_increase_minus_decrease():

@@ -1,4 +1,4 @@
-"""reach_rl_ros.agent: the event-stepped learner equals the batch, persists, and keeps targets."""
+"""learners.agent: the event-stepped learner equals the batch, persists, and keeps targets."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reach_rl_ros.agent import ReachingAgent, TrialResult, run_trials
-from reach_rl_ros.config import ActionConfig, ExperimentConfig
-from reach_rl_ros.experiment import make_env
-from reach_rl_ros.session import LearnerBatch
+from reach_rl_ros.config.components import ActionConfig, ExperimentConfig
+from reach_rl_ros.experiments.protocol import make_env
+from reach_rl_ros.learners.agent import ReachingAgent, TrialResult, run_trials
+from reach_rl_ros.learners.batch import LearnerBatch
 
 SMALL = {"kernels.count": 2000, "path_limit.initial": 300}
 KEEP = {"path_limit.undo_failed": False}  # failed trials keep their learning: weights non-zero
@@ -226,8 +226,8 @@ def test_saving_mid_trial_keeps_only_finished_trials(tmp_path: Path) -> None:
 # -- coached trials (the report's eqs. 8, 9 through the agent) -------------------------------
 
 def _one_kernel(q_weights: np.ndarray | None = None):
-    from reach_rl_ros.kernels import ActiveSet
-    from reach_rl_ros.qfield import QField
+    from reach_rl_ros.core.kernels import ActiveSet
+    from reach_rl_ros.core.qfield import QField
 
     q = QField(1, 1, 2)
     if q_weights is not None:
@@ -244,7 +244,7 @@ def _one_kernel(q_weights: np.ndarray | None = None):
     ("no_recurrence", {0: 0.5 * -np.sqrt(2), 3: 0.5 * -np.sqrt(2)}),
 ])
 def test_coach_update_by_hand(variant: str, expected: dict[int, float]) -> None:
-    from reach_rl_ros.agent import CoachRule, coach_update
+    from reach_rl_ros.learners.agent import CoachRule, coach_update
 
     q, one = _one_kernel(np.full((1, 2, 2), 0.4))  # s' = s: one kernel, 0.4 everywhere
     next_active = one
@@ -260,7 +260,7 @@ def test_coach_update_by_hand(variant: str, expected: dict[int, float]) -> None:
 
 
 def test_a_coached_trial_executes_the_teachers_step_and_is_never_undone() -> None:
-    from reach_rl_ros.agent import CoachRule
+    from reach_rl_ros.learners.agent import CoachRule
 
     cfg = _config("paper-arm", **{"action.noise_fraction": 0.0})
     agent = _agent(cfg)
@@ -296,7 +296,7 @@ def test_a_coached_trial_executes_the_teachers_step_and_is_never_undone() -> Non
 
 
 def test_leaving_coaching_flips_negative_weights_and_keeps_the_policy() -> None:
-    from reach_rl_ros.agent import flip_negative
+    from reach_rl_ros.learners.agent import flip_negative
 
     agent = _agent(_config("paper-arm"))
     rng = np.random.default_rng(0)

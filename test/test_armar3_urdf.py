@@ -1,4 +1,4 @@
-"""reach_rl_ros.armar3_urdf: the committed URDF, checked in Pinocchio against an independent DH
+"""robot.armar3_urdf: the committed URDF, checked in Pinocchio against an independent DH
 reference typed in again here (so a slip in the generator's table or transforms shows up)."""
 
 from __future__ import annotations
@@ -14,12 +14,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from reach_rl_ros import armar3_urdf
-from reach_rl_ros.armar3_urdf import BASE_FRAME, FRAME_NAMES, JOINT_NAMES, build_urdf
+from reach_rl_ros.robot import armar3_urdf
+from reach_rl_ros.robot.armar3_urdf import BASE_FRAME, FRAME_NAMES, JOINT_NAMES, build_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
 URDF_PATH = ROOT / "urdf" / "armar3.urdf"
-REGENERATE = "regenerate with `python -m reach_rl_ros.armar3_urdf urdf/armar3.urdf`"
+REGENERATE = "regenerate with `python -m reach_rl_ros.robot.armar3_urdf urdf/armar3.urdf`"
 
 # Simox ArmarIII-RightArm, re-typed: offset (deg), d (mm), a (mm), alpha (deg), limits (deg).
 ROWS = np.array([
@@ -112,7 +112,7 @@ def test_build_is_deterministic_and_well_formed():
 
 
 def test_module_prints_the_same_text():
-    out = subprocess.run([sys.executable, "-m", "reach_rl_ros.armar3_urdf"], cwd=ROOT,
+    out = subprocess.run([sys.executable, "-m", "reach_rl_ros.robot.armar3_urdf"], cwd=ROOT,
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout == build_urdf()
@@ -128,7 +128,7 @@ def test_generator_needs_numpy_only():
     script = (
         "import sys\n"
         "sys.modules['pinocchio'] = None\n"
-        "from reach_rl_ros.armar3_urdf import build_urdf\n"
+        "from reach_rl_ros.robot.armar3_urdf import build_urdf\n"
         "assert build_urdf().startswith('<?xml')\n"
     )
     out = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,

@@ -1,4 +1,4 @@
-"""reach_rl_ros.coach: the teachers (natural posture, learned policy) and the coach's loop."""
+"""node_logic.coach: the teachers (natural posture, learned policy) and the coach's loop."""
 
 from __future__ import annotations
 
@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reach_rl_ros.actions import action_deltas
-from reach_rl_ros.agent import LEARNER, ReachingAgent, run_trials, target_key
-from reach_rl_ros.coach import CoachLoop, NaturalPostureTeacher, PolicyTeacher
-from reach_rl_ros.config import Armar3Config, ConfigError, ExperimentConfig
-from reach_rl_ros.experiment import make_env
-from reach_rl_ros.node_config import CoachNodeConfig
-from reach_rl_ros.sf_params import natural_posture
+from reach_rl_ros.config.components import Armar3Config, ConfigError, ExperimentConfig
+from reach_rl_ros.config.nodes import CoachNodeConfig
+from reach_rl_ros.core.actions import action_deltas
+from reach_rl_ros.experiments.protocol import make_env
+from reach_rl_ros.learners.agent import LEARNER, ReachingAgent, run_trials, target_key
+from reach_rl_ros.node_logic.coach import CoachLoop, NaturalPostureTeacher, PolicyTeacher
+from reach_rl_ros.robot.sf_params import natural_posture
 
 TARGET = np.array(Armar3Config().target)
 DEFAULT = CoachNodeConfig()
@@ -67,8 +67,8 @@ def test_the_fitted_scale_brings_the_modelled_hand_nearest_the_target() -> None:
 def test_the_coach_defaults_match_the_armar3_arm_and_its_posture_touches(tmp_path: Path) -> None:
     """The two-segment model (shoulder, lengths) is the packaged ARMAR-III right arm to 5 mm,
     and the natural posture for the default target puts the real TCP inside the target."""
-    from reach_rl_ros.armar3_urdf import build_urdf
-    from reach_rl_ros.kinematics import ArmKinematics
+    from reach_rl_ros.robot.armar3_urdf import build_urdf
+    from reach_rl_ros.robot.kinematics import ArmKinematics
 
     urdf = tmp_path / "armar3.urdf"
     urdf.write_text(build_urdf())
@@ -177,7 +177,7 @@ def test_bad_coach_configs_and_files_are_clear_errors(tmp_path: Path) -> None:
 def test_the_stamp_label_names_the_state_answered() -> None:
     from types import SimpleNamespace
 
-    from reach_rl_ros.coach import coach_stamp, stamp_label
+    from reach_rl_ros.node_logic.coach import coach_stamp, stamp_label
 
     def message(label: str | None) -> SimpleNamespace:
         dims = [] if label is None else [SimpleNamespace(label=label)]

@@ -16,13 +16,13 @@ from rosgraph import Inbox, Probe, RosGraph
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from reach_rl_ros.agent import ReachingAgent, run_trials, target_key
-from reach_rl_ros.coach import CoachLoop, coach_stamp
-from reach_rl_ros.coaching import convergence_trial
-from reach_rl_ros.config import Armar3Config, ExperimentConfig
-from reach_rl_ros.experiment import make_env
-from reach_rl_ros.node_config import CoachNodeConfig
-from reach_rl_ros.sf_params import PARAMETER_NAMES
+from reach_rl_ros.coaching.protocol import convergence_trial
+from reach_rl_ros.config.components import Armar3Config, ExperimentConfig
+from reach_rl_ros.config.nodes import CoachNodeConfig
+from reach_rl_ros.experiments.protocol import make_env
+from reach_rl_ros.learners.agent import ReachingAgent, run_trials, target_key
+from reach_rl_ros.node_logic.coach import CoachLoop, coach_stamp
+from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
 
 pytestmark = pytest.mark.ros
 

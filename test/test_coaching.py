@@ -1,4 +1,4 @@
-"""reach_rl_ros.coaching: the coaching equations on hand-computed cases, the sign flip, the
+"""reach_rl_ros.coaching.protocol: the coaching equations on hand-computed cases, the sign flip, the
 protocol's bookkeeping and its determinism."""
 
 from __future__ import annotations
@@ -8,8 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from reach_rl_ros.agent import ReachingAgent
-from reach_rl_ros.coaching import (
+from reach_rl_ros.coaching.protocol import (
     CoachingConfig,
     arena_defaults,
     coached_trial,
@@ -20,8 +19,9 @@ from reach_rl_ros.coaching import (
     run_repeat,
     summarise_coaching,
 )
-from reach_rl_ros.config import ConfigError, ExperimentConfig
+from reach_rl_ros.config.components import ConfigError, ExperimentConfig
 from reach_rl_ros.envs import Arena2D
+from reach_rl_ros.learners.agent import ReachingAgent
 
 STEP = 400.0
 

@@ -1,4 +1,4 @@
-"""The compiled engine (reach_rl_ros.compiled) computes exactly what the numpy loop does.
+"""The compiled engine (reach_rl_ros.learners.compiled) computes exactly what the numpy loop does.
 
 Records, weights, the undo journal and the random streams must agree bit for bit after a run,
 on every option the engine supports; where it does not apply, "auto" takes numpy and
@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reach_rl_ros.config import ConfigError, ExperimentConfig
-from reach_rl_ros.experiment import make_env, run_condition
-from reach_rl_ros.session import LearnerBatch, TrialRecords, select_engine
+from reach_rl_ros.config.components import ConfigError, ExperimentConfig
+from reach_rl_ros.experiments.protocol import make_env, run_condition
+from reach_rl_ros.learners.batch import LearnerBatch, TrialRecords, select_engine
 
 pytest.importorskip("numba")
 

@@ -21,9 +21,14 @@ class Block(importlib.abc.MetaPathFinder):
 
 sys.meta_path.insert(0, Block())
 import numpy as np
-from reach_rl_ros import actions, config, kernels, qfield, rewards, session, experiment, envs
-from reach_rl_ros import agent, coaching, learner_loop, sf_params, armar3_urdf, node_config
-from reach_rl_ros import coach, joint_motion
+from reach_rl_ros import config, envs
+from reach_rl_ros.core import actions, kernels, qfield, rewards
+from reach_rl_ros.learners import agent, batch as session
+from reach_rl_ros.experiments import protocol as experiment
+from reach_rl_ros.coaching import protocol as coaching
+from reach_rl_ros.node_logic import coach, learner_loop
+from reach_rl_ros.robot import armar3_urdf, joint_motion, sf_params
+from reach_rl_ros.config import nodes as node_config
 cfg = config.ExperimentConfig().with_overrides({"kernels.count": 500, "path_limit.initial": 30})
 env = experiment.make_env(cfg)
 batch = session.LearnerBatch(env, [(0, 0)], cfg.kernels, cfg.action, cfg.learning, cfg.reward,

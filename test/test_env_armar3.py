@@ -7,8 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from reach_rl_ros.actions import NormalStreams, retry_inside
-from reach_rl_ros.config import (
+from reach_rl_ros.config.components import (
     ActionConfig,
     Armar3Config,
     ConfigError,
@@ -18,8 +17,9 @@ from reach_rl_ros.config import (
     PathLimitConfig,
     RewardConfig,
 )
+from reach_rl_ros.core.actions import NormalStreams, retry_inside
 from reach_rl_ros.envs import Armar3Arm
-from reach_rl_ros.session import LearnerBatch
+from reach_rl_ros.learners.batch import LearnerBatch
 
 CONFIG = Armar3Config()
 
@@ -179,7 +179,7 @@ def test_experiment_config_selects_armar3() -> None:
 def test_rewards_and_border_punishment_on_the_robot(env: Armar3Arm) -> None:
     """Reward D from the robot's own hand distances, and the per-angle punishment near the box
     border, on postures chosen by hand."""
-    from reach_rl_ros.rewards import constraint_punishment, step_reward
+    from reach_rl_ros.core.rewards import constraint_punishment, step_reward
 
     reward = RewardConfig(structure="D", slope=0.25, punishment_max=35.0)
     start = units(env, 15.0, 75.0, 90.0, 0.0)

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from reach_rl_ros.config import ExperimentConfig
-from reach_rl_ros.experiment import make_env, run_condition, shortest_path_for, swapped
+from reach_rl_ros.config.components import ExperimentConfig
+from reach_rl_ros.experiments.protocol import make_env, run_condition, shortest_path_for, swapped
 
 SMALL = {"kernels.count": 2000, "protocol.repeats": 3, "protocol.train_trials": 4,
          "protocol.test_trials": 3, "path_limit.initial": 300}

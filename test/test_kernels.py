@@ -1,4 +1,4 @@
-"""reach_rl_ros.kernels: the grid index against the brute force, coverage, ActiveSet plumbing."""
+"""core.kernels: the grid index against the brute force, coverage, ActiveSet plumbing."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from reach_rl_ros.config import KernelConfig
-from reach_rl_ros.kernels import (
+from reach_rl_ros.config.components import KernelConfig
+from reach_rl_ros.core.kernels import (
     ActiveSet,
     GridIndex,
     KernelLayout,
@@ -295,7 +295,7 @@ def test_reach_covers_a_radius_that_is_a_multiple_of_the_cell():
 
 
 def _gaussian(count: int = 500, seed: int = 0) -> tuple:
-    from reach_rl_ros.kernels import GaussianIndex
+    from reach_rl_ros.core.kernels import GaussianIndex
 
     config = KernelConfig(count=count, activation="gaussian", sigma=283.0, amplitude=2.5)
     layout = KernelLayout.sample(config, 2, np.random.default_rng(seed))

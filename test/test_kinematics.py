@@ -1,4 +1,4 @@
-"""reach_rl_ros.kinematics: FK against independent computations, IK round trips, limits,
+"""reach_rl_ros.robot.kinematics: FK against independent computations, IK round trips, limits,
 unreachable requests and input checking, on both ARMAR-III arms and both arms of
 example-robot-data's ``human`` model.
 
@@ -17,9 +17,9 @@ import pytest
 
 pin = pytest.importorskip("pinocchio")
 
-from reach_rl_ros import armar3_urdf  # noqa: E402
-from reach_rl_ros.config import ArmKinematicsConfig, ConfigError  # noqa: E402
-from reach_rl_ros.kinematics import (  # noqa: E402
+from reach_rl_ros.robot import armar3_urdf  # noqa: E402
+from reach_rl_ros.config.components import ArmKinematicsConfig, ConfigError  # noqa: E402
+from reach_rl_ros.robot.kinematics import (  # noqa: E402
     SOLVED,
     ArmKinematics,
     IKResult,

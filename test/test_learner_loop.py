@@ -1,4 +1,4 @@
-"""reach_rl_ros.learner_loop: the learner node's logic, driven without ROS."""
+"""reach_rl_ros.node_logic.learner_loop: the learner node's logic, driven without ROS."""
 
 from __future__ import annotations
 
@@ -7,12 +7,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from reach_rl_ros.agent import ReachingAgent, TrialResult, run_trials
-from reach_rl_ros.coach import CoachLoop
-from reach_rl_ros.config import Armar3Config, KernelConfig, PathLimitConfig
+from reach_rl_ros.config.components import Armar3Config, KernelConfig, PathLimitConfig
+from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerNodeConfig
 from reach_rl_ros.envs import Armar3Arm
-from reach_rl_ros.learner_loop import LearnerLoop, drive_in_process
-from reach_rl_ros.node_config import CoachNodeConfig, LearnerNodeConfig
+from reach_rl_ros.learners.agent import ReachingAgent, TrialResult, run_trials
+from reach_rl_ros.node_logic.coach import CoachLoop
+from reach_rl_ros.node_logic.learner_loop import LearnerLoop, drive_in_process
 
 SMALL = LearnerNodeConfig(seed=3, kernels=KernelConfig(count=2000),
                           path_limit=PathLimitConfig(initial=300))
@@ -188,7 +188,7 @@ def test_coached_trials_follow_the_coach_then_the_learner_is_released(env: Armar
 
 
 def test_the_release_is_announced_and_flips_negative_weights() -> None:
-    from reach_rl_ros.agent import flip_negative
+    from reach_rl_ros.learners.agent import flip_negative
 
     modes: list[str] = []
     at_release: list[np.ndarray] = []
@@ -287,7 +287,7 @@ def test_a_coach_falling_silent_ends_the_coached_trial_and_keeps_its_learning() 
 
 
 def test_changing_the_mode_leaves_coaching_with_the_flip() -> None:
-    from reach_rl_ros.agent import flip_negative
+    from reach_rl_ros.learners.agent import flip_negative
 
     rec = _one_coached_step()
     learned = rec.loop.agent.weights()
@@ -300,7 +300,7 @@ def test_coaching_speeds_up_learning_alone_in_process(env: Armar3Arm) -> None:
     """Five coached trials with the natural-posture coach, then alone, against learning alone
     from the start (same seeds, default config): the coached learners converge (3 reached
     in a row) sooner. Measured for seeds 0-7: coached 1,1,3,1,1,1,1,1; alone 7,4,2,1,4,1,4,7."""
-    from reach_rl_ros.coaching import convergence_trial
+    from reach_rl_ros.coaching.protocol import convergence_trial
 
     base = LearnerNodeConfig(autosave=False, load_on_start=False)
     alone, coached = [], []

@@ -15,15 +15,14 @@ import yaml
 from hypothesis import given
 from hypothesis import strategies as st
 
-from reach_rl_ros.armar3_urdf import build_urdf
-from reach_rl_ros.config import (
+from reach_rl_ros.config.components import (
     ActionConfig,
     ArmKinematicsConfig,
     ConfigError,
     ExperimentConfig,
     RewardConfig,
 )
-from reach_rl_ros.node_config import (
+from reach_rl_ros.config.nodes import (
     NODE_CONFIGS,
     ArmSimConfig,
     KinematicsNodeConfig,
@@ -35,6 +34,7 @@ from reach_rl_ros.node_config import (
     params_yaml,
     urdf_text,
 )
+from reach_rl_ros.robot.armar3_urdf import build_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -190,7 +190,7 @@ def test_field_docs_reads_attribute_docstrings() -> None:
 def test_committed_params_files_are_the_generated_defaults(node: str) -> None:
     committed = (ROOT / "config" / f"{node}.yaml").read_text()
     assert committed == params_yaml(node), \
-        f"regenerate: python -m reach_rl_ros.node_config {node} > config/{node}.yaml"
+        f"regenerate: python -m reach_rl_ros.config.nodes {node} > config/{node}.yaml"
     data = yaml.safe_load(committed)
     assert list(data) == [node] and list(data[node]) == ["ros__parameters"]
     values = data[node]["ros__parameters"]
@@ -243,7 +243,8 @@ class Block(importlib.abc.MetaPathFinder):
         return None
 
 sys.meta_path.insert(0, Block())
-from reach_rl_ros import joint_motion, node_config
+from reach_rl_ros.config import nodes as node_config
+from reach_rl_ros.robot import joint_motion
 text = node_config.urdf_text("", "")
 motion = joint_motion.JointMotion(joint_motion.parse_urdf_joints(text), ["right_elbow_joint"])
 assert motion.command([9.0])[0].joint == "right_elbow_joint"
@@ -267,7 +268,7 @@ print("ok")
     ({"base_frame": ""}, "coach.base_frame"),
 ])
 def test_coach_config_errors_name_the_field(kwargs: dict[str, Any], needle: str) -> None:
-    from reach_rl_ros.node_config import CoachNodeConfig
+    from reach_rl_ros.config.nodes import CoachNodeConfig
 
     with pytest.raises(ConfigError, match=re.escape(needle)):
         CoachNodeConfig(**kwargs)
@@ -283,7 +284,7 @@ def test_coach_config_errors_name_the_field(kwargs: dict[str, Any], needle: str)
     ({"flip_at_release": 1}, "learner.coaching.flip_at_release"),
 ])
 def test_learner_coaching_errors_name_the_field(kwargs: dict[str, Any], needle: str) -> None:
-    from reach_rl_ros.node_config import LearnerCoachingConfig
+    from reach_rl_ros.config.nodes import LearnerCoachingConfig
 
     with pytest.raises(ConfigError, match=re.escape(needle)):
         LearnerCoachingConfig(**kwargs)

@@ -1,12 +1,12 @@
-"""reach_rl_ros.qfield: eq. 1 (mean over active kernels), eq. 5 and the undo journal."""
+"""reach_rl_ros.core.qfield: eq. 1 (mean over active kernels), eq. 5 and the undo journal."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from reach_rl_ros.kernels import ActiveSet
-from reach_rl_ros.qfield import DECREASE, INCREASE, QField
+from reach_rl_ros.core.kernels import ActiveSet
+from reach_rl_ros.core.qfield import DECREASE, INCREASE, QField
 
 
 def active_set(rows_ids: list[list[int]]) -> ActiveSet:

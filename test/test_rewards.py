@@ -1,12 +1,12 @@
-"""reach_rl_ros.rewards: structures A–E on hand values, Fig. 5's numbers, the punishment."""
+"""reach_rl_ros.core.rewards: structures A–E on hand values, Fig. 5's numbers, the punishment."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from reach_rl_ros.config import RewardConfig
-from reach_rl_ros.rewards import (
+from reach_rl_ros.config.components import RewardConfig
+from reach_rl_ros.core.rewards import (
     constraint_punishment,
     distance_reward,
     step_reward,

@@ -1,4 +1,4 @@
-"""reach_rl_ros.session: eq. 7, determinism, batch independence, undo, and learning itself."""
+"""learners.batch: eq. 7, determinism, batch independence, undo, and learning itself."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from reach_rl_ros.config import (
+from reach_rl_ros.config.components import (
     ActionConfig,
     ExperimentConfig,
     KernelConfig,
@@ -16,10 +16,10 @@ from reach_rl_ros.config import (
     PathLimitConfig,
     RewardConfig,
 )
+from reach_rl_ros.core.kernels import brute_force_active
+from reach_rl_ros.core.rewards import constraint_punishment, step_reward, unit_rewards
 from reach_rl_ros.envs import PaperArm
-from reach_rl_ros.kernels import brute_force_active
-from reach_rl_ros.rewards import constraint_punishment, step_reward, unit_rewards
-from reach_rl_ros.session import LearnerBatch, TrialRecords, next_path_limit
+from reach_rl_ros.learners.batch import LearnerBatch, TrialRecords, next_path_limit
 
 # The session tests pin their own configuration (the paper's numbers where it gives them, and
 # the values these tests were measured with), so that retuning the package defaults does not

@@ -1,4 +1,4 @@
-"""reach_rl_ros.sf_params: the four Soechting–Flanders angles ↔ segment directions, and the
+"""reach_rl_ros.robot.sf_params: the four Soechting–Flanders angles ↔ segment directions, and the
 natural-posture regression, checked against numbers worked out by hand (numpy only)."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import pytest
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from reach_rl_ros.sf_params import (
+from reach_rl_ros.robot.sf_params import (
     PARAMETER_NAMES,
     directions,
     forearm_direction,

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Armar3Config, ConfigError
-from .paper_arm import measure_sphere
+from reach_rl_ros.config.components import Armar3Config, ConfigError
+from reach_rl_ros.envs.paper_arm import measure_sphere
 
 CACHE_LIMIT = 200_000
 """Solved postures kept (a learner revisits the start and its first steps every trial)."""
@@ -33,13 +33,13 @@ class Armar3Arm:
     dims = 4
 
     def __init__(self, config: Armar3Config) -> None:
-        from ..kinematics import ArmKinematics  # Pinocchio only here
+        from reach_rl_ros.robot.kinematics import ArmKinematics  # Pinocchio only here
 
         self.config = config
         if config.urdf:
             urdf: Any = config.urdf
         else:
-            from ..armar3_urdf import build_urdf
+            from reach_rl_ros.robot.armar3_urdf import build_urdf
 
             urdf = build_urdf()
         self.kinematics = ArmKinematics(urdf, config.kinematics())

@@ -5,7 +5,7 @@ replace it unchanged: subscribes ``forward_position_controller/commands`` (posit
 ``joints`` order), publishes ``joint_states`` (every movable URDF joint) at ``rate_hz`` and,
 with ``publish_on_command``, right after each command. Commands beyond a limit are clamped
 with a warning; malformed ones are logged and dropped. The motion model is
-:class:`reach_rl_ros.joint_motion.JointMotion`.
+:class:`reach_rl_ros.robot.joint_motion.JointMotion`.
 
     python -m reach_rl_ros.nodes.arm_sim --ros-args --params-file config/arm_sim.yaml
 """
@@ -23,10 +23,10 @@ from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ..joint_motion import JointMotion, parse_urdf_joints
-from ..node_config import ArmSimConfig, ConfigError, urdf_text
-from . import STATE_QOS, run
-from .parameters import ConfigParameters
+from reach_rl_ros.config.nodes import ArmSimConfig, ConfigError, urdf_text
+from reach_rl_ros.nodes import STATE_QOS, run
+from reach_rl_ros.nodes.parameters import ConfigParameters
+from reach_rl_ros.robot.joint_motion import JointMotion, parse_urdf_joints
 
 NAME = "arm_sim"
 COMMAND_TOPIC = "forward_position_controller/commands"

@@ -1,8 +1,8 @@
-"""coach: the teacher's step for every new arm state (its logic: :mod:`reach_rl_ros.coach`).
+"""coach: the teacher's step for every new arm state (its logic: :mod:`node_logic.coach`).
 
 Subscribes ``arm_parameter_states`` (the four parameters, looked up by name) and ``target_pose``
 (base frame); publishes ``coach_command`` (std_msgs/Float64MultiArray: the teacher's step in the
-four parameters, radians, in the order of :data:`reach_rl_ros.sf_params.PARAMETER_NAMES`; its
+four parameters, radians, in the order of :data:`reach_rl_ros.robot.sf_params.PARAMETER_NAMES`; its
 one layout dimension is labelled ``stamp <sec>.<nanosec>`` with the stamp of the state it
 answers) for each new state, and again for a state that stays (``republish_s``). The teacher is
 chosen by ``source``: ``natural_posture`` (toward the Soechting–Flanders posture for the target)
@@ -25,12 +25,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from ..coach import CoachLoop, stamp_label
-from ..joint_motion import positions_by_name
-from ..node_config import CoachNodeConfig
-from ..sf_params import PARAMETER_NAMES
-from . import STATE_QOS, header_stamp, run
-from .parameters import ConfigParameters
+from reach_rl_ros.config.nodes import CoachNodeConfig
+from reach_rl_ros.node_logic.coach import CoachLoop, stamp_label
+from reach_rl_ros.nodes import STATE_QOS, header_stamp, run
+from reach_rl_ros.nodes.parameters import ConfigParameters
+from reach_rl_ros.robot.joint_motion import positions_by_name
+from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
 
 NAME = "coach"
 WARN_EVERY_S = 2.0

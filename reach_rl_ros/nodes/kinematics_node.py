@@ -2,7 +2,7 @@
 
 The only node that knows the robot. From ``joint_states`` (joints looked up by name) it
 publishes ``arm_parameter_states`` (sensor_msgs/JointState named after
-:data:`reach_rl_ros.sf_params.PARAMETER_NAMES`, radians, the joint state's stamp) and
+:data:`reach_rl_ros.robot.sf_params.PARAMETER_NAMES`, radians, the joint state's stamp) and
 ``hand_pose`` (the TCP in ``base_frame``). An ``arm_parameter_command`` is solved by IK
 warm-started from the latest joint state: a reachable one becomes a
 ``forward_position_controller/commands`` message (the 7 ``joints``: solved shoulder and elbow,
@@ -26,12 +26,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ..joint_motion import positions_by_name
-from ..kinematics import ArmKinematics
-from ..node_config import ConfigError, KinematicsNodeConfig, urdf_text
-from ..sf_params import PARAMETER_NAMES
-from . import STATE_QOS, run
-from .parameters import ConfigParameters
+from reach_rl_ros.config.nodes import ConfigError, KinematicsNodeConfig, urdf_text
+from reach_rl_ros.nodes import STATE_QOS, run
+from reach_rl_ros.nodes.parameters import ConfigParameters
+from reach_rl_ros.robot.joint_motion import positions_by_name
+from reach_rl_ros.robot.kinematics import ArmKinematics
+from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
 
 NAME = "kinematics"
 COMMAND_TOPIC = "forward_position_controller/commands"

@@ -1,4 +1,4 @@
-"""learner: the paper's learner over topics (its logic: :mod:`reach_rl_ros.learner_loop`).
+"""learner: the paper's learner over topics (its logic: :mod:`node_logic.learner_loop`).
 
 Subscribes ``arm_parameter_states`` (the four parameters, looked up by name) with
 ``hand_pose`` (paired by stamp), ``target_pose``, ``coach_command`` (the coach's step, used in
@@ -8,7 +8,7 @@ command beyond the joint limits: retry at once); publishes
 ``~/trial_result`` (one JSON object per trial) and ``~/vector_field`` (arrows along the hand's
 steps of the last trial). Services ``~/reset``, ``~/save``, ``~/load`` (std_srvs/Trigger; the
 file is the ``weights_file`` parameter). Every parameter of
-:class:`~reach_rl_ros.node_config.LearnerNodeConfig` is a ROS parameter; learning rate, noise,
+:class:`~reach_rl_ros.config.nodes.LearnerNodeConfig` is a ROS parameter; learning rate, noise,
 rewards, mode and the rest change at run time, the kernel layout does not.
 
     python -m reach_rl_ros.nodes.learner_node --ros-args --params-file config/learner.yaml
@@ -34,14 +34,14 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..agent import TrialResult
-from ..coach import coach_stamp
-from ..joint_motion import positions_by_name
-from ..learner_loop import LearnerLoop
-from ..node_config import LearnerNodeConfig
-from ..sf_params import PARAMETER_NAMES
-from . import STATE_QOS, header_stamp, run
-from .parameters import ConfigParameters
+from reach_rl_ros.config.nodes import LearnerNodeConfig
+from reach_rl_ros.learners.agent import TrialResult
+from reach_rl_ros.node_logic.coach import coach_stamp
+from reach_rl_ros.node_logic.learner_loop import LearnerLoop
+from reach_rl_ros.nodes import STATE_QOS, header_stamp, run
+from reach_rl_ros.nodes.parameters import ConfigParameters
+from reach_rl_ros.robot.joint_motion import positions_by_name
+from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
 
 NAME = "learner"
 WARN_EVERY_S = 2.0

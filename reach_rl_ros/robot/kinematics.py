@@ -2,7 +2,7 @@
 
 This is the only module of the package that imports Pinocchio. One :class:`ArmKinematics`
 serves any arm with a 3-2-2 shoulder/elbow/wrist chain, configured by joint and frame names
-(:class:`~reach_rl_ros.config.ArmKinematicsConfig`): both arms of urdf/armar3.urdf, and
+(:class:`~reach_rl_ros.config.components.ArmKinematicsConfig`): both arms of urdf/armar3.urdf, and
 example-robot-data's ``human`` model.
 
 - Forward: the parameters come from the shoulder→elbow and elbow→wrist-centre directions in
@@ -26,8 +26,13 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .config import ArmKinematicsConfig
-from .sf_params import natural_posture, parameters_of_segments, segment_directions, unwrap_yaws
+from reach_rl_ros.config.components import ArmKinematicsConfig
+from reach_rl_ros.robot.sf_params import (
+    natural_posture,
+    parameters_of_segments,
+    segment_directions,
+    unwrap_yaws,
+)
 
 SOLVED = 4
 """Joints solved by IK: three shoulder joints and elbow flexion; the rest are held."""
@@ -428,7 +433,7 @@ class ArmKinematics:
     # -- natural posture -------------------------------------------------------------------------
     def natural_posture(self, target: np.ndarray, scale: float = 1.0) -> np.ndarray:
         """Soechting–Flanders parameters of the human-like posture pointing at a base-frame
-        target (metres); see :func:`reach_rl_ros.sf_params.natural_posture`."""
+        target (metres); see :func:`reach_rl_ros.robot.sf_params.natural_posture`."""
         return natural_posture(self.to_shoulder_frame(target), scale)
 
 

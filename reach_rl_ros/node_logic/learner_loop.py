@@ -7,7 +7,7 @@ and parameter changes, and clock ticks; it sends arm-parameter commands and tria
 through callbacks.
 
 A trial: command the start posture and wait until the arm is there; then, per step, propose a
-posture (:class:`~reach_rl_ros.agent.ReachingAgent`), command it, and wait for a state that
+posture (:class:`~reach_rl_ros.learners.agent.ReachingAgent`), command it, and wait for a state that
 reflects it — the arm within ``reach_tolerance_deg`` of the command, or stopped for
 ``settle_time_s``, or ``step_timeout_s`` passed. An arm that stopped without moving could not
 go there (the kinematics node refuses postures beyond the joint limits), so the agent retries
@@ -34,9 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from .agent import ReachingAgent, TrialResult, target_key
-from .coach import CoachLoop
-from .node_config import LearnerNodeConfig
+from reach_rl_ros.config.nodes import LearnerNodeConfig
+from reach_rl_ros.learners.agent import ReachingAgent, TrialResult, target_key
+from reach_rl_ros.node_logic.coach import CoachLoop
 
 STILL_RAD = 1e-9
 """Two states closer than this (radians, every parameter) mean the arm has not moved."""
@@ -393,7 +393,7 @@ def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
     ``env`` is an :class:`~reach_rl_ros.envs.armar3.Armar3Arm` (or anything with its
     ``feasible``/``hand`` and a ``config`` with ``to_units``/``to_degrees``): a command the
     joint limits cannot reach leaves the arm where it is. ``coach`` (a
-    :class:`~reach_rl_ros.coach.CoachLoop`, its output unused) sees every state right after
+    :class:`~.coach.CoachLoop`, its output unused) sees every state right after
     the learner and answers it at once, as the coach node would a moment later. Returns the
     loop and its trials.
     """

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from .config import UNITS_PER_TURN, ExperimentConfig
-from .envs import Arena2D, Armar3Arm, PaperArm
-from .envs.base import Environment
-from .session import LearnerBatch, TrialRecords
+from reach_rl_ros.config.components import UNITS_PER_TURN, ExperimentConfig
+from reach_rl_ros.envs import Arena2D, Armar3Arm, PaperArm
+from reach_rl_ros.envs.base import Environment
+from reach_rl_ros.learners.batch import LearnerBatch, TrialRecords
 
 SCHEMA = "reach_rl_ros.experiment/1"
 GOOD_FACTOR = 1.5
@@ -149,14 +149,17 @@ _SHORTEST_CACHE: dict[str, Any] = {}
 
 def shortest_path_for(config: ExperimentConfig) -> Any:
     """The nearest touching posture of the condition's task (cached per task)."""
-    from .optimal import nearest_touching_posture, nearest_touching_posture_joints
+    from reach_rl_ros.experiments.optimal import (
+        nearest_touching_posture,
+        nearest_touching_posture_joints,
+    )
 
     task = {"armar3": config.armar3, "arena2d": config.arena}.get(config.env, config.paper_arm)
     key = repr((config.env, task))
     if key not in _SHORTEST_CACHE:
         env = make_env(config)
         if config.env == "arena2d":
-            from .optimal import ShortestPath
+            from reach_rl_ros.experiments.optimal import ShortestPath
 
             assert isinstance(env, Arena2D)  # the goal is a square: its nearest point
             _SHORTEST_CACHE[key] = ShortestPath(posture=env.nearest_goal_point(),
@@ -231,7 +234,7 @@ def swapped(config: ExperimentConfig) -> ExperimentConfig:
 
 def add_oracle(result: dict[str, Any], config: ExperimentConfig) -> None:
     """Add the noisy straight-line oracle's numbers to a result's summary."""
-    from .optimal import straight_line_oracle
+    from reach_rl_ros.experiments.optimal import straight_line_oracle
 
     shortest = shortest_path_for(config)
     result["summary"]["oracle"] = straight_line_oracle(make_env(config), shortest.posture,

@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from .actions import NormalStreams, motor_noise, retry_inside, smooth, unit_rows
-from .config import ActionConfig
-from .envs.base import Environment
+from reach_rl_ros.config.components import ActionConfig
+from reach_rl_ros.core.actions import NormalStreams, motor_noise, retry_inside, smooth, unit_rows
+from reach_rl_ros.envs.base import Environment
 
 
 @dataclass(frozen=True)

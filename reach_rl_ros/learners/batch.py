@@ -17,8 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .actions import NormalStreams, motor_noise, normalised_steps, retry_inside, smooth
-from .config import (
+from reach_rl_ros.config.components import (
     ENGINES,
     ActionConfig,
     KernelConfig,
@@ -26,8 +25,14 @@ from .config import (
     PathLimitConfig,
     RewardConfig,
 )
-from .envs.base import Environment
-from .kernels import (
+from reach_rl_ros.core.actions import (
+    NormalStreams,
+    motor_noise,
+    normalised_steps,
+    retry_inside,
+    smooth,
+)
+from reach_rl_ros.core.kernels import (
     ActiveSet,
     BruteForceIndex,
     GridIndex,
@@ -35,8 +40,9 @@ from .kernels import (
     learner_streams,
     make_index,
 )
-from .qfield import QField
-from .rewards import constraint_punishment, step_reward, unit_rewards
+from reach_rl_ros.core.qfield import QField
+from reach_rl_ros.core.rewards import constraint_punishment, step_reward, unit_rewards
+from reach_rl_ros.envs.base import Environment
 
 
 def select_engine(requested: str, batch: LearnerBatch, trace_learner: int | None) -> str:
@@ -50,7 +56,7 @@ def select_engine(requested: str, batch: LearnerBatch, trace_learner: int | None
     if requested not in ENGINES:
         raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {requested!r}")
     try:
-        from . import compiled
+        from reach_rl_ros.learners import compiled
     except ImportError as exc:
         if requested == "compiled":
             raise RuntimeError(f"engine 'compiled' needs numba ({exc}); install numba, or use "
@@ -140,7 +146,7 @@ class LearnerBatch:
             return rec
         self.last_engine = select_engine(engine, self, trace_learner)
         if self.last_engine == "compiled":
-            from . import compiled
+            from reach_rl_ros.learners import compiled
 
             compiled.run(self, trials, learn, rec)
             return rec

@@ -139,8 +139,8 @@ def plot_hand_paths(result: dict[str, Any], out: str, trials: list[int] | None =
     """The hand's path in 3-D for a few traced trials of an ARMAR-III run (``--trace``), with
     the target sphere and the arm (shoulder, elbow, wrist centre, TCP) at the start and at the
     end of the last trial drawn."""
-    from .config import ExperimentConfig
-    from .experiment import make_env
+    from reach_rl_ros.config.components import ExperimentConfig
+    from reach_rl_ros.experiments.protocol import make_env
 
     if "trace" not in result:
         raise ValueError("no traced trials in this result: run reach-rl experiment --trace")
@@ -204,11 +204,11 @@ def plot_file(path: str, out: str, repeat: int = 0, gallery: list[int] | None = 
     schema = data.get("schema", "")
     if schema.startswith("reach_rl_ros.coach_experiment"):
         plot_coach_summary(data, out)
-    elif schema.startswith("reach_rl_ros.experiment") and draw_paths:
+    elif schema.startswith("reach_rl_ros.experiments.protocol") and draw_paths:
         plot_hand_paths(data, out, paths)
-    elif schema.startswith("reach_rl_ros.experiment") and gallery:
+    elif schema.startswith("reach_rl_ros.experiments.protocol") and gallery:
         plot_gallery(data, out, gallery)
-    elif schema.startswith("reach_rl_ros.experiment"):
+    elif schema.startswith("reach_rl_ros.experiments.protocol"):
         plot_experiment(data, out, repeat)
     elif schema.startswith("reach_rl_ros.sweep"):
         plot_sweep(data, out)
@@ -226,7 +226,7 @@ _VARIANT_TITLES = {"euclidean": "Euclidean punishment", "directional": "directio
 def _field(ax: Any, centers: np.ndarray, weights: np.ndarray, kernels: Any, arena: Any,
            title: str, grid: int = 21) -> None:
     """Arrows of the policy's direction on a grid; dots where it has not developed."""
-    from .coaching import expected_deltas
+    from reach_rl_ros.coaching.protocol import expected_deltas
 
     ticks = np.linspace(250, 9750, grid)
     xs, ys = np.meshgrid(ticks, ticks)

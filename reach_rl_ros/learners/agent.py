@@ -1,6 +1,6 @@
 """One learner stepped by events: the paper's trial loop for a robot that answers in its own time.
 
-:class:`~reach_rl_ros.session.LearnerBatch` runs many learners in lock-step against an
+:class:`~reach_rl_ros.learners.batch.LearnerBatch` runs many learners in lock-step against an
 environment it calls. A robot (the ROS learner node) works the other way round: the learner
 proposes a posture, the arm moves there (or cannot), and a measurement comes back later.
 :class:`ReachingAgent` is the same learning split at those points:
@@ -33,7 +33,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .actions import (
+from reach_rl_ros.config.components import (
+    ActionConfig,
+    KernelConfig,
+    LearningConfig,
+    PathLimitConfig,
+    RewardConfig,
+)
+from reach_rl_ros.config.validation import ConfigError, choice, in_range
+from reach_rl_ros.core.actions import (
     NormalStreams,
     action_deltas,
     motor_noise,
@@ -41,21 +49,11 @@ from .actions import (
     smooth,
     unit_rows,
 )
-from .config import (
-    ActionConfig,
-    ConfigError,
-    KernelConfig,
-    LearningConfig,
-    PathLimitConfig,
-    RewardConfig,
-    _choice,
-    _in_range,
-)
-from .envs.base import Environment
-from .kernels import ActiveSet, KernelLayout, learner_streams, make_index
-from .qfield import QField
-from .rewards import constraint_punishment, step_reward, unit_rewards
-from .session import next_path_limit
+from reach_rl_ros.core.kernels import ActiveSet, KernelLayout, learner_streams, make_index
+from reach_rl_ros.core.qfield import QField
+from reach_rl_ros.core.rewards import constraint_punishment, step_reward, unit_rewards
+from reach_rl_ros.envs.base import Environment
+from reach_rl_ros.learners.batch import next_path_limit
 
 WEIGHTS_SCHEMA = "reach_rl_ros.weights/1"
 LEARNER = np.array([0])
@@ -82,10 +80,10 @@ class CoachRule:
     teacher's step."""
 
     def __post_init__(self) -> None:
-        _choice("coaching.variant", self.variant, COACH_VARIANTS)
-        _in_range("coaching.discount", self.discount, 0.0, 1.0, high_open=True)
-        _choice("coaching.no_recurrence_p", self.no_recurrence_p, ("euclidean", "directional"))
-        _choice("coaching.punish_units", self.punish_units, ("virtual", "teacher"))
+        choice("coaching.variant", self.variant, COACH_VARIANTS)
+        in_range("coaching.discount", self.discount, 0.0, 1.0, high_open=True)
+        choice("coaching.no_recurrence_p", self.no_recurrence_p, ("euclidean", "directional"))
+        choice("coaching.punish_units", self.punish_units, ("virtual", "teacher"))
 
     @property
     def punishment_kind(self) -> str:

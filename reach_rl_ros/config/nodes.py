@@ -1,7 +1,7 @@
 """Configuration of the ROS nodes, and the mapping of config dataclasses onto ROS parameters.
 
 Each node's configuration is a frozen dataclass validated on construction (as in
-:mod:`reach_rl_ros.config`), so a bad parameter value is refused with a :class:`ConfigError`
+:mod:`~reach_rl_ros.config.components`), so a bad parameter value is refused with a ConfigError
 naming it, at startup and at run time alike. :func:`parameter_specs` flattens a config (nested
 dataclasses, or a mapping ``{prefix: dataclass}``) into one :class:`ParameterSpec` per leaf
 field, named ``field`` or ``section.field``; :func:`apply_values` builds the candidate config
@@ -13,9 +13,9 @@ Per-field metadata (see :func:`param`) adds what a ROS parameter descriptor can 
 description (default: the field's attribute docstring), a closed range and read-only. A nested
 dataclass field may carry ``parameter_prefix`` (``""`` flattens its fields into the parent's
 names) and ``descriptions``/``ranges``/``read_only`` for fields of a class that cannot carry
-metadata itself (such as :class:`~reach_rl_ros.config.ArmKinematicsConfig`).
+metadata itself (such as :class:`~reach_rl_ros.config.components.ArmKinematicsConfig`).
 
-Regenerate the params files with ``python -m reach_rl_ros.node_config arm_sim >
+Regenerate the params files with ``python -m reach_rl_ros.config.nodes arm_sim >
 config/arm_sim.yaml`` (and ``kinematics``).
 """
 
@@ -36,23 +36,25 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .agent import COACH_VARIANTS, CoachRule
-from .config import (
+from reach_rl_ros.config.components import (
     ActionConfig,
     Armar3Config,
     ArmKinematicsConfig,
-    ConfigError,
     KernelConfig,
     LearningConfig,
     PathLimitConfig,
     RewardConfig,
-    _choice,
-    _finite,
-    _in_range,
-    _positive_int,
-    _vector,
     armar3_joint_names,
 )
+from reach_rl_ros.config.validation import (
+    ConfigError,
+    choice,
+    finite,
+    in_range,
+    positive_int,
+    vector,
+)
+from reach_rl_ros.learners.agent import COACH_VARIANTS, CoachRule
 
 KINDS = ("bool", "int", "float", "str", "float_array", "str_array", "int_array", "bool_array")
 """Parameter kinds, one per ROS parameter type used (BOOL, INTEGER, DOUBLE, STRING, arrays)."""
@@ -302,8 +304,8 @@ class ArmSimConfig:
         _text("arm_sim.urdf_path", self.urdf_path)
         _text("arm_sim.robot_description", self.robot_description)
         object.__setattr__(self, "joints", _names("arm_sim.joints", self.joints))
-        _in_range("arm_sim.rate_hz", self.rate_hz, *RATE_RANGE)
-        _in_range("arm_sim.max_joint_speed", self.max_joint_speed, *SPEED_RANGE)
+        in_range("arm_sim.rate_hz", self.rate_hz, *RATE_RANGE)
+        in_range("arm_sim.max_joint_speed", self.max_joint_speed, *SPEED_RANGE)
         if not isinstance(self.publish_on_command, bool):
             raise ConfigError(f"arm_sim.publish_on_command must be true or false, got "
                               f"{self.publish_on_command!r}")
@@ -312,7 +314,7 @@ class ArmSimConfig:
             raise ConfigError(f"arm_sim.initial_positions_deg must be a list of numbers, got "
                               f"{initial!r}")
         object.__setattr__(self, "initial_positions_deg",
-                           _vector("arm_sim.initial_positions_deg", initial, len(initial)))
+                           vector("arm_sim.initial_positions_deg", initial, len(initial)))
 
 
 KINEMATICS_DESCRIPTIONS = {
@@ -363,7 +365,7 @@ class KinematicsNodeConfig:
     def __post_init__(self) -> None:
         _text("kinematics.urdf_path", self.urdf_path)
         _text("kinematics.robot_description", self.robot_description)
-        ref = _vector("kinematics.yaw_reference_deg", self.yaw_reference_deg, 4)
+        ref = vector("kinematics.yaw_reference_deg", self.yaw_reference_deg, 4)
         object.__setattr__(self, "yaw_reference_deg", ref)
         if not isinstance(self.arm, ArmKinematicsConfig):
             raise ConfigError(f"kinematics.arm must be an ArmKinematicsConfig, got {self.arm!r}")
@@ -437,11 +439,11 @@ class LearnerCoachingConfig:
     def __post_init__(self) -> None:
         rule = self.rule()  # validates the rule's fields with its own messages
         del rule
-        _positive_int("learner.coaching.trials", self.trials)
+        positive_int("learner.coaching.trials", self.trials)
         if not isinstance(self.flip_at_release, bool):
             raise ConfigError("learner.coaching.flip_at_release must be true or false")
-        _positive_int("learner.coaching.max_steps", self.max_steps)
-        _in_range("learner.coaching.coach_timeout_s", self.coach_timeout_s, 0.001, 60.0)
+        positive_int("learner.coaching.max_steps", self.max_steps)
+        in_range("learner.coaching.coach_timeout_s", self.coach_timeout_s, 0.001, 60.0)
 
     def rule(self) -> CoachRule:
         return CoachRule(variant=self.variant, discount=self.discount,
@@ -512,8 +514,8 @@ class LearnerNodeConfig:
     coaching: LearnerCoachingConfig = field(default_factory=LearnerCoachingConfig)
 
     def __post_init__(self) -> None:
-        _positive_int("learner.seed", self.seed, minimum=0)
-        _choice("learner.mode", self.mode, LEARNER_MODES)
+        positive_int("learner.seed", self.seed, minimum=0)
+        choice("learner.mode", self.mode, LEARNER_MODES)
         _text("learner.base_frame", self.base_frame)
         if not self.base_frame:
             raise ConfigError("learner.base_frame must not be empty")
@@ -522,17 +524,17 @@ class LearnerNodeConfig:
         object.__setattr__(self, "low_deg", bounds.low_deg)
         object.__setattr__(self, "high_deg", bounds.high_deg)
         object.__setattr__(self, "start_deg", bounds.start_deg)
-        _in_range("learner.target_radius", self.target_radius, 1e-4, 10.0)
-        _in_range("learner.target_resolution", self.target_resolution, 1e-6, 10.0)
-        _positive_int("learner.max_trials", self.max_trials, minimum=0)
-        _in_range("learner.step_timeout_s", self.step_timeout_s, 0.01, 600.0)
-        _in_range("learner.settle_time_s", self.settle_time_s, 0.0, 60.0)
-        _in_range("learner.reach_tolerance_deg", self.reach_tolerance_deg, 1e-6, 90.0)
+        in_range("learner.target_radius", self.target_radius, 1e-4, 10.0)
+        in_range("learner.target_resolution", self.target_resolution, 1e-6, 10.0)
+        positive_int("learner.max_trials", self.max_trials, minimum=0)
+        in_range("learner.step_timeout_s", self.step_timeout_s, 0.01, 600.0)
+        in_range("learner.settle_time_s", self.settle_time_s, 0.0, 60.0)
+        in_range("learner.reach_tolerance_deg", self.reach_tolerance_deg, 1e-6, 90.0)
         _text("learner.weights_file", self.weights_file)
         for name in ("load_on_start", "autosave"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"learner.{name} must be true or false")
-        _positive_int("learner.vector_field_every", self.vector_field_every, minimum=0)
+        positive_int("learner.vector_field_every", self.vector_field_every, minimum=0)
 
     def bounds(self) -> Armar3Config:
         """The parameter box as the environment config (degrees ↔ kernel units)."""
@@ -546,7 +548,7 @@ coach that needs no earlier learning); policy: a policy learned earlier (a weigh
 
 
 def _axis(name: str, value: Any) -> tuple[float, float, float]:
-    axis = _vector(name, value, 3)
+    axis = vector(name, value, 3)
     norm = math.sqrt(sum(v * v for v in axis))
     if abs(norm - 1.0) > 1e-6:
         raise ConfigError(f"{name} must be a unit vector, got {axis} (norm {norm:.6g})")
@@ -607,9 +609,9 @@ class CoachNodeConfig:
         range=(0.0, 100.0))
 
     def __post_init__(self) -> None:
-        _choice("coach.source", self.source, COACH_SOURCES)
+        choice("coach.source", self.source, COACH_SOURCES)
         _text("coach.weights_file", self.weights_file)
-        _positive_int("coach.seed", self.seed, minimum=0)
+        positive_int("coach.seed", self.seed, minimum=0)
         _text("coach.base_frame", self.base_frame)
         if not self.base_frame:
             raise ConfigError("coach.base_frame must not be empty")
@@ -617,12 +619,12 @@ class CoachNodeConfig:
                               start_deg=self.low_deg)
         object.__setattr__(self, "low_deg", bounds.low_deg)
         object.__setattr__(self, "high_deg", bounds.high_deg)
-        _in_range("coach.step_length", self.step_length, 0.0, BIG, low_open=True)
-        _in_range("coach.target_resolution", self.target_resolution, 1e-6, 10.0)
-        _in_range("coach.new_state_deg", self.new_state_deg, 0.0, 90.0)
-        _in_range("coach.republish_s", self.republish_s, 0.001, 60.0)
+        in_range("coach.step_length", self.step_length, 0.0, BIG, low_open=True)
+        in_range("coach.target_resolution", self.target_resolution, 1e-6, 10.0)
+        in_range("coach.new_state_deg", self.new_state_deg, 0.0, 90.0)
+        in_range("coach.republish_s", self.republish_s, 0.001, 60.0)
         object.__setattr__(self, "shoulder_position",
-                           _vector("coach.shoulder_position", self.shoulder_position, 3))
+                           vector("coach.shoulder_position", self.shoulder_position, 3))
         axes = [_axis(f"coach.{n}", getattr(self, n))
                 for n in ("lateral_axis", "forward_axis", "up_axis")]
         for n, a in zip(("lateral_axis", "forward_axis", "up_axis"), axes, strict=True):
@@ -630,9 +632,9 @@ class CoachNodeConfig:
         gram = [[sum(x * y for x, y in zip(a, b, strict=True)) for b in axes] for a in axes]
         if any(abs(gram[i][j] - (i == j)) > 1e-6 for i in range(3) for j in range(3)):
             raise ConfigError("coach.lateral_axis, forward_axis and up_axis must be orthonormal")
-        _in_range("coach.upper_arm_length", self.upper_arm_length, 1e-3, 10.0)
-        _in_range("coach.forearm_length", self.forearm_length, 1e-3, 10.0)
-        _in_range("coach.posture_scale", self.posture_scale, 0.0, 100.0)
+        in_range("coach.upper_arm_length", self.upper_arm_length, 1e-3, 10.0)
+        in_range("coach.forearm_length", self.forearm_length, 1e-3, 10.0)
+        in_range("coach.posture_scale", self.posture_scale, 0.0, 100.0)
 
     def bounds(self) -> Armar3Config:
         """The parameter box (degrees ↔ kernel units), as the learner's."""
@@ -655,7 +657,7 @@ def urdf_text(urdf_path: str, robot_description: str) -> str:
             return Path(urdf_path).expanduser().read_text(encoding="utf-8")
         except OSError as exc:
             raise ConfigError(f"urdf_path: cannot read {urdf_path!r}: {exc.strerror}") from exc
-    from .armar3_urdf import build_urdf
+    from reach_rl_ros.robot.armar3_urdf import build_urdf
 
     return build_urdf()
 
@@ -669,7 +671,7 @@ def _yaml_scalar(value: Any) -> str:
     if isinstance(value, int):
         return str(value)
     if isinstance(value, float):
-        _finite("value", value)
+        finite("value", value)
         text = repr(value)
         if "e" in text and "." not in text.split("e")[0]:
             mantissa, exponent = text.split("e")
@@ -686,9 +688,9 @@ def params_yaml(node_name: str) -> str:
         raise ConfigError(f"unknown node {node_name!r}; known: {', '.join(NODE_CONFIGS)}")
     cls = NODE_CONFIGS[node_name]
     lines = [f"# {node_name} node parameters at their defaults "
-             f"(reach_rl_ros.node_config.{cls.__name__}).",
+             f"(reach_rl_ros.config.nodes.{cls.__name__}).",
              "# Regenerate with",
-             f"#   python -m reach_rl_ros.node_config {node_name} > config/{node_name}.yaml",
+             f"#   python -m reach_rl_ros.config.nodes {node_name} > config/{node_name}.yaml",
              f"{node_name}:", "  ros__parameters:"]
     for spec in parameter_specs(cls()):
         notes = [spec.description.rstrip(".")] if spec.description else []

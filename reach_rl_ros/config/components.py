@@ -9,58 +9,21 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from reach_rl_ros.config.validation import (
+    ConfigError,
+    choice,
+    in_range,
+    positive_int,
+    vector,
+)
+
 UNITS_PER_TURN = 10000.0
 """The paper maps 0–360° of every angle onto 0–10000 kernel-space units."""
-
-
-class ConfigError(ValueError):
-    """A configuration value is out of range, of the wrong type, or unknown."""
-
-
-def _finite(name: str, value: float) -> None:
-    if (not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_))
-            or not math.isfinite(value)):
-        raise ConfigError(f"{name} must be a finite number, got {value!r}")
-
-
-def _in_range(name: str, value: float, low: float, high: float, *, low_open: bool = False,
-              high_open: bool = False) -> None:
-    _finite(name, value)
-    too_low = value <= low if low_open else value < low
-    too_high = value >= high if high_open else value > high
-    if too_low or too_high:
-        lo = "(" if low_open else "["
-        hi = ")" if high_open else "]"
-        raise ConfigError(f"{name} must be in {lo}{low}, {high}{hi}, got {value!r}")
-
-
-def _positive_int(name: str, value: int, minimum: int = 1) -> None:
-    if (not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_))
-            or value < minimum):
-        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
-
-
-def _choice(name: str, value: str, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ConfigError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
-
-
-def _vector(name: str, value: Any, length: int) -> tuple[float, ...]:
-    try:
-        items = tuple(float(v) for v in value)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{name} must be a list of {length} numbers, got {value!r}") from exc
-    if len(items) != length:
-        raise ConfigError(f"{name} must have {length} values, got {len(items)}")
-    for i, v in enumerate(items):
-        _finite(f"{name}[{i}]", v)
-    return items
 
 
 @dataclass(frozen=True)
@@ -84,15 +47,15 @@ class KernelConfig:
     """A of the gaussian activation."""
 
     def __post_init__(self) -> None:
-        _positive_int("kernels.count", self.count)
-        _choice("kernels.index", self.index, ("grid", "brute_force"))
-        _choice("kernels.activation", self.activation, ("binary", "gaussian"))
-        _in_range("kernels.sigma", self.sigma, 0.0, math.inf, low_open=True)
-        _in_range("kernels.amplitude", self.amplitude, 0.0, math.inf, low_open=True)
-        _in_range("kernels.space_size", self.space_size, 0.0, math.inf, low_open=True)
-        _in_range("kernels.diameter_min", self.diameter_min, 0.0, math.inf, low_open=True)
-        _in_range("kernels.diameter_max", self.diameter_max, self.diameter_min, math.inf)
-        _in_range("kernels.cell_size", self.cell_size, self.space_size / 64, self.space_size)
+        positive_int("kernels.count", self.count)
+        choice("kernels.index", self.index, ("grid", "brute_force"))
+        choice("kernels.activation", self.activation, ("binary", "gaussian"))
+        in_range("kernels.sigma", self.sigma, 0.0, math.inf, low_open=True)
+        in_range("kernels.amplitude", self.amplitude, 0.0, math.inf, low_open=True)
+        in_range("kernels.space_size", self.space_size, 0.0, math.inf, low_open=True)
+        in_range("kernels.diameter_min", self.diameter_min, 0.0, math.inf, low_open=True)
+        in_range("kernels.diameter_max", self.diameter_max, self.diameter_min, math.inf)
+        in_range("kernels.cell_size", self.cell_size, self.space_size / 64, self.space_size)
 
 
 @dataclass(frozen=True)
@@ -112,12 +75,12 @@ class ActionConfig:
     max_retries: int = 1000
 
     def __post_init__(self) -> None:
-        _in_range("action.step_length", self.step_length, 0.0, math.inf, low_open=True)
-        _in_range("action.smoothing", self.smoothing, 0.0, 1.0, low_open=True)
-        _in_range("action.noise_fraction", self.noise_fraction, 0.0, 1.0)
-        _choice("action.noise_model", self.noise_model, ("isotropic", "per_component"))
-        _choice("action.smooth_with", self.smooth_with, ("executed", "intended"))
-        _positive_int("action.max_retries", self.max_retries)
+        in_range("action.step_length", self.step_length, 0.0, math.inf, low_open=True)
+        in_range("action.smoothing", self.smoothing, 0.0, 1.0, low_open=True)
+        in_range("action.noise_fraction", self.noise_fraction, 0.0, 1.0)
+        choice("action.noise_model", self.noise_model, ("isotropic", "per_component"))
+        choice("action.smooth_with", self.smooth_with, ("executed", "intended"))
+        positive_int("action.max_retries", self.max_retries)
 
 
 @dataclass(frozen=True)
@@ -134,9 +97,9 @@ class LearningConfig:
     """Whether the touching step still adds γ·Q(s′); off treats the touch as terminal."""
 
     def __post_init__(self) -> None:
-        _in_range("learning.learning_rate", self.learning_rate, 0.0, 1.0, low_open=True)
-        _in_range("learning.discount", self.discount, 0.0, 1.0, high_open=True)
-        _choice("learning.update_rule", self.update_rule, ("per_kernel", "mean"))
+        in_range("learning.learning_rate", self.learning_rate, 0.0, 1.0, low_open=True)
+        in_range("learning.discount", self.discount, 0.0, 1.0, high_open=True)
+        choice("learning.update_rule", self.update_rule, ("per_kernel", "mean"))
         if not isinstance(self.bootstrap_at_touch, bool):
             raise ConfigError(f"learning.bootstrap_at_touch must be true or false, got "
                               f"{self.bootstrap_at_touch!r}")
@@ -171,18 +134,18 @@ class RewardConfig:
     """per_angle: each angle's units get r − p_j for its own border; shared: all get r − max p_j."""
 
     def __post_init__(self) -> None:
-        _choice("reward.structure", self.structure, REWARD_STRUCTURES)
-        _in_range("reward.slope", self.slope, 0.0, math.inf)
-        _in_range("reward.distance_offset", self.distance_offset, 0.0, math.inf)
-        _in_range("reward.touch_reward", self.touch_reward, 0.0, math.inf)
+        choice("reward.structure", self.structure, REWARD_STRUCTURES)
+        in_range("reward.slope", self.slope, 0.0, math.inf)
+        in_range("reward.distance_offset", self.distance_offset, 0.0, math.inf)
+        in_range("reward.touch_reward", self.touch_reward, 0.0, math.inf)
         if not isinstance(self.touch_bonus, bool):
             raise ConfigError(f"reward.touch_bonus must be true or false, got {self.touch_bonus!r}")
-        _in_range("reward.constant_reward", self.constant_reward, 0.0, math.inf)
-        _in_range("reward.away_threshold", self.away_threshold, 0.0, math.inf)
-        _in_range("reward.differential_gain", self.differential_gain, 0.0, math.inf)
-        _in_range("reward.punishment_max", self.punishment_max, 0.0, math.inf)
-        _in_range("reward.punishment_zone", self.punishment_zone, 0.0, 0.5, low_open=True)
-        _choice("reward.punishment_mode", self.punishment_mode, ("per_angle", "shared"))
+        in_range("reward.constant_reward", self.constant_reward, 0.0, math.inf)
+        in_range("reward.away_threshold", self.away_threshold, 0.0, math.inf)
+        in_range("reward.differential_gain", self.differential_gain, 0.0, math.inf)
+        in_range("reward.punishment_max", self.punishment_max, 0.0, math.inf)
+        in_range("reward.punishment_zone", self.punishment_zone, 0.0, 0.5, low_open=True)
+        choice("reward.punishment_mode", self.punishment_mode, ("per_angle", "shared"))
 
 
 @dataclass(frozen=True)
@@ -197,9 +160,9 @@ class PathLimitConfig:
     """Keep the limit at ``initial`` (the coaching report's 300-step trials) instead of eq. 7."""
 
     def __post_init__(self) -> None:
-        _positive_int("path_limit.initial", self.initial)
-        _in_range("path_limit.success_factor", self.success_factor, 1.0, math.inf)
-        _positive_int("path_limit.failure_increment", self.failure_increment, minimum=0)
+        positive_int("path_limit.initial", self.initial)
+        in_range("path_limit.success_factor", self.success_factor, 1.0, math.inf)
+        positive_int("path_limit.failure_increment", self.failure_increment, minimum=0)
         if not isinstance(self.undo_failed, bool):
             raise ConfigError("path_limit.undo_failed must be true or false")
         if not isinstance(self.fixed, bool):
@@ -224,18 +187,18 @@ class PaperArmConfig:
     the step crosses the sphere."""
 
     def __post_init__(self) -> None:
-        lengths = _vector("paper_arm.segment_lengths", self.segment_lengths, 2)
+        lengths = vector("paper_arm.segment_lengths", self.segment_lengths, 2)
         for i, v in enumerate(lengths):
-            _in_range(f"paper_arm.segment_lengths[{i}]", v, 0.0, math.inf, low_open=True)
-        start = _vector("paper_arm.start_deg", self.start_deg, 4)
+            in_range(f"paper_arm.segment_lengths[{i}]", v, 0.0, math.inf, low_open=True)
+        start = vector("paper_arm.start_deg", self.start_deg, 4)
         for i, v in enumerate(start):
-            _in_range(f"paper_arm.start_deg[{i}]", v, 0.0, 360.0)
-        target = _vector("paper_arm.target", self.target, 3)
+            in_range(f"paper_arm.start_deg[{i}]", v, 0.0, 360.0)
+        target = vector("paper_arm.target", self.target, 3)
         object.__setattr__(self, "segment_lengths", lengths)
         object.__setattr__(self, "start_deg", start)
         object.__setattr__(self, "target", target)
-        _in_range("paper_arm.target_radius", self.target_radius, 0.0, math.inf, low_open=True)
-        _choice("paper_arm.touch_detection", self.touch_detection, ("endpoint", "swept"))
+        in_range("paper_arm.target_radius", self.target_radius, 0.0, math.inf, low_open=True)
+        choice("paper_arm.touch_detection", self.touch_detection, ("endpoint", "swept"))
 
     @property
     def start_units(self) -> tuple[float, ...]:
@@ -300,7 +263,7 @@ class ArmKinematicsConfig:
                 raise ConfigError(f"kinematics.{name} must be a non-empty frame name")
         axes = []
         for name in ("lateral_axis", "forward_axis", "up_axis"):
-            axis = np.asarray(_vector(f"kinematics.{name}", getattr(self, name), 3))
+            axis = np.asarray(vector(f"kinematics.{name}", getattr(self, name), 3))
             if not math.isclose(float(np.linalg.norm(axis)), 1.0, abs_tol=1e-6):
                 raise ConfigError(f"kinematics.{name} must be a unit vector, got {axis}")
             object.__setattr__(self, name, tuple(float(v) for v in axis))
@@ -308,20 +271,20 @@ class ArmKinematicsConfig:
         gram = np.array(axes) @ np.array(axes).T
         if not np.allclose(gram, np.eye(3), atol=1e-6):
             raise ConfigError("kinematics lateral, forward and up axes must be orthogonal")
-        held = _vector("kinematics.held_joints_deg", self.held_joints_deg, 3)
+        held = vector("kinematics.held_joints_deg", self.held_joints_deg, 3)
         object.__setattr__(self, "held_joints_deg", held)
-        _in_range("kinematics.ik_tolerance_m", self.ik_tolerance_m, 0.0, 1.0, low_open=True)
-        _in_range("kinematics.reach_tolerance_m", self.reach_tolerance_m, self.ik_tolerance_m,
+        in_range("kinematics.ik_tolerance_m", self.ik_tolerance_m, 0.0, 1.0, low_open=True)
+        in_range("kinematics.reach_tolerance_m", self.reach_tolerance_m, self.ik_tolerance_m,
                   1.0)
-        _positive_int("kinematics.ik_max_iterations", self.ik_max_iterations)
-        _in_range("kinematics.ik_damping", self.ik_damping, 0.0, 1.0, low_open=True)
+        positive_int("kinematics.ik_max_iterations", self.ik_max_iterations)
+        in_range("kinematics.ik_damping", self.ik_damping, 0.0, 1.0, low_open=True)
 
     @classmethod
     def armar3(cls, side: str = "right",
                held_joints_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
                ) -> ArmKinematicsConfig:
         """One arm of urdf/armar3.urdf; the left arm mirrors the right (lateral is −x)."""
-        _choice("side", side, ARMAR3_SIDES)
+        choice("side", side, ARMAR3_SIDES)
         return cls(joints=armar3_joint_names(side), shoulder_frame=f"{side}_shoulder",
                    elbow_frame=f"{side}_elbow", wrist_frame=f"{side}_wrist_center",
                    tcp_frame=f"{side}_tcp",
@@ -340,7 +303,7 @@ class Armar3Config:
 
     side: str = "right"
     urdf: str = ""
-    """A URDF path; empty: the packaged model (reach_rl_ros.armar3_urdf)."""
+    """A URDF path; empty: the packaged model (reach_rl_ros.robot.armar3_urdf)."""
     low_deg: tuple[float, float, float, float] = (0.0, -30.0, 0.0, -120.0)
     """Lower bounds of (upper-arm elevation, upper-arm yaw, forearm elevation, forearm yaw)."""
     high_deg: tuple[float, float, float, float] = (120.0, 180.0, 180.0, 180.0)
@@ -358,12 +321,12 @@ class Armar3Config:
     """The joint-limit punishment starts this fraction of a joint's range from its limit."""
 
     def __post_init__(self) -> None:
-        _choice("armar3.side", self.side, ARMAR3_SIDES)
+        choice("armar3.side", self.side, ARMAR3_SIDES)
         if not isinstance(self.urdf, str):
             raise ConfigError(f"armar3.urdf must be a path or empty, got {self.urdf!r}")
-        low = _vector("armar3.low_deg", self.low_deg, 4)
-        high = _vector("armar3.high_deg", self.high_deg, 4)
-        start = _vector("armar3.start_deg", self.start_deg, 4)
+        low = vector("armar3.low_deg", self.low_deg, 4)
+        high = vector("armar3.high_deg", self.high_deg, 4)
+        start = vector("armar3.start_deg", self.start_deg, 4)
         for i in range(4):
             if not low[i] < high[i]:
                 raise ConfigError(f"armar3.low_deg[{i}] must be below high_deg[{i}]")
@@ -379,13 +342,13 @@ class Armar3Config:
         object.__setattr__(self, "low_deg", low)
         object.__setattr__(self, "high_deg", high)
         object.__setattr__(self, "start_deg", start)
-        object.__setattr__(self, "target", _vector("armar3.target", self.target, 3))
+        object.__setattr__(self, "target", vector("armar3.target", self.target, 3))
         object.__setattr__(self, "held_joints_deg",
-                           _vector("armar3.held_joints_deg", self.held_joints_deg, 3))
-        _in_range("armar3.target_radius", self.target_radius, 0.0, math.inf, low_open=True)
-        _choice("armar3.touch_detection", self.touch_detection, ("endpoint", "swept"))
-        _in_range("armar3.limit_punishment_max", self.limit_punishment_max, 0.0, 1000.0)
-        _in_range("armar3.limit_zone", self.limit_zone, 0.0, 0.5, low_open=True)
+                           vector("armar3.held_joints_deg", self.held_joints_deg, 3))
+        in_range("armar3.target_radius", self.target_radius, 0.0, math.inf, low_open=True)
+        choice("armar3.touch_detection", self.touch_detection, ("endpoint", "swept"))
+        in_range("armar3.limit_punishment_max", self.limit_punishment_max, 0.0, 1000.0)
+        in_range("armar3.limit_zone", self.limit_zone, 0.0, 0.5, low_open=True)
 
     def kinematics(self) -> ArmKinematicsConfig:
         return ArmKinematicsConfig.armar3(self.side, self.held_joints_deg)
@@ -421,15 +384,15 @@ class ArenaConfig:
     reaching-space size, so reward D's offset of 3 fits as there)."""
 
     def __post_init__(self) -> None:
-        start = _vector("arena.start", self.start, 2)
-        goal = _vector("arena.goal_centre", self.goal_centre, 2)
+        start = vector("arena.start", self.start, 2)
+        goal = vector("arena.goal_centre", self.goal_centre, 2)
         for name, point in (("start", start), ("goal_centre", goal)):
             for i, v in enumerate(point):
-                _in_range(f"arena.{name}[{i}]", v, 0.0, UNITS_PER_TURN)
+                in_range(f"arena.{name}[{i}]", v, 0.0, UNITS_PER_TURN)
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "goal_centre", goal)
-        _in_range("arena.goal_side", self.goal_side, 0.0, UNITS_PER_TURN, low_open=True)
-        _in_range("arena.units_per_length", self.units_per_length, 0.0, math.inf, low_open=True)
+        in_range("arena.goal_side", self.goal_side, 0.0, UNITS_PER_TURN, low_open=True)
+        in_range("arena.units_per_length", self.units_per_length, 0.0, math.inf, low_open=True)
 
 
 @dataclass(frozen=True)
@@ -444,20 +407,20 @@ class ProtocolConfig:
     """The paper's wording suggests learning goes on during the 100 test trials."""
     engine: str = "auto"
     """How the trial loop runs; never what it computes. numpy: the lock-stepped numpy loop;
-    compiled: the same loop compiled with numba (reach_rl_ros.compiled; bit-identical,
+    compiled: the same loop compiled with numba (reach_rl_ros.learners.compiled; bit-identical,
     11–13× faster for a whole condition); auto: compiled where numba is installed and the
     run is supported."""
 
     def __post_init__(self) -> None:
-        _positive_int("protocol.train_trials", self.train_trials, minimum=0)
-        _positive_int("protocol.test_trials", self.test_trials, minimum=0)
+        positive_int("protocol.train_trials", self.train_trials, minimum=0)
+        positive_int("protocol.test_trials", self.test_trials, minimum=0)
         if self.train_trials + self.test_trials == 0:
             raise ConfigError("protocol: train_trials + test_trials must be at least 1")
-        _positive_int("protocol.repeats", self.repeats)
-        _positive_int("protocol.seed", self.seed, minimum=0)
+        positive_int("protocol.repeats", self.repeats)
+        positive_int("protocol.seed", self.seed, minimum=0)
         if not isinstance(self.learn_during_test, bool):
             raise ConfigError("protocol.learn_during_test must be true or false")
-        _choice("protocol.engine", self.engine, ENGINES)
+        choice("protocol.engine", self.engine, ENGINES)
 
 
 @dataclass(frozen=True)
@@ -476,7 +439,7 @@ class ExperimentConfig:
     protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
 
     def __post_init__(self) -> None:
-        _choice("env", self.env, ENVIRONMENTS)
+        choice("env", self.env, ENVIRONMENTS)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -1,4 +1,4 @@
-"""An optional compiled engine for :meth:`~reach_rl_ros.session.LearnerBatch.run` (numba).
+"""An optional compiled engine for :meth:`~reach_rl_ros.learners.batch.LearnerBatch.run` (numba).
 
 Why it exists: the numpy loop costs ≈ 0.3 ms per lock-step iteration (several dozen numpy calls
 on arrays of a few elements), and a condition takes as many iterations as its slowest learner
@@ -8,7 +8,7 @@ result. It works in place on the batch's QField arrays (weights, journal) and No
 buffers, so the batch is left exactly as the numpy loop leaves it.
 
 It is the same method, operation for operation: the same random vectors in the same order
-(taken from each learner's :class:`~reach_rl_ros.actions.NormalStreams`), the same float
+(taken from each learner's :class:`~reach_rl_ros.core.actions.NormalStreams`), the same float
 arithmetic in the same order (numpy's pairwise sums for Q, einsum's two-lane sums for norms),
 and the same ascending-id order of the active kernels; a test checks that records and weights
 are bit-identical to the numpy engine on many configurations. Only this module imports numba;
@@ -27,12 +27,12 @@ import numba
 import numpy as np
 from numba import njit
 
-from .actions import mean_normal_norm
-from .config import REWARD_STRUCTURES
-from .envs.paper_arm import RAD_PER_UNIT, PaperArm
+from reach_rl_ros.config.components import REWARD_STRUCTURES
+from reach_rl_ros.core.actions import mean_normal_norm
+from reach_rl_ros.envs.paper_arm import RAD_PER_UNIT, PaperArm
 
 if TYPE_CHECKING:
-    from .session import LearnerBatch, TrialRecords
+    from reach_rl_ros.learners.batch import LearnerBatch, TrialRecords
 
 if tuple(int(part) for part in numba.__version__.split(".")[:2]) < (0, 68):
     # The oldest numba this engine was checked against (bit-identical on numpy 2.4 and 1.26);

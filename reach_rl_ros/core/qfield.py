@@ -1,6 +1,6 @@
 """The Q field of eq. 1 with the eq. 5 update and an exact undo journal.
 
-Weights θᵏ_j(a) are stored per global kernel id (see :class:`~reach_rl_ros.kernels.GridIndex`)
+Weights θᵏ_j(a) are stored per global kernel id (see :class:`~reach_rl_ros.core.kernels.GridIndex`)
 as a row of ``2·dims`` numbers: column ``2j`` is "increase angle j", ``2j + 1`` "decrease".
 
 The journal keeps, for every row written since a learner's trial began, its value before the
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels import ActiveSet
+from reach_rl_ros.core.kernels import ActiveSet
 
 INCREASE, DECREASE = 0, 1
 

@@ -4,7 +4,7 @@ The coach watches the arm (its four parameters, radians) and the target and answ
 state with the teacher's step: the direction the teacher would move in, normalised to the
 learner's step length (eq. 3), in radians of the four parameters. The learner in ``coached``
 mode executes it (smoothing and motor noise are the executing arm's, as for its own steps) and
-learns from the difference to its own virtual step (:mod:`reach_rl_ros.agent`).
+learns from the difference to its own virtual step (:mod:`reach_rl_ros.learners.agent`).
 
 Two teachers:
 
@@ -26,12 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from .actions import action_deltas, normalised_steps
-from .agent import LEARNER, read_weights, target_key
-from .kernels import make_index
-from .node_config import CoachNodeConfig
-from .qfield import QField
-from .sf_params import directions, natural_posture
+from reach_rl_ros.config.nodes import CoachNodeConfig
+from reach_rl_ros.core.actions import action_deltas, normalised_steps
+from reach_rl_ros.core.kernels import make_index
+from reach_rl_ros.core.qfield import QField
+from reach_rl_ros.learners.agent import LEARNER, read_weights, target_key
+from reach_rl_ros.robot.sf_params import directions, natural_posture
 
 STAMP_PREFIX = "stamp "
 """coach_command's layout label: ``stamp <sec>.<nanosec>`` of the state a step answers."""

@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .config import ActionConfig
+from reach_rl_ros.config.components import ActionConfig
 
 
 class NormalStreams:

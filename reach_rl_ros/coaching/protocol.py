@@ -27,8 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from .actions import action_deltas, normalised_steps, smooth
-from .agent import (
+from reach_rl_ros.config.components import ExperimentConfig
+from reach_rl_ros.config.validation import ConfigError, choice, in_range, positive_int
+from reach_rl_ros.core.actions import action_deltas, normalised_steps, smooth
+from reach_rl_ros.envs.base import Environment
+from reach_rl_ros.learners.agent import (
     COACH_VARIANTS,
     LEARNER,
     CoachRule,
@@ -39,8 +42,6 @@ from .agent import (
     flip_negative,
     run_trials,
 )
-from .config import ConfigError, ExperimentConfig, _choice, _in_range, _positive_int
-from .envs.base import Environment
 
 VARIANTS = COACH_VARIANTS
 """The report's three coaching rules; ``none`` is the baseline without a coach."""
@@ -68,13 +69,13 @@ class CoachingConfig:
     flip_at_release: bool = True
 
     def __post_init__(self) -> None:
-        _positive_int("coaching.teacher_trials", self.teacher_trials)
-        _positive_int("coaching.coached_trials", self.coached_trials, minimum=0)
-        _positive_int("coaching.free_trials", self.free_trials)
-        _in_range("coaching.coached_discount", self.coached_discount, 0.0, 1.0,
+        positive_int("coaching.teacher_trials", self.teacher_trials)
+        positive_int("coaching.coached_trials", self.coached_trials, minimum=0)
+        positive_int("coaching.free_trials", self.free_trials)
+        in_range("coaching.coached_discount", self.coached_discount, 0.0, 1.0,
                   high_open=True)
-        _choice("coaching.no_recurrence_p", self.no_recurrence_p, ("euclidean", "directional"))
-        _choice("coaching.punish_units", self.punish_units, ("virtual", "teacher"))
+        choice("coaching.no_recurrence_p", self.no_recurrence_p, ("euclidean", "directional"))
+        choice("coaching.punish_units", self.punish_units, ("virtual", "teacher"))
         if not isinstance(self.flip_at_release, bool):
             raise ConfigError("coaching.flip_at_release must be true or false")
 
@@ -159,7 +160,7 @@ def run_repeat(config: ExperimentConfig, coaching: CoachingConfig, repeat: int,
     ``(protocol.seed, repeat)``, so variants of a repeat are paired (same teacher, same learner
     layout and stream).
     """
-    from .experiment import make_env
+    from reach_rl_ros.experiments.protocol import make_env
 
     env = make_env(config)
     base = (config.protocol.seed, repeat)
@@ -254,7 +255,7 @@ def run_coach_experiment(config: ExperimentConfig, coaching: CoachingConfig,
     """Every repeat of the coaching protocol on ``jobs`` processes, with the summary."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from .experiment import shortest_path_for
+    from reach_rl_ros.experiments.protocol import shortest_path_for
 
     for v in variants:
         if v not in (*VARIANTS, "none"):

@@ -1,0 +1,60 @@
+"""Configuration, the package's leaf layer: one validated dataclass per component.
+
+Nothing here imports the rest of the package. :mod:`.components` holds the learning and
+environment configs (mirrored by ``config/experiment.yaml``), :mod:`.nodes` the nodes' configs
+(mirrored by ``config/<node>.yaml``).
+"""
+
+from reach_rl_ros.config.components import (
+    ENGINES,
+    ENVIRONMENTS,
+    REWARD_STRUCTURES,
+    UNITS_PER_TURN,
+    ActionConfig,
+    ArenaConfig,
+    Armar3Config,
+    ArmKinematicsConfig,
+    ExperimentConfig,
+    KernelConfig,
+    LearningConfig,
+    PaperArmConfig,
+    PathLimitConfig,
+    ProtocolConfig,
+    RewardConfig,
+    armar3_joint_names,
+    parse_value,
+)
+from reach_rl_ros.config.validation import (
+    ConfigError,
+    choice,
+    finite,
+    in_range,
+    positive_int,
+    vector,
+)
+
+__all__ = [
+    "ENGINES",
+    "ENVIRONMENTS",
+    "REWARD_STRUCTURES",
+    "UNITS_PER_TURN",
+    "ActionConfig",
+    "ArenaConfig",
+    "ArmKinematicsConfig",
+    "Armar3Config",
+    "ConfigError",
+    "ExperimentConfig",
+    "KernelConfig",
+    "LearningConfig",
+    "PaperArmConfig",
+    "PathLimitConfig",
+    "ProtocolConfig",
+    "RewardConfig",
+    "armar3_joint_names",
+    "choice",
+    "finite",
+    "in_range",
+    "parse_value",
+    "positive_int",
+    "vector",
+]

@@ -1,0 +1,57 @@
+"""Validators every config shares: each names the field it refuses and says why.
+
+Public so that every component config (here and in other layers) checks values the same way
+and with the same messages.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any
+
+import numpy as np
+
+
+class ConfigError(ValueError):
+    """A configuration value is out of range, of the wrong type, or unknown."""
+
+
+def finite(name: str, value: float) -> None:
+    if (not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_))
+            or not math.isfinite(value)):
+        raise ConfigError(f"{name} must be a finite number, got {value!r}")
+
+
+def in_range(name: str, value: float, low: float, high: float, *, low_open: bool = False,
+              high_open: bool = False) -> None:
+    finite(name, value)
+    too_low = value <= low if low_open else value < low
+    too_high = value >= high if high_open else value > high
+    if too_low or too_high:
+        lo = "(" if low_open else "["
+        hi = ")" if high_open else "]"
+        raise ConfigError(f"{name} must be in {lo}{low}, {high}{hi}, got {value!r}")
+
+
+def positive_int(name: str, value: int, minimum: int = 1) -> None:
+    if (not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_))
+            or value < minimum):
+        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+def choice(name: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ConfigError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+
+
+def vector(name: str, value: Any, length: int) -> tuple[float, ...]:
+    try:
+        items = tuple(float(v) for v in value)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{name} must be a list of {length} numbers, got {value!r}") from exc
+    if len(items) != length:
+        raise ConfigError(f"{name} must have {length} values, got {len(items)}")
+    for i, v in enumerate(items):
+        finite(f"{name}[{i}]", v)
+    return items

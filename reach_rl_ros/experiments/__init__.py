@@ -1,0 +1,2 @@
+"""The paper's experiments: protocol and summaries, figure conditions, the shortest path and
+oracle, and the figures."""

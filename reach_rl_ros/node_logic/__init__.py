@@ -1,0 +1,2 @@
+"""The nodes' behaviour without ROS: what the learner and coach nodes decide, testable and
+benchmarkable without rclpy."""
