@@ -33,7 +33,7 @@ from reach_rl_ros.config.components import Armar3Config, ExperimentConfig
 from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerNodeConfig
 from reach_rl_ros.envs import Armar3Arm
 from reach_rl_ros.experiments.protocol import shortest_path_for
-from reach_rl_ros.learners.agent import TrialResult
+from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.node_logic.coach import CoachLoop
 from reach_rl_ros.node_logic.learner_loop import drive_in_process
 

@@ -14,9 +14,9 @@ import argparse
 
 import numpy as np
 
-from reach_rl_ros.learners import batch as session
 from reach_rl_ros.config.components import ExperimentConfig
 from reach_rl_ros.experiments.protocol import make_env
+from reach_rl_ros.learners import batch as session
 
 
 def main() -> None:

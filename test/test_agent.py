@@ -11,8 +11,9 @@ import pytest
 
 from reach_rl_ros.config.components import ActionConfig, ExperimentConfig
 from reach_rl_ros.experiments.protocol import make_env
-from reach_rl_ros.learners.agent import ReachingAgent, TrialResult, run_trials
+from reach_rl_ros.learners.agent import ReachingAgent, run_trials
 from reach_rl_ros.learners.batch import LearnerBatch
+from reach_rl_ros.learners.records import TrialResult
 
 SMALL = {"kernels.count": 2000, "path_limit.initial": 300}
 KEEP = {"path_limit.undo_failed": False}  # failed trials keep their learning: weights non-zero
@@ -244,7 +245,8 @@ def _one_kernel(q_weights: np.ndarray | None = None):
     ("no_recurrence", {0: 0.5 * -np.sqrt(2), 3: 0.5 * -np.sqrt(2)}),
 ])
 def test_coach_update_by_hand(variant: str, expected: dict[int, float]) -> None:
-    from reach_rl_ros.learners.agent import CoachRule, coach_update
+    from reach_rl_ros.config.coaching import CoachRule
+    from reach_rl_ros.core.learning import coach_update
 
     q, one = _one_kernel(np.full((1, 2, 2), 0.4))  # s' = s: one kernel, 0.4 everywhere
     next_active = one
@@ -260,7 +262,7 @@ def test_coach_update_by_hand(variant: str, expected: dict[int, float]) -> None:
 
 
 def test_a_coached_trial_executes_the_teachers_step_and_is_never_undone() -> None:
-    from reach_rl_ros.learners.agent import CoachRule
+    from reach_rl_ros.config.coaching import CoachRule
 
     cfg = _config("paper-arm", **{"action.noise_fraction": 0.0})
     agent = _agent(cfg)
@@ -296,7 +298,7 @@ def test_a_coached_trial_executes_the_teachers_step_and_is_never_undone() -> Non
 
 
 def test_leaving_coaching_flips_negative_weights_and_keeps_the_policy() -> None:
-    from reach_rl_ros.learners.agent import flip_negative
+    from reach_rl_ros.core.learning import flip_negative
 
     agent = _agent(_config("paper-arm"))
     rng = np.random.default_rng(0)

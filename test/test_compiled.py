@@ -12,7 +12,8 @@ import pytest
 
 from reach_rl_ros.config.components import ConfigError, ExperimentConfig
 from reach_rl_ros.experiments.protocol import make_env, run_condition
-from reach_rl_ros.learners.batch import LearnerBatch, TrialRecords, select_engine
+from reach_rl_ros.learners.batch import LearnerBatch, select_engine
+from reach_rl_ros.learners.records import TrialRecords
 
 pytest.importorskip("numba")
 

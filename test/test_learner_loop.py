@@ -10,7 +10,8 @@ import pytest
 from reach_rl_ros.config.components import Armar3Config, KernelConfig, PathLimitConfig
 from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerNodeConfig
 from reach_rl_ros.envs import Armar3Arm
-from reach_rl_ros.learners.agent import ReachingAgent, TrialResult, run_trials
+from reach_rl_ros.learners.agent import ReachingAgent, run_trials
+from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.node_logic.coach import CoachLoop
 from reach_rl_ros.node_logic.learner_loop import LearnerLoop, drive_in_process
 
@@ -188,7 +189,7 @@ def test_coached_trials_follow_the_coach_then_the_learner_is_released(env: Armar
 
 
 def test_the_release_is_announced_and_flips_negative_weights() -> None:
-    from reach_rl_ros.learners.agent import flip_negative
+    from reach_rl_ros.core.learning import flip_negative
 
     modes: list[str] = []
     at_release: list[np.ndarray] = []
@@ -287,7 +288,7 @@ def test_a_coach_falling_silent_ends_the_coached_trial_and_keeps_its_learning() 
 
 
 def test_changing_the_mode_leaves_coaching_with_the_flip() -> None:
-    from reach_rl_ros.learners.agent import flip_negative
+    from reach_rl_ros.core.learning import flip_negative
 
     rec = _one_coached_step()
     learned = rec.loop.agent.weights()

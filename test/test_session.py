@@ -17,9 +17,11 @@ from reach_rl_ros.config.components import (
     RewardConfig,
 )
 from reach_rl_ros.core.kernels import brute_force_active
+from reach_rl_ros.core.learning import next_path_limit
 from reach_rl_ros.core.rewards import constraint_punishment, step_reward, unit_rewards
 from reach_rl_ros.envs import PaperArm
-from reach_rl_ros.learners.batch import LearnerBatch, TrialRecords, next_path_limit
+from reach_rl_ros.learners.batch import LearnerBatch
+from reach_rl_ros.learners.records import TrialRecords
 
 # The session tests pin their own configuration (the paper's numbers where it gives them, and
 # the values these tests were measured with), so that retuning the package defaults does not

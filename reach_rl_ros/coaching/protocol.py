@@ -27,21 +27,14 @@ from typing import Any
 
 import numpy as np
 
+from reach_rl_ros.config.coaching import COACH_VARIANTS, CoachRule
 from reach_rl_ros.config.components import ExperimentConfig
 from reach_rl_ros.config.validation import ConfigError, choice, in_range, positive_int
 from reach_rl_ros.core.actions import action_deltas, normalised_steps, smooth
+from reach_rl_ros.core.learning import coach_punishment, coach_update, flip_negative
 from reach_rl_ros.envs.base import Environment
-from reach_rl_ros.learners.agent import (
-    COACH_VARIANTS,
-    LEARNER,
-    CoachRule,
-    ReachingAgent,
-    TrialResult,
-    coach_punishment,
-    coach_update,
-    flip_negative,
-    run_trials,
-)
+from reach_rl_ros.learners.agent import LEARNER, ReachingAgent, run_trials
+from reach_rl_ros.learners.records import TrialResult
 
 VARIANTS = COACH_VARIANTS
 """The report's three coaching rules; ``none`` is the baseline without a coach."""

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from reach_rl_ros.config.coaching import COACH_VARIANTS, CoachRule
 from reach_rl_ros.config.components import (
     ActionConfig,
     Armar3Config,
@@ -54,7 +55,6 @@ from reach_rl_ros.config.validation import (
     positive_int,
     vector,
 )
-from reach_rl_ros.learners.agent import COACH_VARIANTS, CoachRule
 
 KINDS = ("bool", "int", "float", "str", "float_array", "str_array", "int_array", "bool_array")
 """Parameter kinds, one per ROS parameter type used (BOOL, INTEGER, DOUBLE, STRING, arrays)."""

@@ -18,7 +18,8 @@ import numpy as np
 from reach_rl_ros.config.components import UNITS_PER_TURN, ExperimentConfig
 from reach_rl_ros.envs import Arena2D, Armar3Arm, PaperArm
 from reach_rl_ros.envs.base import Environment
-from reach_rl_ros.learners.batch import LearnerBatch, TrialRecords
+from reach_rl_ros.learners.batch import LearnerBatch
+from reach_rl_ros.learners.records import TrialRecords
 
 SCHEMA = "reach_rl_ros.experiment/1"
 GOOD_FACTOR = 1.5

@@ -26,13 +26,12 @@ target, so a new target starts learning without losing what was learned for the 
 from __future__ import annotations
 
 import dataclasses
-import io
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from reach_rl_ros.config.coaching import CoachRule
 from reach_rl_ros.config.components import (
     ActionConfig,
     KernelConfig,
@@ -40,7 +39,6 @@ from reach_rl_ros.config.components import (
     PathLimitConfig,
     RewardConfig,
 )
-from reach_rl_ros.config.validation import ConfigError, choice, in_range
 from reach_rl_ros.core.actions import (
     NormalStreams,
     action_deltas,
@@ -49,106 +47,15 @@ from reach_rl_ros.core.actions import (
     smooth,
     unit_rows,
 )
-from reach_rl_ros.core.kernels import ActiveSet, KernelLayout, learner_streams, make_index
+from reach_rl_ros.core.kernels import KernelLayout, learner_streams, make_index
+from reach_rl_ros.core.learning import coach_update, flip_negative, next_path_limit
 from reach_rl_ros.core.qfield import QField
 from reach_rl_ros.core.rewards import constraint_punishment, step_reward, unit_rewards
 from reach_rl_ros.envs.base import Environment
-from reach_rl_ros.learners.batch import next_path_limit
+from reach_rl_ros.learners.records import TrialResult
+from reach_rl_ros.learners.weights import read_weights, write_weights
 
-WEIGHTS_SCHEMA = "reach_rl_ros.weights/1"
 LEARNER = np.array([0])
-COACH_VARIANTS = ("euclidean", "directional", "no_recurrence")
-"""The report's three coaching rules."""
-
-
-@dataclass(frozen=True)
-class CoachRule:
-    """How a coached learner learns from the difference of its virtual step and the teacher's.
-
-    ``euclidean``: eq. 8 with p = ‖Δᵗ − Δˡ‖ for every direction; ``directional``: eq. 8 with
-    each direction's own |Δᵗ_j − Δˡ_j|; ``no_recurrence``: eq. 9 (target −p, no γ·Q(s′)) with
-    the p named by ``no_recurrence_p``. Steps are measured in step lengths.
-    """
-
-    variant: str = "directional"
-    discount: float = 0.5
-    """γ of eq. 8 (the recurrence) while coached."""
-    no_recurrence_p: str = "euclidean"
-    """Which punishment eq. 9 uses: euclidean or directional (the report does not say)."""
-    punish_units: str = "virtual"
-    """virtual: the units along the learner's own virtual step learn; teacher: those along the
-    teacher's step."""
-
-    def __post_init__(self) -> None:
-        choice("coaching.variant", self.variant, COACH_VARIANTS)
-        in_range("coaching.discount", self.discount, 0.0, 1.0, high_open=True)
-        choice("coaching.no_recurrence_p", self.no_recurrence_p, ("euclidean", "directional"))
-        choice("coaching.punish_units", self.punish_units, ("virtual", "teacher"))
-
-    @property
-    def punishment_kind(self) -> str:
-        return self.no_recurrence_p if self.variant == "no_recurrence" else self.variant
-
-
-def coach_punishment(teacher_step: np.ndarray, virtual_step: np.ndarray, kind: str,
-                     step_length: float) -> np.ndarray:
-    """p per direction (dims,), in step lengths: the norm of the difference for all
-    directions (euclidean) or each direction's own absolute difference (directional)."""
-    diff = (np.asarray(teacher_step) - np.asarray(virtual_step)) / step_length
-    if kind == "euclidean":
-        return np.full(diff.shape[-1], float(np.linalg.norm(diff)))
-    if kind != "directional":
-        raise ConfigError(f"unknown punishment kind {kind!r}; known: euclidean, directional")
-    return np.abs(diff)
-
-
-def flip_negative(weights: np.ndarray) -> np.ndarray:
-    """The report's switch from coached to free learning: per kernel and direction with a
-    negative weight, (θ_i, θ_d) → (−θ_d, −θ_i). Δ = θ_i − θ_d, and so the policy, is kept."""
-    w = np.array(weights, dtype=float, copy=True)
-    negative = (w < 0).any(axis=-1)
-    increase, decrease = w[..., 0].copy(), w[..., 1].copy()
-    w[..., 0] = np.where(negative, -decrease, increase)
-    w[..., 1] = np.where(negative, -increase, decrease)
-    return w
-
-
-def coach_update(q: QField, active: ActiveSet, new_active: ActiveSet, teacher_step: np.ndarray,
-                 virtual_step: np.ndarray, rule: CoachRule, step_length: float,
-                 learning_rate: float) -> None:
-    """One coached update of learner 0 (eqs. 8, 9): the units along the punished directions
-    move toward −p (+ γ·Q(s′) of the same units with the recurrence).
-
-    ``teacher_step`` and ``virtual_step`` are the final (smoothed) steps, shape (1, dims).
-    """
-    dims = virtual_step.shape[-1]
-    p = coach_punishment(teacher_step[0], virtual_step[0], rule.punishment_kind,
-                         step_length)[None]
-    driving = virtual_step if rule.punish_units == "virtual" else teacher_step
-    columns = 2 * np.arange(dims) + (driving < 0)
-    targets = -p
-    if rule.variant != "no_recurrence" and rule.discount > 0.0:
-        q_next = np.take_along_axis(q.q_values(new_active).reshape(1, -1), columns, axis=1)
-        targets = targets + rule.discount * q_next
-    q.update(active, columns, targets, learning_rate)
-
-
-@dataclass(frozen=True)
-class TrialResult:
-    """What the learner node publishes per trial (``learner/trial_result``)."""
-
-    trial: int
-    phase: str
-    steps: int
-    reached: bool
-    path_limit: int
-    retries: int
-    returns: float
-
-    def to_json(self) -> str:
-        data = dataclasses.asdict(self)
-        data["return"] = data.pop("returns")
-        return json.dumps(data)
 
 
 @dataclass
@@ -428,7 +335,6 @@ class ReachingAgent:
                                             self.trial)  # a running trial's changes excluded
         keys = sorted(memory)
         meta = {
-            "schema": WEIGHTS_SCHEMA,
             "dims": self.dims,
             "kernels": dataclasses.asdict(self.kernels),
             "current_target": self.target,
@@ -436,20 +342,8 @@ class ReachingAgent:
             "path_limits": [memory[k].path_limit for k in keys],
             "trials": [memory[k].trials for k in keys],
         }
-        buffer = io.BytesIO()
-        try:
-            np.savez_compressed(buffer, meta=np.array(json.dumps(meta)),
-                                centers=self.layout.centers, radii=self.layout.radii,
-                                weights=np.stack([memory[k].weights for k in keys]))
-        except ValueError as exc:  # zipfile masks an interrupt (Ctrl-C) with its own error
-            if isinstance(exc.__context__, KeyboardInterrupt):
-                raise exc.__context__ from None
-            raise
-        out = Path(path)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(out.name + ".tmp")
-        tmp.write_bytes(buffer.getvalue())
-        tmp.replace(out)
+        write_weights(path, meta, self.layout.centers, self.layout.radii,
+                      np.stack([memory[k].weights for k in keys]))
 
     def load(self, path: str | Path) -> None:
         """Read a file written by :meth:`save`. Nothing changes unless it all checks out."""
@@ -487,60 +381,6 @@ class ReachingAgent:
         if not np.all(np.isfinite(s)):
             raise ValueError(f"posture values must be finite, got {s}")
         return s[None, :]
-
-
-@dataclass(frozen=True)
-class WeightsFile:
-    """The contents of a weights file written by :meth:`ReachingAgent.save`, checked."""
-
-    path: Path
-    meta: dict
-    centers: np.ndarray
-    radii: np.ndarray
-    weights: np.ndarray
-    """(targets, kernels, dims, 2), in the order of :attr:`targets`."""
-
-    @property
-    def targets(self) -> list[str]:
-        return list(self.meta["targets"])
-
-    def kernel_config(self) -> KernelConfig:
-        return KernelConfig(**self.meta["kernels"])
-
-    def layout(self) -> KernelLayout:
-        return KernelLayout(self.centers, self.radii)
-
-
-def read_weights(path: str | Path) -> WeightsFile:
-    """Read and check a weights file (schema, shapes, finite values); ValueError if not."""
-    source = Path(path).expanduser()
-    if not source.is_file():
-        raise ValueError(f"no weights file at {source}")
-    try:
-        with np.load(source, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"]))
-            centers, radii = data["centers"], data["radii"]
-            weights = data["weights"]
-    except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{source} is not a reach_rl_ros weights file: {exc}") from exc
-    if not isinstance(meta, dict) or meta.get("schema") != WEIGHTS_SCHEMA:
-        schema = meta.get("schema") if isinstance(meta, dict) else None
-        raise ValueError(f"{source}: unknown schema {schema!r}")
-    try:
-        keys = list(meta["targets"])
-        kernels = KernelConfig(**meta["kernels"])
-        dims = int(meta["dims"])
-        if meta["current_target"] not in keys:
-            raise ValueError("its current target is not among its targets")
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"{source}: malformed metadata: {exc}") from exc
-    if (weights.shape != (len(keys), kernels.count, dims, 2)
-            or centers.shape != (kernels.count, dims) or radii.shape != (kernels.count,)):
-        raise ValueError(f"{source}: arrays do not match its metadata ({len(keys)} targets, "
-                         f"{kernels.count} kernels, {dims} dimensions)")
-    if not np.all(np.isfinite(weights)):
-        raise ValueError(f"{source}: weights are not all finite")
-    return WeightsFile(source, meta, centers, radii, weights)
 
 
 def target_key(position: np.ndarray, resolution: float) -> str:

@@ -13,8 +13,6 @@ alone or beside 49 others (tested). Per step, for every learner still running:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from reach_rl_ros.config.components import (
@@ -40,9 +38,11 @@ from reach_rl_ros.core.kernels import (
     learner_streams,
     make_index,
 )
+from reach_rl_ros.core.learning import next_path_limit
 from reach_rl_ros.core.qfield import QField
 from reach_rl_ros.core.rewards import constraint_punishment, step_reward, unit_rewards
 from reach_rl_ros.envs.base import Environment
+from reach_rl_ros.learners.records import TrialRecords
 
 
 def select_engine(requested: str, batch: LearnerBatch, trace_learner: int | None) -> str:
@@ -68,30 +68,6 @@ def select_engine(requested: str, batch: LearnerBatch, trace_learner: int | None
     if requested == "compiled":
         raise ValueError(f"{reason}; use engine 'numpy' or 'auto'")
     return "numpy"
-
-
-def next_path_limit(limit: int, reached: bool, steps: int, config: PathLimitConfig) -> int:
-    """Eq. 7: l(n+1) = 2.5·k(n) after a success, l(n) + 20 after a failure (or a fixed one)."""
-    if config.fixed:
-        return config.initial
-    if reached:
-        return max(1, int(np.ceil(config.success_factor * steps)))
-    return limit + config.failure_increment
-
-
-@dataclass
-class TrialRecords:
-    """Per learner and trial: steps taken, reached or not, the limit in force, the return
-    (sum of the scalar step rewards, without the constraint punishment), retries, learning."""
-
-    steps: np.ndarray
-    reached: np.ndarray
-    path_limit: np.ndarray
-    returns: np.ndarray
-    retries: np.ndarray
-    learned: np.ndarray
-    paths: dict[int, np.ndarray] = field(default_factory=dict)
-    """Postures visited in each trial of the traced learner (trial → (steps + 1, dims))."""
 
 
 class LearnerBatch:

@@ -32,7 +32,8 @@ from reach_rl_ros.core.actions import mean_normal_norm
 from reach_rl_ros.envs.paper_arm import RAD_PER_UNIT, PaperArm
 
 if TYPE_CHECKING:
-    from reach_rl_ros.learners.batch import LearnerBatch, TrialRecords
+    from reach_rl_ros.learners.batch import LearnerBatch
+    from reach_rl_ros.learners.records import TrialRecords
 
 if tuple(int(part) for part in numba.__version__.split(".")[:2]) < (0, 68):
     # The oldest numba this engine was checked against (bit-identical on numpy 2.4 and 1.26);

@@ -35,7 +35,8 @@ from typing import Any
 import numpy as np
 
 from reach_rl_ros.config.nodes import LearnerNodeConfig
-from reach_rl_ros.learners.agent import ReachingAgent, TrialResult, target_key
+from reach_rl_ros.learners.agent import ReachingAgent, target_key
+from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.node_logic.coach import CoachLoop
 
 STILL_RAD = 1e-9

@@ -35,7 +35,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from reach_rl_ros.config.nodes import LearnerNodeConfig
-from reach_rl_ros.learners.agent import TrialResult
+from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.node_logic.coach import coach_stamp
 from reach_rl_ros.node_logic.learner_loop import LearnerLoop
 from reach_rl_ros.nodes import STATE_QOS, header_stamp, run
