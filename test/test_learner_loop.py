@@ -91,9 +91,9 @@ def test_a_reached_command_is_observed_and_the_next_one_sent() -> None:
     rec = Recorder()
     _in_trial(rec)
     first = rec.commands[-1]
-    steps_before = rec.loop.agent._steps
+    steps_before = rec.loop.agent.steps
     rec.loop.on_measurement(first + 1e-6, np.array([0.3, 0.52, 1.12]), 0.01)
-    assert rec.loop.agent._steps == steps_before + 1
+    assert rec.loop.agent.steps == steps_before + 1
     assert len(rec.commands) == 3 and not np.array_equal(rec.commands[-1], first)
 
 
@@ -156,7 +156,7 @@ def test_exploit_mode_steps_without_learning() -> None:
     exploit = Recorder(dataclasses.replace(SMALL, mode="exploit"))
     _in_trial(exploit)
     approach(exploit)
-    assert exploit.loop.agent._steps == 5
+    assert exploit.loop.agent.steps == 5
     assert not exploit.loop.agent.weights().any()
     learn = Recorder()
     _in_trial(learn)

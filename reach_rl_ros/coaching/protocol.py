@@ -30,10 +30,9 @@ import numpy as np
 from reach_rl_ros.config.coaching import COACH_VARIANTS, CoachRule
 from reach_rl_ros.config.components import ExperimentConfig
 from reach_rl_ros.config.validation import ConfigError, choice, in_range, positive_int
-from reach_rl_ros.core.actions import action_deltas, normalised_steps, smooth
-from reach_rl_ros.core.learning import coach_punishment, coach_update, flip_negative
+from reach_rl_ros.core.learning import coach_punishment, flip_negative
 from reach_rl_ros.envs.base import Environment
-from reach_rl_ros.learners.agent import LEARNER, ReachingAgent, run_trials
+from reach_rl_ros.learners.agent import ReachingAgent, run_trials
 from reach_rl_ros.learners.records import TrialResult
 
 VARIANTS = COACH_VARIANTS
@@ -111,37 +110,28 @@ def _agent(config: ExperimentConfig, env: Environment, seed: Any) -> ReachingAge
 
 def coached_trial(teacher: ReachingAgent, learner: ReachingAgent, env: Environment,
                   variant: str, coaching: CoachingConfig) -> TrialResult:
-    """One trial led by the teacher; the learner learns from its virtual steps (eqs. 8, 9)."""
+    """One trial led by the teacher; the learner follows each of its steps and learns from
+    its virtual steps (eqs. 8, 9). Returns the teacher's trial."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown coaching variant {variant!r}; known: {', '.join(VARIANTS)}")
-    rule = coaching.rule(variant)
     feasible = getattr(env, "feasible", None)
     start = np.asarray(env.start, dtype=float)[None]
     hand, distance, _ = env.measure(start, env.hand(start))
     teacher.begin_trial(start[0], float(distance[0]), learn=False, phase="coached")
+    learner.begin_trial(start[0], float(distance[0]), phase="coached",
+                        coach=coaching.rule(variant))
     state = start
-    act = learner.action
-    previous_virtual = np.zeros((1, learner.dims))
-    active = learner.index.active(LEARNER, state)
     while True:
         proposal = teacher.propose()[None]
         while feasible is not None and not feasible(proposal, state)[0]:
             proposal = teacher.retry()[None]
-        teacher_step = teacher.intended_step()
-        q = learner.q.q_values(active)
-        current, _ = normalised_steps(action_deltas(q), act.step_length,
-                                      learner.streams.draw(LEARNER), active.counts)
-        virtual = smooth(current, previous_virtual, act.smoothing)
         new_hand, new_distance, touched = env.measure(proposal, hand)
-        new_active = learner.index.active(LEARNER, proposal)
-        coach_update(learner.q, active, new_active, teacher_step, virtual, rule,
-                     act.step_length, learner.learning.learning_rate)
-        previous_virtual = virtual
-        active = new_active
+        learner.follow(teacher.intended_step()[0], proposal[0], float(new_distance[0]),
+                       bool(touched[0]))
         result = teacher.observe(proposal[0], float(new_distance[0]), bool(touched[0]))
         hand, state = new_hand, proposal
         if result is not None:
-            learner.q.commit(0)  # coached learning is never undone
+            learner.end_trial(result.reached)  # coached learning is never undone
             return result
 
 

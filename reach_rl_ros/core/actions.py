@@ -102,6 +102,12 @@ def motor_noise(steps: np.ndarray, normals: np.ndarray, config: ActionConfig) ->
     return (config.noise_fraction * norms / mean_norm)[:, None] * normals
 
 
+def random_steps(states: np.ndarray, learners: np.ndarray, streams: NormalStreams,
+                 step_length: float) -> np.ndarray:
+    """The paper's retry at a constraint: a step of ``step_length`` in a random direction."""
+    return states + step_length * unit_rows(streams.draw(learners))
+
+
 def retry_inside(states: np.ndarray, proposals: np.ndarray, low: np.ndarray, high: np.ndarray,
                  learners: np.ndarray, streams: NormalStreams, step_length: float,
                  max_retries: int,
@@ -123,8 +129,7 @@ def retry_inside(states: np.ndarray, proposals: np.ndarray, low: np.ndarray, hig
         if attempt >= max_retries:
             result[rows] = states[rows]
             break
-        step = step_length * unit_rows(streams.draw(learners[rows]))
-        result[rows] = states[rows] + step
+        result[rows] = random_steps(states[rows], learners[rows], streams, step_length)
         retries[rows] += 1
         outside[rows] = _rejected(result[rows], states[rows], low, high, feasible)
         attempt += 1

@@ -3,9 +3,11 @@ coaching rules (eqs. 8 and 9) and the sign flip at the release. Every engine cal
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
-from reach_rl_ros.config import ConfigError, PathLimitConfig
+from reach_rl_ros.config import ConfigError, LearningConfig, PathLimitConfig
 from reach_rl_ros.config.coaching import CoachRule
 from reach_rl_ros.core.kernels import ActiveSet
 from reach_rl_ros.core.qfield import QField
@@ -61,3 +63,52 @@ def next_path_limit(limit: int, reached: bool, steps: int, config: PathLimitConf
     if reached:
         return max(1, int(np.ceil(config.success_factor * steps)))
     return limit + config.failure_increment
+
+
+def eq5_targets(r_units: np.ndarray, decrease: np.ndarray, q_next_state: Callable[[], np.ndarray],
+                touched: np.ndarray, config: LearningConfig) -> np.ndarray:
+    """The target of eq. 5 per unit (n, dims): r_j + γ·Q_j(s′, a_j) of the unit that drove
+    each angle (``decrease`` picks it), with Q(s′) = 0 after a touch unless
+    ``bootstrap_at_touch``.
+
+    ``q_next_state()`` gives Q(s′) as (n, 2·dims); it is only called when needed: with γ = 0
+    the target r + 0·Q(s′) is r itself, bit for bit, unless r is −0 (then the sign of Q(s′)
+    decides the zero's sign).
+    """
+    discount = config.discount
+    if discount == 0.0 and not np.count_nonzero((r_units == 0.0) & np.signbit(r_units)):
+        return r_units
+    q_new = q_next_state()
+    q_next = np.where(decrease, q_new[:, 1::2], q_new[:, 0::2])
+    if not config.bootstrap_at_touch:
+        q_next[touched] = 0.0
+    return r_units + discount * q_next
+
+
+def eq5_update(q_field: QField, active: ActiveSet, q: np.ndarray, executed: np.ndarray,
+               r_units: np.ndarray, q_next_state: Callable[[], np.ndarray], touched: np.ndarray,
+               config: LearningConfig, rows_learning: np.ndarray | None = None) -> None:
+    """Eq. 5 for the kernels active in s, on the unit along each executed direction:
+    θ ← θ + μ(target − θ), or μ(target − Q(s, a)) with the ``mean`` update rule.
+
+    ``q`` is Q(s) (n, 2·dims) as the step was chosen; ``rows_learning`` (n,) masks rows that
+    do not learn on this step (None: all learn).
+    """
+    decrease = executed < 0  # the unit that drove each angle
+    columns = 2 * np.arange(executed.shape[1]) + decrease
+    targets = eq5_targets(r_units, decrease, q_next_state, touched, config)
+    reference = (np.where(decrease, q[:, 1::2], q[:, 0::2]) if config.update_rule == "mean"
+                 else None)
+    q_field.update(active, columns, targets, config.learning_rate, reference, rows_learning)
+
+
+def end_trial(q_field: QField, learner: int, reached: bool, learned: bool, steps: int,
+              limit: int, config: PathLimitConfig) -> int:
+    """The end of an ordinary trial: its learning is kept after a success (or always, without
+    ``undo_failed``) and undone after a failure; returns the next limit (eq. 7)."""
+    if learned:
+        if reached or not config.undo_failed:
+            q_field.commit(learner)
+        else:
+            q_field.rollback(learner)
+    return next_path_limit(limit, reached, steps, config)

@@ -60,3 +60,14 @@ def unit_rewards(reward: np.ndarray, punishment: np.ndarray, config: RewardConfi
     if config.punishment_mode == "per_angle":
         return reward[:, None] - punishment
     return (reward - punishment.max(axis=1))[:, None] + np.zeros_like(punishment)
+
+
+def punished_rewards(reward: np.ndarray, states: np.ndarray, low: np.ndarray, high: np.ndarray,
+                     config: RewardConfig, extra: np.ndarray | None = None) -> np.ndarray:
+    """The reward each angle's unit learns from (n, dims): the step reward minus the
+    constraint punishment at the new posture, or an environment's own punishment ``extra``
+    (n,) (such as a robot's joint-limit proximity) where that is larger."""
+    punishment = constraint_punishment(states, low, high, config)
+    if extra is not None:
+        punishment = np.maximum(punishment, extra[:, None])
+    return unit_rewards(reward, punishment, config)

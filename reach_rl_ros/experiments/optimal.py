@@ -17,9 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config.components import ActionConfig
-from reach_rl_ros.core.actions import NormalStreams, motor_noise, retry_inside, smooth, unit_rows
+from reach_rl_ros.config import ActionConfig, LearningConfig, PathLimitConfig, RewardConfig
+from reach_rl_ros.core.actions import NormalStreams
 from reach_rl_ros.envs.base import Environment
+from reach_rl_ros.learners.batch import TrialStepper
 
 
 @dataclass(frozen=True)
@@ -83,30 +84,28 @@ def nearest_touching_posture(env: Environment, target: np.ndarray, radius: float
 
 def straight_line_oracle(env: Environment, goal_posture: np.ndarray, action: ActionConfig,
                          trials: int = 200, limit: int = 1000, seed: int = 7) -> dict[str, float]:
-    """Walk straight at the nearest touching posture with the learner's movement model."""
+    """Walk straight at the nearest touching posture with the learner's movement model (the
+    trial's own stepper, with directions instead of a policy and no learning)."""
     streams = NormalStreams([np.random.default_rng([seed, i]) for i in range(trials)], env.dims)
-    live = np.arange(trials)
-    state = np.tile(np.asarray(env.start, dtype=float), (trials, 1))
-    hand = env.hand(state)
-    previous = np.zeros_like(state)
+    start = np.tile(np.asarray(env.start, dtype=float), (trials, 1))
+    hand, distance, _ = env.measure(start, env.hand(start))
+    walk = TrialStepper(None, None, streams, action, LearningConfig(), RewardConfig(),
+                        PathLimitConfig(), env.low, env.high, np.arange(trials), start,
+                        distance, np.full(trials, limit, dtype=np.int64))
     steps = np.zeros(trials, dtype=np.int64)
     reached = np.zeros(trials, dtype=bool)
-    while live.size:
-        s = state[live]
-        towards = goal_posture - s
-        current = action.step_length * unit_rows(towards)
-        intended = smooth(current, previous[live], action.smoothing)
-        proposal = s + intended + motor_noise(intended, streams.draw(live), action)
-        new, _ = retry_inside(s, proposal, env.low, env.high, live, streams,
-                              action.step_length, action.max_retries,
-                              getattr(env, "feasible", None))
-        previous[live] = (new - s) if action.smooth_with == "executed" else intended
-        new_hand, _, touched = env.measure(new, hand[live])
-        state[live], hand[live] = new, new_hand
-        steps[live] += 1
+    feasible = getattr(env, "feasible", None)
+    no_learning = np.zeros(trials, dtype=bool)
+    while walk.learners.size:
+        live = walk.learners
+        new = walk.retry(walk.propose_along(goal_posture - walk.state), feasible)
+        new_hand, new_distance, touched = env.measure(new, hand)
+        _, done = walk.observe(new, new_distance, touched, learning_now=no_learning[live])
+        hand = new_hand
+        steps[live] = walk.steps
         reached[live] |= touched
-        done = touched | (steps[live] >= limit)
-        live = live[~done]
+        walk.compact(~done)
+        hand = hand[~done]
     ok = steps[reached]
     return {
         "mean_steps": float(ok.mean()) if ok.size else float("nan"),

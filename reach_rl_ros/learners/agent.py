@@ -1,9 +1,10 @@
-"""One learner stepped by events: the paper's trial loop for a robot that answers in its own time.
+"""One learner stepped by events: the paper's trial for a robot that answers in its own time.
 
 :class:`~reach_rl_ros.learners.batch.LearnerBatch` runs many learners in lock-step against an
 environment it calls. A robot (the ROS learner node) works the other way round: the learner
 proposes a posture, the arm moves there (or cannot), and a measurement comes back later.
-:class:`ReachingAgent` is the same learning split at those points:
+:class:`ReachingAgent` is an adapter over the same trial, a
+:class:`~reach_rl_ros.learners.batch.TrialStepper` of one learner, split at those points:
 
 1. :meth:`begin_trial` with the measured start posture;
 2. :meth:`propose` the next posture (eqs. 1–4, noise, a random retry at the box borders);
@@ -14,8 +15,9 @@ proposes a posture, the arm moves there (or cannot), and a measurement comes bac
 
 A **coached** trial (``begin_trial(..., coach=CoachRule(...))``) executes a teacher's step
 instead (:meth:`propose_coached`): the agent forms its own "virtual" step alongside and
-:meth:`observe` learns from the difference of the two (the report's eqs. 8 and 9,
-:func:`coach_update`); coached learning is never undone and leaves the path-length limit alone.
+:meth:`observe` learns from the difference of the two (the report's eqs. 8 and 9); coached
+learning is never undone and leaves the path-length limit alone. :meth:`follow` is the
+coaching experiment's variant, where a teacher agent moves the arm itself.
 
 It draws its random numbers in the same order as the batch, so driving it against an
 environment in-process (:func:`run_trials`) reproduces ``LearnerBatch`` exactly (tested);
@@ -39,23 +41,17 @@ from reach_rl_ros.config.components import (
     PathLimitConfig,
     RewardConfig,
 )
-from reach_rl_ros.core.actions import (
-    NormalStreams,
-    action_deltas,
-    motor_noise,
-    normalised_steps,
-    smooth,
-    unit_rows,
-)
+from reach_rl_ros.core.actions import NormalStreams
 from reach_rl_ros.core.kernels import KernelLayout, learner_streams, make_index
-from reach_rl_ros.core.learning import coach_update, flip_negative, next_path_limit
+from reach_rl_ros.core.learning import flip_negative
 from reach_rl_ros.core.qfield import QField
-from reach_rl_ros.core.rewards import constraint_punishment, step_reward, unit_rewards
 from reach_rl_ros.envs.base import Environment
+from reach_rl_ros.learners.batch import TrialStepper
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.learners.weights import read_weights, write_weights
 
 LEARNER = np.array([0])
+"""The agent's learner id in its batch of one."""
 
 
 @dataclass
@@ -87,24 +83,30 @@ class ReachingAgent:
         self.index = make_index([self.layout], kernels, [fire_rng])
         self.q = QField(1, kernels.count, dims)
         self.streams = NormalStreams([step_rng], dims)
-        self._columns = 2 * np.arange(dims)
         self.path_limit = path_limit.initial
         self.trial = 0
         self.target: str = "default"
         self._memory: dict[str, _TargetMemory] = {}
-        self._in_trial = False
+        self._trial: TrialStepper | None = None
         self._pending: np.ndarray | None = None
         self._coach: CoachRule | None = None
+        self._learn = True
+        self._phase = "learn"
 
     # -- trials ------------------------------------------------------------------------------
     @property
     def in_trial(self) -> bool:
-        return self._in_trial
+        return self._trial is not None
 
     @property
     def coached(self) -> bool:
         """Whether the running trial is coached."""
-        return self._in_trial and self._coach is not None
+        return self._trial is not None and self._coach is not None
+
+    @property
+    def steps(self) -> int:
+        """Steps taken in the running trial (0 when none runs)."""
+        return 0 if self._trial is None else int(self._trial.steps[0])
 
     def begin_trial(self, state: np.ndarray, distance: float, learn: bool = True,
                     phase: str = "train", coach: CoachRule | None = None,
@@ -117,30 +119,22 @@ class ReachingAgent:
         if step_limit is not None and (isinstance(step_limit, bool) or int(step_limit) < 1):
             raise ValueError(f"step_limit must be a positive number of steps, got {step_limit!r}")
         s = self._check_state(state)
-        self._state = s
-        self._distance = float(distance)
-        self._start_distance = float(distance)
-        self._previous_step = np.zeros((1, self.dims))
-        self._active = self.index.active(LEARNER, s)
-        self._steps = 0
-        self._return = 0.0
-        self._retries = 0
-        self._tries = 0
+        limit = self.path_limit if step_limit is None else int(step_limit)
+        self._trial = TrialStepper(self.q, self.index, self.streams, self.action,
+                                   self.learning, self.reward, self.limit_config, self.low,
+                                   self.high, LEARNER, s, np.array([float(distance)]),
+                                   np.array([limit], dtype=np.int64))
         self._learn = bool(learn)
         self._phase = phase
         self._coach = coach
-        self._previous_virtual = np.zeros((1, self.dims))
-        self._step_limit = self.path_limit if step_limit is None else int(step_limit)
-        self._in_trial = True
         self._pending = None
 
     def propose(self) -> np.ndarray:
         """The next posture to move to (units), inside the box [low, high]."""
-        self._require_trial()
-        act = self.action
-        current = self._own_step()
-        self._intended = smooth(current, self._previous_step, act.smoothing)
-        return self._execute_intended()
+        trial = self._require_trial()
+        self._sync_configs(trial)
+        self._pending = trial.retry(trial.propose())
+        return self._pending[0].copy()
 
     def propose_coached(self, teacher_step: np.ndarray) -> np.ndarray:
         """The posture the teacher's step leads to (units), inside the box.
@@ -150,64 +144,46 @@ class ReachingAgent:
         with motor noise and a random retry at the borders. The agent's virtual step is formed
         from its own Q values, smoothed with its previous virtual step and not executed.
         """
-        self._require_trial()
+        trial = self._require_trial()
         if self._coach is None:
             raise RuntimeError("propose_coached() needs a coached trial: begin_trial(coach=...)")
-        step = np.asarray(teacher_step, dtype=float).reshape(-1)
-        if step.shape != (self.dims,) or not np.all(np.isfinite(step)):
-            raise ValueError(f"a teacher step is {self.dims} finite values, got {teacher_step!r}")
-        act = self.action
-        current = self._own_step()
-        self._virtual = smooth(current, self._previous_virtual, act.smoothing)
-        self._intended = smooth(step[None], self._previous_step, act.smoothing)
-        return self._execute_intended()
-
-    def _own_step(self) -> np.ndarray:
-        """Eqs. 1–3 at the current state (1, dims), before smoothing; keeps Q(s) for eq. 5."""
-        self._q = self.q.q_values(self._active).reshape(1, -1)
-        current, _ = normalised_steps(action_deltas(self._q.reshape(1, self.dims, 2)),
-                                      self.action.step_length, self.streams.draw(LEARNER),
-                                      self._active.counts)
-        return current
-
-    def _execute_intended(self) -> np.ndarray:
-        s = self._state
-        proposal = s + self._intended + motor_noise(self._intended, self.streams.draw(LEARNER),
-                                                    self.action)
-        self._tries = 0
-        while np.any((proposal < self.low) | (proposal > self.high)):
-            proposal = self._random_step()
-            if proposal is None:
-                break
-        self._pending = s.copy() if proposal is None else proposal
+        step = self._check_step(teacher_step)
+        self._sync_configs(trial)
+        self._pending = trial.retry(trial.propose(teacher_step=step[None]))
         return self._pending[0].copy()
+
+    def follow(self, teacher_step: np.ndarray, state: np.ndarray, distance: float,
+               touched: bool) -> None:
+        """A coached step the agent did not execute: a teacher moved the arm to ``state``
+        (the hand ``distance`` away) with its final step ``teacher_step`` (dims,). The agent
+        forms its virtual step and learns from the difference (eqs. 8, 9), as in the report's
+        coaching experiment; the teacher's trial decides when the trial ends."""
+        trial = self._require_trial()
+        if self._coach is None:
+            raise RuntimeError("follow() needs a coached trial: begin_trial(coach=...)")
+        step = self._check_step(teacher_step)
+        self._sync_configs(trial)
+        trial.virtual_step(step[None])
+        new = self._check_state(state)
+        trial.observe(new, np.array([float(distance)]), np.array([bool(touched)]),
+                      learning_now=None if self._learn else np.zeros(1, dtype=bool),
+                      coach=self._coach)
 
     def intended_step(self) -> np.ndarray:
         """Δ_final of the last proposal (1, dims): the smoothed step before noise and retry
         (what a coach's movement signal is compared with)."""
-        if self._pending is None:
+        if self._pending is None or self._trial is None:
             raise RuntimeError("intended_step() needs a proposal: call propose() first")
-        return self._intended.copy()
+        return self._trial.intended.copy()
 
     def retry(self) -> np.ndarray:
         """The arm could not reach the proposal: a random step from the same posture instead
         (it stays put once ``max_retries`` are used up)."""
-        self._require_trial()
+        trial = self._require_trial()
         if self._pending is None:
             raise RuntimeError("retry() needs a proposal: call propose() first")
-        proposal = self._random_step()
-        while proposal is not None and np.any((proposal < self.low) | (proposal > self.high)):
-            proposal = self._random_step()
-        self._pending = self._state.copy() if proposal is None else proposal
+        self._pending = trial.retry_refused()
         return self._pending[0].copy()
-
-    def _random_step(self) -> np.ndarray | None:
-        if self._tries >= self.action.max_retries:
-            return None
-        self._tries += 1
-        self._retries += 1
-        step = self.action.step_length * unit_rows(self.streams.draw(LEARNER))
-        return self._state + step
 
     def observe(self, state: np.ndarray, distance: float, touched: bool,
                 punishment: float = 0.0) -> TrialResult | None:
@@ -216,75 +192,46 @@ class ReachingAgent:
         ``punishment`` is an extra constraint punishment shared by all units (e.g. a robot's
         joint-limit proximity). Returns the trial's result when this step ended it.
         """
-        self._require_trial()
+        trial = self._require_trial()
         if self._pending is None:
             raise RuntimeError("observe() needs a proposal: call propose() first")
         new = self._check_state(state)
         if not np.isfinite(distance):
             raise ValueError(f"distance must be finite, got {distance!r}")
-        act, lrn, rew = self.action, self.learning, self.reward
-        s = self._state
-        executed = new - s
-        self._previous_step = executed if act.smooth_with == "executed" else self._intended
-        touched_arr = np.array([bool(touched)])
-        r = step_reward(np.array([self._distance]), np.array([float(distance)]), touched_arr,
-                        np.array([self._start_distance]), rew)
-        new_active = self.index.active(LEARNER, new)
-        if self._coach is not None:
-            if self._learn:
-                coach_update(self.q, self._active, new_active, self._intended, self._virtual,
-                             self._coach, act.step_length, lrn.learning_rate)
-            self._previous_virtual = self._virtual
-        elif self._learn:
-            p = constraint_punishment(new, self.low, self.high, rew)
-            if punishment:
-                p = np.maximum(p, punishment)
-            r_units = unit_rewards(r, p, rew)
-            columns = self._columns + (executed < 0)
-            q_next = np.take_along_axis(self.q.q_values(new_active).reshape(1, -1), columns,
-                                        axis=1)
-            if not lrn.bootstrap_at_touch and touched:
-                q_next[:] = 0.0
-            targets = r_units + lrn.discount * q_next
-            reference = (np.take_along_axis(self._q, columns, axis=1)
-                         if lrn.update_rule == "mean" else None)
-            self.q.update(self._active, columns, targets, lrn.learning_rate, reference)
-        self._state = new
-        self._distance = float(distance)
-        self._steps += 1
-        self._return += float(r[0])
-        self._active = new_active
+        self._sync_configs(trial)
+        _, ended = trial.observe(
+            new, np.array([float(distance)]), np.array([bool(touched)]),
+            extra_punishment=np.array([float(punishment)]) if punishment else None,
+            learning_now=None if self._learn else np.zeros(1, dtype=bool), coach=self._coach)
         self._pending = None
-        if touched or self._steps >= self._step_limit:
-            return self._end_trial(bool(touched))
+        if ended[0]:
+            return self.end_trial(bool(touched))
         return None
 
     def abort_trial(self) -> TrialResult | None:
-        """End the running trial as a failure (e.g. the target changed); its learning undone."""
-        if not self._in_trial:
+        """End the running trial as a failure (e.g. the target changed); its learning undone
+        (kept, if coached)."""
+        if self._trial is None:
             return None
-        return self._end_trial(False)
+        return self.end_trial(False)
 
-    def _end_trial(self, reached: bool) -> TrialResult:
-        limit = self._step_limit
+    def end_trial(self, reached: bool) -> TrialResult:
+        """End the running trial: an ordinary one is kept or undone and sets the next limit
+        (eq. 7); coached learning is always kept and leaves the limit alone."""
+        trial = self._require_trial()
+        limit = int(trial.limit[0])
         if self._coach is not None:
-            self.q.commit(0)  # coached learning is never undone; the limit is the learner's own
+            self.q.commit(0)
         else:
-            if self._learn:
-                if reached or not self.limit_config.undo_failed:
-                    self.q.commit(0)
-                else:
-                    self.q.rollback(0)
-            self.path_limit = next_path_limit(limit, reached, self._steps, self.limit_config)
-        result = TrialResult(trial=self.trial + 1, phase=self._phase, steps=self._steps,
-                             reached=reached, path_limit=limit, retries=self._retries,
-                             returns=self._return)
+            self.path_limit = trial.end_trial(0, reached, self._learn)
+        result = TrialResult(trial=self.trial + 1, phase=self._phase, steps=int(trial.steps[0]),
+                             reached=reached, path_limit=limit, retries=int(trial.retries[0]),
+                             returns=float(trial.returns[0]))
         self.trial += 1
-        self._in_trial = False
+        self._trial = None
         self._pending = None
         return result
 
-    # -- targets, reset, persistence -------------------------------------------------------
     def switch_target(self, key: str) -> TrialResult | None:
         """Learn for another target: this one's weights and limit are kept for later."""
         aborted = self.abort_trial()
@@ -370,9 +317,22 @@ class ReachingAgent:
         self._memory = memory
 
     # -- helpers -----------------------------------------------------------------------------
-    def _require_trial(self) -> None:
-        if not self._in_trial:
+    def _require_trial(self) -> TrialStepper:
+        if self._trial is None:
             raise RuntimeError("no trial is running: call begin_trial() first")
+        return self._trial
+
+    def _sync_configs(self, trial: TrialStepper) -> None:
+        """Parameters may change during a trial (a node's live tuning): the next step uses
+        them."""
+        trial.action, trial.learning, trial.reward = self.action, self.learning, self.reward
+        trial.limit_config = self.limit_config
+
+    def _check_step(self, teacher_step: np.ndarray) -> np.ndarray:
+        step = np.asarray(teacher_step, dtype=float).reshape(-1)
+        if step.shape != (self.dims,) or not np.all(np.isfinite(step)):
+            raise ValueError(f"a teacher step is {self.dims} finite values, got {teacher_step!r}")
+        return step
 
     def _check_state(self, state: np.ndarray) -> np.ndarray:
         s = np.asarray(state, dtype=float).reshape(-1)

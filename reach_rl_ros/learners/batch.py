@@ -1,21 +1,33 @@
-"""The trial loop of the paper for a batch of independent learners, stepped in lock-step.
+"""The paper's trial, written once: :class:`TrialStepper`, the step of a batch of learners.
 
 Each learner has its own kernel layout, weights, random stream and trial sequence; stepping
 them together only shares the numpy calls, so a learner's run is identical whether it runs
-alone or beside 49 others (tested). Per step, for every learner still running:
+alone or beside 49 others (tested). One step, for every learner with a running trial:
 
-1. Q(s) from the active kernels (eq. 1), Δ (eq. 2), the normalised step (eq. 3) — or a random
-   direction where Δ is all zero —, smoothing (eq. 4), motor noise, random retry at the borders;
-2. the reward of the new posture, minus the constraint punishment;
-3. eq. 5 on the four units along the executed directions, for all kernels active in s;
-4. the path-length limit (eq. 7): a trial that reaches it fails, is undone, and the arm resets.
+1. :meth:`TrialStepper.propose`: Q(s) from the active kernels (eq. 1), Δ (eq. 2), the
+   normalised step (eq. 3) — or a random direction where Δ is all zero —, smoothing (eq. 4),
+   motor noise;
+2. :meth:`TrialStepper.retry`: a random step where the proposal leaves the box or the
+   environment rejects it (the paper's retry at its constraints);
+3. :meth:`TrialStepper.observe`: the reward of the posture reached, minus the constraint
+   punishment, and eq. 5 on the four units along the executed directions, for all kernels
+   active in s;
+4. :meth:`TrialStepper.end_trial`: at a touch or the path-length limit, the trial's learning
+   is kept or undone and the next limit set (eq. 7).
+
+Two drivers step it: :meth:`LearnerBatch.run` against an environment it calls (the
+experiments), and :class:`~reach_rl_ros.learners.agent.ReachingAgent`, a batch of one stepped
+by measurements (the ROS nodes, coaching). The compiled engine
+(:mod:`reach_rl_ros.learners.compiled`) is a port of :meth:`LearnerBatch.run`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
-from reach_rl_ros.config.components import (
+from reach_rl_ros.config import (
     ENGINES,
     ActionConfig,
     KernelConfig,
@@ -23,12 +35,15 @@ from reach_rl_ros.config.components import (
     PathLimitConfig,
     RewardConfig,
 )
+from reach_rl_ros.config.coaching import CoachRule
 from reach_rl_ros.core.actions import (
     NormalStreams,
     motor_noise,
     normalised_steps,
+    random_steps,
     retry_inside,
     smooth,
+    unit_rows,
 )
 from reach_rl_ros.core.kernels import (
     ActiveSet,
@@ -38,11 +53,14 @@ from reach_rl_ros.core.kernels import (
     learner_streams,
     make_index,
 )
-from reach_rl_ros.core.learning import next_path_limit
+from reach_rl_ros.core.learning import coach_update, end_trial, eq5_update
 from reach_rl_ros.core.qfield import QField
-from reach_rl_ros.core.rewards import constraint_punishment, step_reward, unit_rewards
+from reach_rl_ros.core.rewards import punished_rewards, step_reward
 from reach_rl_ros.envs.base import Environment
 from reach_rl_ros.learners.records import TrialRecords
+
+Feasible = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""``feasible(postures, origins)``: which postures an environment can reach (e.g. joint limits)."""
 
 
 def select_engine(requested: str, batch: LearnerBatch, trace_learner: int | None) -> str:
@@ -70,6 +88,178 @@ def select_engine(requested: str, batch: LearnerBatch, trace_learner: int | None
     return "numpy"
 
 
+class TrialStepper:
+    """The running trials of some learners of a batch, and the paper's step on them.
+
+    Row i of every array belongs to learner ``learners[i]``; only learners with a running
+    trial have a row. The arrays are the trials' whole state, so a driver can reset a row for
+    the learner's next trial or drop it (:meth:`compact`) between steps. Without a Q field and
+    index (``None``) it is a mover only: :meth:`propose_along` given directions, no learning
+    (the straight-line oracle).
+    """
+
+    def __init__(self, q_field: QField | None, index: object | None, streams: NormalStreams,
+                 action: ActionConfig, learning: LearningConfig, reward: RewardConfig,
+                 limit_config: PathLimitConfig, low: np.ndarray, high: np.ndarray,
+                 learners: np.ndarray, state: np.ndarray, distance: np.ndarray,
+                 limit: np.ndarray) -> None:
+        self.q_field, self.index, self.streams = q_field, index, streams
+        self.action, self.learning, self.reward = action, learning, reward
+        self.limit_config = limit_config
+        self.low, self.high = low, high
+        m, dims = state.shape
+        self.learners = learners
+        self.state = state
+        self.distance = distance
+        self.origin_distance = distance.copy()
+        """The hand's distance at the start of each trial (reward E is relative to it)."""
+        self.previous_step = np.zeros((m, dims))
+        self.steps = np.zeros(m, dtype=np.int64)
+        self.returns = np.zeros(m)
+        self.retries = np.zeros(m, dtype=np.int64)
+        self.limit = limit
+        """The step limit in force for each row's trial (eq. 7's path-length limit)."""
+        self.active = None if index is None else index.active(learners, state)
+        self.step_tries = np.zeros(m, dtype=np.int64)
+        """Random retries of the current step (a step may use ``max_retries`` in all)."""
+        self.q = np.zeros((m, 2 * dims))
+        self.intended = np.zeros((m, dims))
+        self.virtual: np.ndarray | None = None
+        self.previous_virtual = np.zeros((m, dims))
+
+    # -- one step ---------------------------------------------------------------------------
+    def propose(self, teacher_step: np.ndarray | None = None) -> np.ndarray:
+        """Eqs. 1–4 and the motor noise: the posture each row moves to, before any retry.
+
+        With ``teacher_step`` (rows, dims: a coach's normalised steps) the rows execute the
+        teacher's step instead; their own step becomes the virtual one (smoothed with their
+        own previous virtual step, not executed) that coached learning compares it with.
+        """
+        act = self.action
+        q = self.q_field.q_values_flat(self.active)
+        fallback, normals = self.streams.draw_pair(self.learners)
+        own, _ = normalised_steps(q[:, 0::2] - q[:, 1::2], act.step_length, fallback,
+                                  self.active.counts)  # eqs. 2-3
+        if teacher_step is None:
+            intended = smooth(own, self.previous_step, act.smoothing)  # eq. 4
+        else:
+            self.virtual = smooth(own, self.previous_virtual, act.smoothing)
+            intended = smooth(teacher_step, self.previous_step, act.smoothing)
+        self.q, self.intended = q, intended
+        self.step_tries = np.zeros(self.learners.size, dtype=np.int64)
+        return self.state + intended + motor_noise(intended, normals, act)
+
+    def propose_along(self, directions: np.ndarray) -> np.ndarray:
+        """Steps of the step length along given ``directions`` (rows, dims), smoothed (eq. 4)
+        and with motor noise: the movement model without a policy."""
+        act = self.action
+        current = act.step_length * unit_rows(directions)
+        self.intended = smooth(current, self.previous_step, act.smoothing)
+        self.step_tries = np.zeros(self.learners.size, dtype=np.int64)
+        return self.state + self.intended + motor_noise(
+            self.intended, self.streams.draw(self.learners), act)
+
+    def virtual_step(self, teacher_step: np.ndarray) -> None:
+        """A step someone else executes (the coaching experiment's teacher): only the rows'
+        own virtual steps are formed (eqs. 1–4 without noise), for coached learning."""
+        act = self.action
+        q = self.q_field.q_values_flat(self.active)
+        own, _ = normalised_steps(q[:, 0::2] - q[:, 1::2], act.step_length,
+                                  self.streams.draw(self.learners), self.active.counts)
+        self.virtual = smooth(own, self.previous_virtual, act.smoothing)
+        self.q, self.intended = q, teacher_step
+
+    def retry(self, proposal: np.ndarray, feasible: Feasible | None = None) -> np.ndarray:
+        """The proposals themselves where allowed; elsewhere random steps from the state until
+        one is inside the box (and ``feasible``), or the state after ``max_retries``."""
+        if feasible is None and not (np.count_nonzero(proposal < self.low)
+                                     or np.count_nonzero(proposal > self.high)):
+            return proposal
+        budget = self.action.max_retries - int(self.step_tries.max())
+        new, tries = retry_inside(self.state, proposal, self.low, self.high, self.learners,
+                                  self.streams, self.action.step_length, budget, feasible)
+        self.step_tries += tries
+        self.retries += tries
+        return new
+
+    def retry_refused(self) -> np.ndarray:
+        """A robot could not reach the last proposal: a random step from the state instead
+        (kept inside the box), or the state once the step's ``max_retries`` are used up.
+        A batch of one only."""
+        if self.step_tries[0] >= self.action.max_retries:
+            return self.state.copy()
+        first = random_steps(self.state, self.learners, self.streams, self.action.step_length)
+        self.step_tries += 1
+        self.retries += 1
+        return self.retry(first)
+
+    def observe(self, new: np.ndarray, new_distance: np.ndarray, touched: np.ndarray,
+                extra_punishment: np.ndarray | None = None,
+                learning_now: np.ndarray | None = None,
+                coach: CoachRule | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The postures reached: the reward, the learning (eq. 5, or with ``coach`` the
+        coached rule of eqs. 8–9), and the step taken. ``learning_now`` (rows,) says which
+        rows learn (None: all). Returns the rewards and which rows' trials ended."""
+        act = self.action
+        state = self.state
+        executed = new - state
+        self.previous_step = executed if act.smooth_with == "executed" else self.intended
+        r = step_reward(self.distance, new_distance, touched, self.origin_distance,
+                        self.reward)
+        new_active = None if self.index is None else self.index.active(self.learners, new)
+        learns = learning_now is None or bool(np.count_nonzero(learning_now))
+        if coach is not None:
+            if learns:
+                coach_update(self.q_field, self.active, new_active, self.intended,
+                             self.virtual, coach, act.step_length, self.learning.learning_rate)
+            self.previous_virtual = self.virtual
+        elif learns:
+            r_units = punished_rewards(r, new, self.low, self.high, self.reward,
+                                       extra_punishment)
+            eq5_update(self.q_field, self.active, self.q, executed, r_units,
+                       lambda: self.q_field.q_values_flat(new_active), touched, self.learning,
+                       None if learning_now is None or learning_now.all() else learning_now)
+        self.state = new
+        self.distance = new_distance
+        self.steps += 1
+        self.returns += r
+        self.active = new_active
+        return r, touched | (self.steps >= self.limit)
+
+    def end_trial(self, row: int, reached: bool, learned: bool) -> int:
+        """Keep or undo the row's trial (:func:`~reach_rl_ros.core.learning.end_trial`);
+        returns the next path-length limit (eq. 7)."""
+        return end_trial(self.q_field, int(self.learners[row]), reached, learned,
+                         int(self.steps[row]), int(self.limit[row]), self.limit_config)
+
+    # -- between steps ----------------------------------------------------------------------
+    def own_arrays(self) -> None:
+        """Copy the arrays a step may share with its inputs, before rows are reset in place."""
+        self.state, self.distance = self.state.copy(), self.distance.copy()
+        self.previous_step = self.previous_step.copy()
+
+    def restart_row(self, row: int, state: np.ndarray, distance: float) -> None:
+        """The row's learner starts its next trial at ``state`` (its active set is the
+        driver's to set: :attr:`active`)."""
+        self.steps[row] = 0
+        self.returns[row] = 0.0
+        self.retries[row] = 0
+        self.state[row] = state
+        self.distance[row] = distance
+        self.previous_step[row] = 0.0
+        self.previous_virtual[row] = 0.0
+
+    def compact(self, keep: np.ndarray) -> None:
+        """Drop the rows whose learners have no trial left."""
+        self.learners = self.learners[keep]
+        if self.active is not None:
+            self.active = self.active.select(keep)
+        for name in ("state", "distance", "origin_distance", "previous_step", "steps",
+                     "returns", "retries", "limit", "step_tries", "q", "intended",
+                     "previous_virtual"):
+            setattr(self, name, getattr(self, name)[keep])
+
+
 class LearnerBatch:
     """B learners on one environment, each seeded on its own."""
 
@@ -89,7 +279,6 @@ class LearnerBatch:
         self.index = make_index(self.layouts, kernels, list(fire_rngs))
         self.q = QField(self.n, kernels.count, self.dims)
         self.streams = NormalStreams(list(step_rngs), self.dims)
-        self._dim_columns = 2 * np.arange(self.dims)
         self.last_engine = "numpy"
         """The engine that ran the last :meth:`run`."""
 
@@ -110,14 +299,7 @@ class LearnerBatch:
         learn = np.ones(trials, dtype=bool) if learn is None else np.asarray(learn, dtype=bool)
         if learn.shape != (trials,):
             raise ValueError(f"learn must have one flag per trial ({trials}), got {learn.shape}")
-        rec = TrialRecords(
-            steps=np.zeros((n, trials), dtype=np.int64),
-            reached=np.zeros((n, trials), dtype=bool),
-            path_limit=np.zeros((n, trials), dtype=np.int64),
-            returns=np.zeros((n, trials)),
-            retries=np.zeros((n, trials), dtype=np.int64),
-            learned=np.tile(learn, (n, 1)),
-        )
+        rec = TrialRecords.empty(n, trials, learn)
         if trials == 0:
             return rec
         self.last_engine = select_engine(engine, self, trace_learner)
@@ -126,123 +308,57 @@ class LearnerBatch:
 
             compiled.run(self, trials, learn, rec)
             return rec
-        env, act, lrn, rew = self.env, self.action, self.learning, self.reward
-        low, high = env.low, env.high
+        env = self.env
         start = np.broadcast_to(env.start, (n, dims)).astype(float)
         start_hand, start_distance, _ = env.measure(start, env.hand(start))
-        # Row-wise (compact) state of the learners still running.
-        live = np.arange(n)
-        state = start.copy()
+        trials_of = TrialStepper(self.q, self.index, self.streams, self.action, self.learning,
+                                 self.reward, self.limit_config, env.low, env.high,
+                                 np.arange(n), start.copy(), start_distance.copy(),
+                                 np.full(n, self.limit_config.initial, dtype=np.int64))
         hand = start_hand.copy()
-        distance = start_distance.copy()
-        origin_distance = start_distance.copy()
-        previous_step = np.zeros((n, dims))
-        steps = np.zeros(n, dtype=np.int64)
-        ret = np.zeros(n)
-        retries = np.zeros(n, dtype=np.int64)
         trial = np.zeros(n, dtype=np.int64)
-        limit = np.full(n, self.limit_config.initial, dtype=np.int64)
-        active = self.index.active(live, state)
         # A binary kernel's activity at the start posture never changes: look it up once.
-        start_ids = (np.split(active.ids, np.cumsum(active.counts)[:-1])
+        start_ids = (np.split(trials_of.active.ids, np.cumsum(trials_of.active.counts)[:-1])
                      if isinstance(self.index, (GridIndex, BruteForceIndex)) else None)
         trace: list[np.ndarray] = []
         if trace_learner is not None:
-            trace.append(state[trace_learner].copy())
-        c = act.smoothing
-        step_length = act.step_length
+            trace.append(start[trace_learner].copy())
         feasible = getattr(env, "feasible", None)
         limit_punishment = getattr(env, "limit_punishment", None)
-        smooth_executed = act.smooth_with == "executed"
-        mean_rule = lrn.update_rule == "mean"
-        learning_rate, discount = lrn.learning_rate, lrn.discount
         always_learn = bool(learn.all())
-        q_field, index, streams = self.q, self.index, self.streams
-        while live.size:
+        while trials_of.learners.size:
+            live = trials_of.learners
             m = live.size
-            q = q_field.q_values_flat(active)
-            fallback, normals = streams.draw_pair(live)
-            current, _ = normalised_steps(q[:, 0::2] - q[:, 1::2], step_length, fallback,
-                                          active.counts)  # eqs. 2-3
-            intended = smooth(current, previous_step, c)  # eq. 4
-            noise = motor_noise(intended, normals, act)
-            proposal = state + intended + noise
-            if feasible is None and not (np.count_nonzero(proposal < low)
-                                         or np.count_nonzero(proposal > high)):
-                new, tries = proposal, None
-            else:
-                new, tries = retry_inside(state, proposal, low, high, live, streams,
-                                          step_length, act.max_retries, feasible)
-            executed = new - state
-            previous_step = executed if smooth_executed else intended
+            new = trials_of.retry(trials_of.propose(), feasible)
             new_hand, new_distance, touched = env.measure(new, hand)
-            r = step_reward(distance, new_distance, touched, origin_distance, rew)
-            new_active = index.active(live, new)
             learning_now = None if always_learn else learn.take(trial)
-            if learning_now is None or np.count_nonzero(learning_now):
-                punishment = constraint_punishment(new, low, high, rew)
-                if limit_punishment is not None:
-                    punishment = np.maximum(punishment, limit_punishment(new)[:, None])
-                r_units = unit_rewards(r, punishment, rew)
-                decrease = executed < 0  # the unit that drove each angle
-                columns = self._dim_columns + decrease
-                targets = r_units
-                # With γ = 0 the target r + 0·Q(s') is r itself, bit for bit, unless r is -0
-                # (then the sign of Q(s') decides the zero's sign): skip Q(s') otherwise.
-                if discount != 0.0 or np.count_nonzero((r_units == 0.0) & np.signbit(r_units)):
-                    q_new = q_field.q_values_flat(new_active)
-                    q_next = np.where(decrease, q_new[:, 1::2], q_new[:, 0::2])
-                    if not lrn.bootstrap_at_touch:
-                        q_next[touched] = 0.0
-                    targets = r_units + discount * q_next
-                reference = np.where(decrease, q[:, 1::2], q[:, 0::2]) if mean_rule else None
-                q_field.update(active, columns, targets, learning_rate, reference,
-                               None if learning_now is None or learning_now.all()
-                               else learning_now)
-            state = new
+            _, ended = trials_of.observe(
+                new, new_distance, touched,
+                None if limit_punishment is None else limit_punishment(new), learning_now)
             hand = new_hand
-            distance = new_distance
-            steps += 1
-            ret += r
-            if tries is not None:
-                retries += tries
-            active = new_active
             if trace_learner is not None and trace_learner in live:
-                trace.append(state[np.flatnonzero(live == trace_learner)[0]].copy())
-            ended = touched | (steps >= limit)
+                trace.append(new[np.flatnonzero(live == trace_learner)[0]].copy())
             if not np.count_nonzero(ended):
                 continue
-            # Rows are about to be reset in place: own the arrays first.
-            state, hand, distance = state.copy(), hand.copy(), distance.copy()
-            previous_step = previous_step.copy()
+            trials_of.own_arrays()  # rows are about to be reset in place
+            hand = hand.copy()
             keep = np.ones(m, dtype=bool)
             for row in np.flatnonzero(ended).tolist():
                 b = int(live[row])
                 t = int(trial[row])
                 ok = bool(touched[row])
-                n_steps = int(steps[row])
-                rec.steps[b, t] = n_steps
+                rec.steps[b, t] = trials_of.steps[row]
                 rec.reached[b, t] = ok
-                rec.path_limit[b, t] = limit[row]
-                rec.returns[b, t] = ret[row]
-                rec.retries[b, t] = retries[row]
-                if learn[t]:
-                    if ok or not self.limit_config.undo_failed:
-                        q_field.commit(b)
-                    else:
-                        q_field.rollback(b)
-                limit[row] = next_path_limit(int(limit[row]), ok, n_steps, self.limit_config)
+                rec.path_limit[b, t] = trials_of.limit[row]
+                rec.returns[b, t] = trials_of.returns[row]
+                rec.retries[b, t] = trials_of.retries[row]
+                trials_of.limit[row] = trials_of.end_trial(row, ok, bool(learn[t]))
                 if b == trace_learner:
                     rec.paths[t] = np.array(trace)
                     trace = [start[b].copy()]
                 trial[row] = t + 1
-                steps[row] = 0
-                ret[row] = 0.0
-                retries[row] = 0
-                state[row] = start[b]
+                trials_of.restart_row(row, start[b], start_distance[b])
                 hand[row] = start_hand[b]
-                distance[row] = start_distance[b]
-                previous_step[row] = 0.0
                 if t + 1 >= trials:
                     keep[row] = False
             restart = ended & keep
@@ -250,7 +366,8 @@ class LearnerBatch:
             if restart.any():
                 where = np.flatnonzero(restart)
                 if start_ids is None:
-                    parts.append((where, index.active(live[where], state[where])))
+                    parts.append((where, self.index.active(live[where],
+                                                           trials_of.state[where])))
                 else:
                     ids = [start_ids[b] for b in live[where].tolist()]
                     counts = np.array([len(i) for i in ids], dtype=np.int64)
@@ -259,14 +376,11 @@ class LearnerBatch:
                         ids=np.concatenate(ids), counts=counts)))
             carry = ~ended
             if carry.any():
-                parts.append((np.flatnonzero(carry), active.select(carry)))
-            active = ActiveSet.merge(parts, m)
+                parts.append((np.flatnonzero(carry), trials_of.active.select(carry)))
+            trials_of.active = ActiveSet.merge(parts, m)
             if not keep.all():
-                live, active = live[keep], active.select(keep)
-                state, hand, distance = state[keep], hand[keep], distance[keep]
-                origin_distance, previous_step = origin_distance[keep], previous_step[keep]
-                steps, ret, retries = steps[keep], ret[keep], retries[keep]
-                trial, limit = trial[keep], limit[keep]
+                trials_of.compact(keep)
+                hand, trial = hand[keep], trial[keep]
         return rec
 
     def q_values_flat(self, active: ActiveSet) -> np.ndarray:
