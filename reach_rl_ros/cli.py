@@ -410,13 +410,20 @@ def cmd_coach_experiment(args: argparse.Namespace) -> int:
 
 def cmd_coach_figures(args: argparse.Namespace) -> int:
     """The report's Figs. 3 and 4 for one repeat (seeded), from a fresh run with weights."""
-    from reach_rl_ros.coaching.protocol import VARIANTS, CoachingConfig, arena_defaults, run_repeat
+    from reach_rl_ros.coaching.protocol import (
+        VARIANTS,
+        CoachingConfig,
+        arena_defaults,
+        expected_deltas,
+        run_repeat,
+    )
     from reach_rl_ros.experiments.plots import plot_coaching_repeat
 
     config = arena_defaults().with_overrides({"protocol.seed": args.seed})
     repeat = run_repeat(config, CoachingConfig(), args.repeat, (*VARIANTS, "none"),
                         keep_weights=True)
-    for path in plot_coaching_repeat(repeat, config, list(VARIANTS), args.out):
+    for path in plot_coaching_repeat(repeat, config, list(VARIANTS), args.out,
+                                     expected_deltas):
         print(f"wrote {path}")
     for v in (*VARIANTS, "none"):
         free = repeat["variants"][v]["free"]

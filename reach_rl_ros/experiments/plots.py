@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import json
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (imported on first use: matplotlib is optional)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -37,7 +39,7 @@ def trial_bars(ax: Any, steps: np.ndarray, reached: np.ndarray, train_trials: in
 
 
 def plot_experiment(result: dict[str, Any], out: str, repeat: int = 0) -> None:
-    plt = _pyplot()
+    plt = pyplot()
     runs = result["runs"]
     if not 0 <= repeat < len(runs):
         raise ValueError(f"repeat {repeat} not in the file (it has {len(runs)})")
@@ -79,7 +81,7 @@ def plot_experiment(result: dict[str, Any], out: str, repeat: int = 0) -> None:
 
 def plot_gallery(result: dict[str, Any], out: str, repeats: list[int]) -> None:
     """Fig. 4: per-trial bars of several repeats of one condition, one panel each."""
-    plt = _pyplot()
+    plt = pyplot()
     runs = result["runs"]
     train = result["config"]["protocol"]["train_trials"]
     fig, axes = plt.subplots(len(repeats), 1, figsize=(10, 1.9 * len(repeats)), sharex=True,
@@ -105,7 +107,7 @@ def plot_gallery(result: dict[str, Any], out: str, repeats: list[int]) -> None:
 
 def plot_sweep(index: dict[str, Any], out: str) -> None:
     """Figs. 5/6: mean test steps ± sd, and test success %, one bar per condition."""
-    plt = _pyplot()
+    plt = pyplot()
     conds = index["conditions"]
     labels = [c["label"] for c in conds]
     mean = np.array([c["summary"]["test_mean_steps"] for c in conds], dtype=float)
@@ -156,7 +158,7 @@ def plot_hand_paths(result: dict[str, Any], out: str, trials: list[int] | None =
     if missing:
         raise ValueError(f"trials {missing} were not traced (have {traced[0]}–{traced[-1]})")
     run = {t["trial"] - 1: t for t in result["runs"][0]["trials"]}  # trace keys are 0-based
-    plt = _pyplot()
+    plt = pyplot()
     fig = plt.figure(figsize=(7.5, 6.5))
     ax = fig.add_subplot(projection="3d")
     colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.85, len(trials)))
@@ -204,11 +206,11 @@ def plot_file(path: str, out: str, repeat: int = 0, gallery: list[int] | None = 
     schema = data.get("schema", "")
     if schema.startswith("reach_rl_ros.coach_experiment"):
         plot_coach_summary(data, out)
-    elif schema.startswith("reach_rl_ros.experiments.protocol") and draw_paths:
+    elif schema.startswith("reach_rl_ros.experiment/") and draw_paths:
         plot_hand_paths(data, out, paths)
-    elif schema.startswith("reach_rl_ros.experiments.protocol") and gallery:
+    elif schema.startswith("reach_rl_ros.experiment/") and gallery:
         plot_gallery(data, out, gallery)
-    elif schema.startswith("reach_rl_ros.experiments.protocol"):
+    elif schema.startswith("reach_rl_ros.experiment/"):
         plot_experiment(data, out, repeat)
     elif schema.startswith("reach_rl_ros.sweep"):
         plot_sweep(data, out)
@@ -219,15 +221,17 @@ def plot_file(path: str, out: str, repeat: int = 0, gallery: list[int] | None = 
 
 # -- coaching (the report's Figs. 3 and 4, and a summary over repeats) ---------------------
 
+ExpectedDeltas = Callable[[np.ndarray, np.ndarray, np.ndarray, Any],
+                          tuple[np.ndarray, np.ndarray]]
+"""(centers, weights, states, kernel config) → (Δ per state, developed per state)."""
+
 _VARIANT_TITLES = {"euclidean": "Euclidean punishment", "directional": "direction-wise",
                    "no_recurrence": "no recurrence", "none": "no coaching"}
 
 
 def _field(ax: Any, centers: np.ndarray, weights: np.ndarray, kernels: Any, arena: Any,
-           title: str, grid: int = 21) -> None:
+           title: str, expected_deltas: ExpectedDeltas, grid: int = 21) -> None:
     """Arrows of the policy's direction on a grid; dots where it has not developed."""
-    from reach_rl_ros.coaching.protocol import expected_deltas
-
     ticks = np.linspace(250, 9750, grid)
     xs, ys = np.meshgrid(ticks, ticks)
     states = np.column_stack([xs.ravel(), ys.ravel()])
@@ -257,16 +261,20 @@ def _rect(x: float, y: float, side: float) -> Any:
 
 
 def plot_coaching_repeat(repeat: dict[str, Any], config: Any, variants: list[str],
-                         out_dir: str) -> list[str]:
+                         out_dir: str, expected_deltas: ExpectedDeltas) -> list[str]:
     """Fig. 3 (the teacher's field) and Fig. 4 A–I (fields after coaching, steps after the
-    release, fields after the coach-free trials) for one repeat run with its weights."""
-    plt = _pyplot()
+    release, fields after the coach-free trials) for one repeat run with its weights.
+
+    ``expected_deltas`` is the policy's field, given by the caller
+    (:func:`reach_rl_ros.coaching.protocol.expected_deltas`): coaching is a layer above
+    experiments, so this module does not import it."""
+    plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     weights = repeat["weights"]
     fig, ax = plt.subplots(figsize=(4.2, 4.2))
     _field(ax, *weights["teacher"], config.kernels, config.arena,
-           "teacher (start: blue, goal: red; dots: undeveloped)")
+           "teacher (start: blue, goal: red; dots: undeveloped)", expected_deltas)
     fig.tight_layout()
     fig3 = out / "coach_fig3_teacher.png"
     fig.savefig(fig3, dpi=120)
@@ -276,14 +284,14 @@ def plot_coaching_repeat(repeat: dict[str, Any], config: Any, variants: list[str
                              squeeze=False)
     for col, v in enumerate(coached):
         _field(axes[0, col], *weights[f"{v}/coached"], config.kernels, config.arena,
-               f"{_VARIANT_TITLES[v]}: after coaching")
+               f"{_VARIANT_TITLES[v]}: after coaching", expected_deltas)
         free = repeat["variants"][v]["free"]
         steps = np.array([t["steps"] for t in free])
         reached = np.array([t["reached"] for t in free])
         trial_bars(axes[1, col], steps, reached, None,
                    f"{_VARIANT_TITLES[v]}: steps after release")
         _field(axes[2, col], *weights[f"{v}/free"], config.kernels, config.arena,
-               f"{_VARIANT_TITLES[v]}: after {len(free)} coach-free trials")
+               f"{_VARIANT_TITLES[v]}: after {len(free)} coach-free trials", expected_deltas)
     fig.tight_layout()
     fig4 = out / "coach_fig4.png"
     fig.savefig(fig4, dpi=110)
@@ -293,7 +301,7 @@ def plot_coaching_repeat(repeat: dict[str, Any], config: Any, variants: list[str
 
 def plot_coach_summary(result: dict[str, Any], out: str) -> None:
     """Over all repeats: success and median steps per coach-free trial, per variant."""
-    plt = _pyplot()
+    plt = pyplot()
     summary = result["summary"]
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
     for v in result["variants"]:
