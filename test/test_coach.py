@@ -11,7 +11,8 @@ from reach_rl_ros.config.components import Armar3Config, ConfigError, Experiment
 from reach_rl_ros.config.nodes import CoachNodeConfig
 from reach_rl_ros.core.actions import action_deltas
 from reach_rl_ros.experiments.protocol import make_env
-from reach_rl_ros.learners.agent import LEARNER, ReachingAgent, run_trials, target_key
+from reach_rl_ros.learners.agent import LEARNER, ReachingAgent, run_trials
+from reach_rl_ros.learners.weights import target_key
 from reach_rl_ros.node_logic.coach import CoachLoop, NaturalPostureTeacher, PolicyTeacher
 from reach_rl_ros.robot.sf_params import natural_posture
 

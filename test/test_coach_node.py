@@ -20,7 +20,8 @@ from reach_rl_ros.coaching.protocol import convergence_trial
 from reach_rl_ros.config.components import Armar3Config, ExperimentConfig
 from reach_rl_ros.config.nodes import CoachNodeConfig
 from reach_rl_ros.experiments.protocol import make_env
-from reach_rl_ros.learners.agent import ReachingAgent, run_trials, target_key
+from reach_rl_ros.learners.agent import ReachingAgent, run_trials
+from reach_rl_ros.learners.weights import target_key
 from reach_rl_ros.node_logic.coach import CoachLoop, coach_stamp
 from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
 

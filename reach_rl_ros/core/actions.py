@@ -59,8 +59,11 @@ def unit_rows(vectors: np.ndarray) -> np.ndarray:
 
 
 def action_deltas(q: np.ndarray) -> np.ndarray:
-    """Eq. 2: Δ_j = Q_j(s, increase) − Q_j(s, decrease), for q of shape (n, dims, 2)."""
-    return q[..., 0] - q[..., 1]
+    """Eq. 2: Δ_j = Q_j(s, increase) − Q_j(s, decrease), for q of shape (n, dims, 2) or flat
+    (n, 2·dims) with column 2j = increase and 2j + 1 = decrease of angle j."""
+    if q.ndim == 3:
+        return q[..., 0] - q[..., 1]
+    return q[:, 0::2] - q[:, 1::2]
 
 
 def normalised_steps(deltas: np.ndarray, step_length: float, fallback: np.ndarray,

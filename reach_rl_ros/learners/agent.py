@@ -343,13 +343,6 @@ class ReachingAgent:
         return s[None, :]
 
 
-def target_key(position: np.ndarray, resolution: float) -> str:
-    """The name weights are kept under for a target position (metres, rounded per axis to
-    ``resolution``): nearby positions share one."""
-    cells = np.round(np.asarray(position, dtype=float) / resolution).astype(np.int64)
-    return "target@" + ",".join(f"{c * resolution:.4g}" for c in cells.tolist())
-
-
 def run_trials(agent: ReachingAgent, env: Environment, trials: int,
                learn: np.ndarray | None = None) -> list[TrialResult]:
     """Drive the agent against an environment in-process, as a robot would (the reference the

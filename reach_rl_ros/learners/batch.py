@@ -38,6 +38,7 @@ from reach_rl_ros.config import (
 from reach_rl_ros.config.coaching import CoachRule
 from reach_rl_ros.core.actions import (
     NormalStreams,
+    action_deltas,
     motor_noise,
     normalised_steps,
     random_steps,
@@ -138,7 +139,7 @@ class TrialStepper:
         act = self.action
         q = self.q_field.q_values_flat(self.active)
         fallback, normals = self.streams.draw_pair(self.learners)
-        own, _ = normalised_steps(q[:, 0::2] - q[:, 1::2], act.step_length, fallback,
+        own, _ = normalised_steps(action_deltas(q), act.step_length, fallback,
                                   self.active.counts)  # eqs. 2-3
         if teacher_step is None:
             intended = smooth(own, self.previous_step, act.smoothing)  # eq. 4
@@ -164,7 +165,7 @@ class TrialStepper:
         own virtual steps are formed (eqs. 1–4 without noise), for coached learning."""
         act = self.action
         q = self.q_field.q_values_flat(self.active)
-        own, _ = normalised_steps(q[:, 0::2] - q[:, 1::2], act.step_length,
+        own, _ = normalised_steps(action_deltas(q), act.step_length,
                                   self.streams.draw(self.learners), self.active.counts)
         self.virtual = smooth(own, self.previous_virtual, act.smoothing)
         self.q, self.intended = q, teacher_step

@@ -17,6 +17,13 @@ from reach_rl_ros.core.kernels import KernelLayout
 WEIGHTS_SCHEMA = "reach_rl_ros.weights/1"
 
 
+def target_key(position: np.ndarray, resolution: float) -> str:
+    """The name weights are kept under for a target position (metres, rounded per axis to
+    ``resolution``): nearby positions share one."""
+    cells = np.round(np.asarray(position, dtype=float) / resolution).astype(np.int64)
+    return "target@" + ",".join(f"{c * resolution:.4g}" for c in cells.tolist())
+
+
 def write_weights(path: str | Path, meta: dict[str, Any], centers: np.ndarray,
                   radii: np.ndarray, weights: np.ndarray) -> None:
     """Write a weights file atomically: beside the destination, then renamed, so a crash while

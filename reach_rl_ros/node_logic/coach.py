@@ -30,8 +30,8 @@ from reach_rl_ros.config.nodes import CoachNodeConfig
 from reach_rl_ros.core.actions import action_deltas, normalised_steps
 from reach_rl_ros.core.kernels import make_index
 from reach_rl_ros.core.qfield import QField
-from reach_rl_ros.learners.agent import LEARNER, target_key
-from reach_rl_ros.learners.weights import read_weights
+from reach_rl_ros.learners.agent import LEARNER
+from reach_rl_ros.learners.weights import read_weights, target_key
 from reach_rl_ros.robot.sf_params import directions, natural_posture
 
 STAMP_PREFIX = "stamp "

@@ -35,8 +35,9 @@ from typing import Any
 import numpy as np
 
 from reach_rl_ros.config.nodes import LearnerNodeConfig
-from reach_rl_ros.learners.agent import ReachingAgent, target_key
+from reach_rl_ros.learners.agent import ReachingAgent
 from reach_rl_ros.learners.records import TrialResult
+from reach_rl_ros.learners.weights import target_key
 from reach_rl_ros.node_logic.coach import CoachLoop
 
 STILL_RAD = 1e-9
