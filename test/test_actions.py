@@ -193,3 +193,31 @@ def test_isotropic_noise_mean_norm_in_more_than_four_dims(dims):
     noise = motor_noise(steps, rng.standard_normal((n, dims)), ActionConfig())
     ratio = np.linalg.norm(noise, axis=1) / 250.0
     assert ratio.mean() == pytest.approx(0.07, rel=0.01)
+
+
+def test_a_port_drawing_from_learner_stream_continues_the_stream_exactly():
+    """Drawing through learner_stream as its invariant says, then set_position, leaves the
+    streams as draw() would (what the compiled engine relies on)."""
+    ours, port = _streams([21, 22]), _streams([21, 22])
+    assert port.block == 7
+    for count in (3, 4, 9, 1):  # crosses block boundaries, and ends on one
+        expected = np.stack([ours.draw(np.array([1]))[0] for _ in range(count)])
+        stream = port.learner_stream(1)
+        position, got = stream.position, []
+        for _ in range(count):
+            got.append(stream.buffer[position].copy())
+            position += 1
+            if position == port.block:
+                stream.buffer[:] = stream.generator.standard_normal(stream.buffer.shape)
+                position = 0
+        port.set_position(1, position)
+        np.testing.assert_array_equal(np.stack(got), expected)
+        mine, theirs = ours.learner_stream(1), port.learner_stream(1)
+        assert mine.position == theirs.position
+        np.testing.assert_array_equal(mine.buffer, theirs.buffer)
+        assert mine.generator.bit_generator.state == theirs.generator.bit_generator.state
+    np.testing.assert_array_equal(ours.draw(np.array([0, 1])), port.draw(np.array([0, 1])))
+    with pytest.raises(ValueError):
+        port.set_position(0, port.block)
+    with pytest.raises(IndexError):
+        port.learner_stream(2)

@@ -7,12 +7,19 @@ on every option the engine supports; where it does not apply, "auto" takes numpy
 
 from __future__ import annotations
 
+import ast
+import importlib
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+import reach_rl_ros.learners
 from reach_rl_ros.config.components import ConfigError, ExperimentConfig
 from reach_rl_ros.experiments.protocol import make_env, run_condition
 from reach_rl_ros.learners.batch import LearnerBatch, select_engine
+from reach_rl_ros.learners.engine import EngineBatch
 from reach_rl_ros.learners.records import TrialRecords
 
 pytest.importorskip("numba")
@@ -65,12 +72,16 @@ def _assert_same(a: LearnerBatch, rec_a: TrialRecords, b: LearnerBatch,
     for name in ("steps", "reached", "path_limit", "returns", "retries", "learned"):
         np.testing.assert_array_equal(getattr(rec_a, name), getattr(rec_b, name), err_msg=name)
     assert np.array_equal(a.q.weights, b.q.weights)
-    assert np.array_equal(a.q._dirty, b.q._dirty)
-    assert np.array_equal(a.q._backup[a.q._dirty], b.q._backup[b.q._dirty])
-    assert np.array_equal(a.streams._buffer, b.streams._buffer)
-    assert np.array_equal(a.streams._next, b.streams._next)
-    for x, y in zip(a.streams._rngs, b.streams._rngs):
-        assert x.bit_generator.state == y.bit_generator.state
+    assert a.n == b.n
+    for learner in range(a.n):
+        ja, jb = a.q.learner_journal(learner), b.q.learner_journal(learner)
+        assert np.array_equal(ja.weights, jb.weights)
+        assert np.array_equal(ja.dirty, jb.dirty)
+        assert np.array_equal(ja.backup[ja.dirty], jb.backup[jb.dirty])
+        sa, sb = a.streams.learner_stream(learner), b.streams.learner_stream(learner)
+        assert np.array_equal(sa.buffer, sb.buffer)
+        assert sa.position == sb.position
+        assert sa.generator.bit_generator.state == sb.generator.bit_generator.state
 
 
 def _both(overrides: dict) -> tuple[LearnerBatch, TrialRecords, LearnerBatch, TrialRecords]:
@@ -99,7 +110,7 @@ def test_the_configurations_exercise_every_branch_of_a_trial() -> None:
         seen["reached"] += int(rec.reached.sum())
         seen["failed"] += int((~rec.reached).sum())
         seen["retries"] += int(rec.retries.sum())
-        seen["refilled"] += int(rec.steps.sum(axis=1).max() > fast.streams._block)
+        seen["refilled"] += int(rec.steps.sum(axis=1).max() > fast.streams.block)
     assert all(seen.values()), seen
 
 
@@ -145,3 +156,89 @@ def test_auto_takes_numpy_where_the_compiled_engine_does_not_apply() -> None:
 def test_engine_setting_is_checked_by_name() -> None:
     with pytest.raises(ConfigError, match=r"protocol\.engine"):
         ExperimentConfig().with_overrides({"protocol.engine": "gpu"})
+
+
+# -- the port is declared: it names what it ports and reaches only public state --------------
+
+COMPILED = Path(reach_rl_ros.learners.__file__).with_name("compiled.py")
+
+
+def _private_accesses(source: str) -> list[str]:
+    """Accesses to an underscore attribute (not a dunder) of anything but a name the module
+    itself defines at its top level (its own helpers, such as ``_Arm``)."""
+    tree = ast.parse(source)
+    own: set[str] = set()
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            own.add(node.name)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            own.update(t.id for t in targets if isinstance(t, ast.Name))
+    return [f"line {node.lineno}: {ast.unparse(node)}" for node in ast.walk(tree)
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_")
+            and not (node.attr.startswith("__") and node.attr.endswith("__"))
+            and not (isinstance(node.value, ast.Name) and node.value.id in own)]
+
+
+def test_the_private_state_check_finds_what_it_should() -> None:
+    assert _private_accesses("q._backup[0] = 1.0") == ["line 1: q._backup"]
+    assert _private_accesses("x = streams.learner_stream(0)._next") != []
+    assert _private_accesses("import numba\nv = numba.__version__") == []
+    assert _private_accesses("_Own = 1\nv = _Own._fields") == []
+
+
+def test_the_compiled_engine_touches_no_private_state_of_other_objects() -> None:
+    assert _private_accesses(COMPILED.read_text()) == []
+
+
+def test_the_compiled_engine_does_not_import_the_batch_it_serves() -> None:
+    """batch.py imports the port lazily; the port sees a batch only as an EngineBatch."""
+    imported = set()
+    for node in ast.walk(ast.parse(COMPILED.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            imported.add(node.module)
+            imported.update(f"{node.module}.{alias.name}" for alias in node.names)
+        elif isinstance(node, ast.Import):
+            imported.update(alias.name for alias in node.names)
+    assert "reach_rl_ros.learners.batch" not in imported
+    assert "reach_rl_ros.learners.engine.EngineBatch" in imported
+
+
+def test_a_learner_batch_is_what_the_port_reads() -> None:
+    batch = _batch(ExperimentConfig().with_overrides(SMALL), learners=1)
+    assert isinstance(batch, EngineBatch)
+    members = {name for name, value in vars(EngineBatch).items() if isinstance(value, property)}
+    assert members == {"env", "n", "dims", "layouts", "q", "streams", "action", "learning",
+                       "reward", "limit_config", "kernels_config"}
+
+
+def _resolve(dotted: str) -> object:
+    """The object a dotted name under reach_rl_ros names (module, then attributes)."""
+    parts = f"reach_rl_ros.{dotted}".split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            target: object = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for attr in parts[cut:]:
+            target = getattr(target, attr)
+        return target
+    raise ImportError(dotted)
+
+
+def test_the_port_table_names_functions_that_exist() -> None:
+    from reach_rl_ros.learners import compiled
+
+    doc = compiled.__doc__ or ""
+    table = doc[doc.index("compiled function"):doc.index("The port touches")]
+    ported = re.findall(r"``((?:core|envs|learners)\.[\w.]+)``", table)
+    own = re.findall(r"``(_\w+)``", table)
+    assert len(ported) >= 12 and len(own) >= 7
+    for name in ported:
+        assert callable(_resolve(name)), name
+    for name in own:
+        assert hasattr(compiled, name), name
+    for name in ("QField.q_values_flat", "QField.update", "QField.commit", "QField.rollback",
+                 "normalised_steps", "smooth", "motor_noise", "retry_inside", "step_reward",
+                 "constraint_punishment", "unit_rewards", "next_path_limit"):
+        assert name in table, name

@@ -23,7 +23,7 @@ sys.meta_path.insert(0, Block())
 import numpy as np
 from reach_rl_ros import config, envs
 from reach_rl_ros.core import actions, kernels, qfield, rewards
-from reach_rl_ros.learners import agent, batch as session
+from reach_rl_ros.learners import agent, batch as session, engine
 from reach_rl_ros.experiments import protocol as experiment
 from reach_rl_ros.coaching import protocol as coaching
 from reach_rl_ros.node_logic import coach, learner_loop
@@ -33,6 +33,7 @@ cfg = config.ExperimentConfig().with_overrides({"kernels.count": 500, "path_limi
 env = experiment.make_env(cfg)
 batch = session.LearnerBatch(env, [(0, 0)], cfg.kernels, cfg.action, cfg.learning, cfg.reward,
                              cfg.path_limit)
+assert isinstance(batch, engine.EngineBatch)
 rec = batch.run(2)
 assert rec.steps.shape == (1, 2)
 tiny = cfg.with_overrides({"protocol.repeats": 1, "protocol.train_trials": 1,

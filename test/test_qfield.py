@@ -195,3 +195,55 @@ def test_learner_weights_is_a_copy_and_set_validates():
         q.set_learner_weights(0, np.zeros((3, 2, 3)))
     with pytest.raises(ValueError):
         q.set_learner_weights(0, np.full((3, 2, 2), np.nan))
+
+
+def test_learner_journal_views_one_learners_rows_in_place():
+    rng = np.random.default_rng(5)
+    q = QField(n_learners=3, n_kernels=8, dims=4)
+    _random_updates(q, rng, [0, 1, 2], n=3)
+    journal = q.learner_journal(1)
+    assert journal.weights.shape == journal.backup.shape == (8, 8)
+    assert journal.dirty.shape == (8,) and journal.dirty.any()
+    assert np.shares_memory(journal.weights, q.weights)
+    np.testing.assert_array_equal(journal.weights, q.weights[8:16])
+    # What rollback restores is exactly the dirty rows' backups.
+    expected = journal.weights.copy()
+    expected[journal.dirty] = journal.backup[journal.dirty]
+    np.testing.assert_array_equal(q.committed_weights(1).reshape(8, 8), expected)
+    q.rollback(1)
+    np.testing.assert_array_equal(q.weights[8:16], expected)
+    assert not journal.dirty.any(), "the views follow the field"
+    with pytest.raises(IndexError):
+        q.learner_journal(3)
+
+
+def test_a_port_keeping_the_journal_invariant_matches_update_commit_and_rollback():
+    """Writing through learner_journal as the invariant says leaves the field as update and
+    rollback/commit do (what the compiled engine relies on)."""
+    rng = np.random.default_rng(6)
+    ours, port = QField(2, 8, 4), QField(2, 8, 4)
+    for b in range(2):
+        w = rng.normal(size=(8, 4, 2))
+        ours.set_learner_weights(b, w)
+        port.set_learner_weights(b, w)
+    for undo in (True, False, True):
+        for _ in range(4):
+            kernels = np.sort(rng.choice(8, size=3, replace=False))
+            columns = 2 * np.arange(4) + rng.integers(0, 2, size=(1, 4))
+            targets = rng.normal(size=(1, 4))
+            ours.update(active_set([list(8 + kernels)]), columns, targets, 0.3)
+            j = port.learner_journal(1)
+            for k in kernels:
+                if not j.dirty[k]:
+                    j.backup[k] = j.weights[k]
+                    j.dirty[k] = True
+                cols = columns[0]
+                j.weights[k, cols] = j.weights[k, cols] + 0.3 * (targets[0] - j.weights[k, cols])
+        assert np.array_equal(ours.weights, port.weights)
+        if undo:
+            ours.rollback(1)
+            j.weights[j.dirty] = j.backup[j.dirty]
+        else:
+            ours.commit(1)
+        j.dirty[:] = False
+        assert np.array_equal(ours.weights, port.weights)

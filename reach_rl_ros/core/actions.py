@@ -9,10 +9,29 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 
 from reach_rl_ros.config.components import ActionConfig
+
+
+class LearnerStream(NamedTuple):
+    """One learner's normal stream as :class:`NormalStreams` keeps it (no copies).
+
+    The stream's invariant: the learner's next vector is ``buffer[position]``; once a draw
+    uses the last row, ``buffer`` is refilled at once as ``generator.standard_normal(
+    buffer.shape)`` (row by row) and the position returns to 0, so ``0 <= position <
+    len(buffer)`` always holds between draws.
+    """
+
+    generator: np.random.Generator
+    """The learner's own Generator (its state advances with every refill)."""
+    buffer: np.ndarray
+    """(block, dims) float, writable: the current block of standard normal vectors."""
+    position: int
+    """The row of ``buffer`` the next draw returns: a copy; set it with
+    :meth:`NormalStreams.set_position`."""
 
 
 class NormalStreams:
@@ -51,6 +70,33 @@ class NormalStreams:
                 self._buffer[b] = self._rngs[b].standard_normal((self._block, self._dims))
                 self._next[b] = 0
         return first, second
+
+    @property
+    def block(self) -> int:
+        """Vectors per buffer: a learner's Generator is drawn from once per ``block`` draws."""
+        return self._block
+
+    def learner_stream(self, learner: int) -> LearnerStream:
+        """One learner's Generator, buffer (a writable view) and read position.
+
+        This is the door for an engine port (such as the compiled trial loop) that draws a
+        learner's vectors itself instead of through :meth:`draw` and :meth:`draw_pair`: it
+        reads from the buffer and refills it in place, keeping the invariant stated in
+        :class:`LearnerStream`, then hands the new position back with :meth:`set_position`, so the
+        stream continues exactly where the numpy loop's draws would have left it. The numpy
+        loop does not use this; its hot paths stay as they are.
+        """
+        if not 0 <= learner < len(self._rngs):
+            raise IndexError(f"learner {learner} out of range 0..{len(self._rngs) - 1}")
+        return LearnerStream(self._rngs[learner], self._buffer[learner],
+                             int(self._next[learner]))
+
+    def set_position(self, learner: int, position: int) -> None:
+        """Set where the learner's next draw reads, after a port drew from
+        :meth:`learner_stream` itself (``0 <= position < block``, as after any draw)."""
+        if not 0 <= position < self._block:
+            raise ValueError(f"position must be in 0..{self._block - 1}, got {position}")
+        self._next[learner] = position
 
 
 def unit_rows(vectors: np.ndarray) -> np.ndarray:

@@ -9,11 +9,32 @@ first write; undoing a failed trial copies those rows back, so weights return bi
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from reach_rl_ros.core.kernels import ActiveSet
 
 INCREASE, DECREASE = 0, 1
+
+
+class LearnerJournal(NamedTuple):
+    """One learner's weights and undo journal, as writable views into a :class:`QField`.
+
+    Row k of each array is the learner's kernel k. The journal's invariant: wherever
+    ``dirty[k]`` is true, ``backup[k]`` holds row k as it was at the learner's last commit or
+    rollback (before its first write since); where it is false, ``backup[k]`` means nothing and
+    ``weights[k]`` is unchanged since then. Whoever writes a row must keep it: copy the row to
+    ``backup`` and set ``dirty`` before its first write, and at the end of a learning trial
+    either clear ``dirty`` (commit) or copy the dirty rows back first (rollback).
+    """
+
+    weights: np.ndarray
+    """(kernels, 2·dims) float: the learner's weights θ, columns as in :class:`QField`."""
+    backup: np.ndarray
+    """(kernels, 2·dims) float: each dirty row's value before its first write in the trial."""
+    dirty: np.ndarray
+    """(kernels,) bool: the rows written since the last commit or rollback."""
 
 
 class QField:
@@ -79,6 +100,21 @@ class QField:
 
     def _range(self, learner: int) -> slice:
         return slice(learner * self.n_kernels, (learner + 1) * self.n_kernels)
+
+    def learner_journal(self, learner: int) -> LearnerJournal:
+        """Views (no copies) of one learner's weights, backup rows and dirty flags.
+
+        This is the door for an engine port (such as the compiled trial loop) that runs a
+        learner's eq. 5 updates, commits and rollbacks itself instead of through
+        :meth:`update`, :meth:`commit` and :meth:`rollback`: it writes these arrays in place,
+        keeping the journal's invariant (see :class:`LearnerJournal`), so the field is left
+        exactly as those methods would leave it. Reading them is also how to compare two
+        fields' journals. The numpy loop does not use this; its hot paths stay as they are.
+        """
+        if not 0 <= learner < self.n_learners:
+            raise IndexError(f"learner {learner} out of range 0..{self.n_learners - 1}")
+        span = self._range(learner)
+        return LearnerJournal(self.weights[span], self._backup[span], self._dirty[span])
 
     def commit(self, learner: int) -> None:
         """Keep what this learner learned in its trial."""

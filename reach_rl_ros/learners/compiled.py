@@ -1,18 +1,49 @@
-"""An optional compiled engine for :meth:`~reach_rl_ros.learners.batch.LearnerBatch.run` (numba).
+"""An optional compiled engine for :meth:`~reach_rl_ros.learners.batch.LearnerBatch.run` (numba):
+a declared port of the numpy trial loop.
 
 Why it exists: the numpy loop costs ≈ 0.3 ms per lock-step iteration (several dozen numpy calls
 on arrays of a few elements), and a condition takes as many iterations as its slowest learner
 has steps. Compiled, a step costs a few microseconds, and learners simply run one after the
 other: they share nothing (own kernels, weights, random stream), so the order cannot change a
-result. It works in place on the batch's QField arrays (weights, journal) and NormalStreams
-buffers, so the batch is left exactly as the numpy loop leaves it.
+result.
 
-It is the same method, operation for operation: the same random vectors in the same order
-(taken from each learner's :class:`~reach_rl_ros.core.actions.NormalStreams`), the same float
-arithmetic in the same order (numpy's pairwise sums for Q, einsum's two-lane sums for norms),
-and the same ascending-id order of the active kernels; a test checks that records and weights
-are bit-identical to the numpy engine on many configurations. Only this module imports numba;
-the core itself stays numpy-only, and ``engine: auto`` falls back to numpy without it.
+It is the same method, operation for operation: the same random vectors in the same order,
+the same float arithmetic in the same order (numpy's pairwise sums for Q, einsum's two-lane
+sums for norms), and the same ascending-id order of the active kernels; a test checks that
+records, weights, journals and random streams are bit-identical to the numpy engine on many
+configurations. Only this module imports numba; the core itself stays numpy-only, and
+``engine: auto`` falls back to numpy without it.
+
+What it ports (every name below is in ``reach_rl_ros``; a change there must be mirrored here):
+
+=============================  ===============================================================
+compiled function / block      the function it ports
+=============================  ===============================================================
+``_q_values``                  ``core.qfield.QField.q_values_flat`` (eq. 1)
+``_active``, ``_fill_cell``    ``core.kernels.GridIndex.active`` /
+                               ``core.kernels.BruteForceIndex.active`` (binary kernels)
+``_draw``                      ``core.actions.NormalStreams.draw`` / ``draw_pair``
+eqs. 2-4 block                 ``core.actions.normalised_steps``, ``core.actions.smooth``,
+                               ``core.actions.motor_noise``
+retry block                    ``core.actions.retry_inside``
+``_hand``                      ``envs.paper_arm.PaperArm.hand``
+``_touches``                   ``envs.paper_arm.segment_touches_sphere``
+``_step_reward``               ``core.rewards.step_reward``
+punishment block               ``core.rewards.constraint_punishment``,
+                               ``core.rewards.unit_rewards``
+eq. 5 block                    ``core.qfield.QField.update``
+end of a trial                 ``core.qfield.QField.commit`` / ``core.qfield.QField.rollback``,
+                               then ``core.learning.next_path_limit`` (eq. 7)
+``_run_learner``               ``learners.batch.LearnerBatch.run`` for one learner
+=============================  ===============================================================
+
+The port touches no private state of other classes. It reads the batch through
+:class:`~reach_rl_ros.learners.engine.EngineBatch` and works in place on the two doors the core
+opens for it: :meth:`~reach_rl_ros.core.qfield.QField.learner_journal` (a learner's weights,
+backup rows and dirty flags, kept to the journal's invariant) and
+:meth:`~reach_rl_ros.core.actions.NormalStreams.learner_stream` with
+:meth:`~reach_rl_ros.core.actions.NormalStreams.set_position` (a learner's Generator, buffer and
+read position), so the batch is left exactly as the numpy loop leaves it.
 
 Supported: the paper arm, binary kernels (grid or brute-force index: the same sets), every
 reward, punishment, action, learning and path-limit option. Not supported (numpy runs them):
@@ -21,7 +52,7 @@ ARMAR-III and the 2-D arena, gaussian kernels, and traced runs.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -30,10 +61,8 @@ from numba import njit
 from reach_rl_ros.config.components import REWARD_STRUCTURES
 from reach_rl_ros.core.actions import mean_normal_norm
 from reach_rl_ros.envs.paper_arm import RAD_PER_UNIT, PaperArm
-
-if TYPE_CHECKING:
-    from reach_rl_ros.learners.batch import LearnerBatch
-    from reach_rl_ros.learners.records import TrialRecords
+from reach_rl_ros.learners.engine import EngineBatch
+from reach_rl_ros.learners.records import TrialRecords
 
 if tuple(int(part) for part in numba.__version__.split(".")[:2]) < (0, 68):
     # The oldest numba this engine was checked against (bit-identical on numpy 2.4 and 1.26);
@@ -93,7 +122,7 @@ class _Limit(NamedTuple):
     fixed: bool
 
 
-def unsupported(batch: LearnerBatch, trace_learner: int | None) -> str | None:
+def unsupported(batch: EngineBatch, trace_learner: int | None) -> str | None:
     """Why this engine cannot run the batch (None when it can)."""
     if not isinstance(batch.env, PaperArm):
         return f"the compiled engine runs the paper arm only, not {type(batch.env).__name__}"
@@ -104,7 +133,7 @@ def unsupported(batch: LearnerBatch, trace_learner: int | None) -> str | None:
     return None
 
 
-def run(batch: LearnerBatch, trials: int, learn: np.ndarray, rec: TrialRecords) -> None:
+def run(batch: EngineBatch, trials: int, learn: np.ndarray, rec: TrialRecords) -> None:
     """Fill ``rec`` as the numpy loop would, leaving weights, journal and streams as it does."""
     env, q_field, streams = batch.env, batch.q, batch.streams
     act, lrn, rew, lim = batch.action, batch.learning, batch.reward, batch.limit_config
@@ -128,19 +157,21 @@ def run(batch: LearnerBatch, trials: int, learn: np.ndarray, rec: TrialRecords) 
                    bool(lim.undo_failed), bool(lim.fixed))
     start = np.asarray(env.start, dtype=float)
     start_hand, start_distance, _ = env.measure(start[None, :], env.hand(start[None, :]))
-    count = q_field.n_kernels
     learn = np.ascontiguousarray(learn, dtype=np.bool_)
     for b in range(batch.n):
         layout = batch.layouts[b]
-        # The learner's NormalStreams buffer and Generator are used in place: numba's
-        # Generator draws the same numbers as numpy's and advances the same state.
-        streams._next[b] = _run_learner(
-            b * count, trials, learn, layout.centers, layout.radii**2,
-            q_field.weights, q_field._backup, q_field._dirty,
-            streams._rngs[b], streams._buffer[b], int(streams._next[b]),
+        journal = q_field.learner_journal(b)
+        # The learner's buffer and Generator are used in place: numba's Generator draws the
+        # same numbers as numpy's and advances the same state.
+        stream = streams.learner_stream(b)
+        position = _run_learner(
+            trials, learn, layout.centers, layout.radii**2,
+            journal.weights, journal.backup, journal.dirty,
+            stream.generator, stream.buffer, stream.position,
             start, start_hand[0], float(start_distance[0]), low, high,
             arm, action, learning, reward, limit,
             rec.steps[b], rec.reached[b], rec.path_limit[b], rec.returns[b], rec.retries[b])
+        streams.set_position(b, position)
 
 
 # -- the compiled loop ---------------------------------------------------------------------------
@@ -389,9 +420,10 @@ class _Grid(NamedTuple):
 
 @njit(cache=True)
 def _active(s: np.ndarray, centers: np.ndarray, radii2: np.ndarray, grid: _Grid,
-            pool: np.ndarray, used: np.ndarray, scratch: np.ndarray, base: int,
+            pool: np.ndarray, used: np.ndarray, scratch: np.ndarray,
             out: np.ndarray) -> tuple[int, np.ndarray]:
-    """Weight rows (base + k, ascending k) of the kernels active at ``s``: the distance test of
+    """GridIndex.active / BruteForceIndex.active for one learner: its kernels k (ascending,
+    also its rows in QField.learner_journal) active at ``s``, by the distance test of
     kernels.squared_distances (axes summed in order) against r², on the cell's candidates."""
     cell = _cell_of(s, grid.h, grid.cells)
     if grid.cell_start[cell] < 0:
@@ -415,7 +447,7 @@ def _active(s: np.ndarray, centers: np.ndarray, radii2: np.ndarray, grid: _Grid,
             diff = centers[k, d] - s[d]
             total += diff * diff
         if total <= radii2[k]:
-            out[found] = base + k
+            out[found] = k
             found += 1
     return found, pool
 
@@ -443,11 +475,12 @@ def _outside(p: np.ndarray, low: np.ndarray, high: np.ndarray) -> bool:
 
 
 @njit(cache=True)
-def _run_learner(base, trials, learn, centers, radii2, weights, backup, dirty, rng, buffer,
+def _run_learner(trials, learn, centers, radii2, weights, backup, dirty, rng, buffer,
                  pos, start, start_hand, start_distance, low, high, arm, action, learning, reward,
                  limit, out_steps, out_reached, out_limit, out_returns, out_retries):
-    """One learner's whole run (session.LearnerBatch.run for one row); returns the position
-    in its normal-vector buffer afterwards."""
+    """One learner's whole run (learners.batch.LearnerBatch.run for one row) on its
+    QField.learner_journal arrays and NormalStreams.learner_stream; returns the position in
+    its normal-vector buffer afterwards (for NormalStreams.set_position)."""
     k_count = centers.shape[0]
     max_radius = np.sqrt(radii2.max()) if k_count else 0.0
     h = float(max(1.0, (high.max() - low.min()) / _CELLS_PER_AXIS))
@@ -458,15 +491,16 @@ def _run_learner(base, trials, learn, centers, radii2, weights, backup, dirty, r
     pool = np.empty(1 << 16, dtype=np.int64)
     used_pool = np.zeros(1, dtype=np.int64)
     scratch = np.empty(k_count, dtype=np.int64)
-    # The journal of this learner's dirty rows (QField._dirty/_backup semantics).
+    # The rows this learner has journaled (dirty) so far, kept to the invariant of
+    # qfield.LearnerJournal: backed up and flagged before their first write in a trial.
     journal = np.empty(k_count, dtype=np.int64)
     journaled = 0
     for k in range(k_count):
-        if dirty[base + k]:
-            journal[journaled] = base + k
+        if dirty[k]:
+            journal[journaled] = k
             journaled += 1
     start_active = np.empty(k_count, dtype=np.int64)
-    n_start, pool = _active(start, centers, radii2, grid, pool, used_pool, scratch, base,
+    n_start, pool = _active(start, centers, radii2, grid, pool, used_pool, scratch,
                             start_active)
     active = np.empty(k_count, dtype=np.int64)
     new_active = np.empty(k_count, dtype=np.int64)
@@ -500,7 +534,8 @@ def _run_learner(base, trials, learn, centers, radii2, weights, backup, dirty, r
         n_active = n_start
         active[:n_active] = start_active[:n_start]
         while True:
-            # Q(s), Δ and the normalised step (eqs. 1-3), or a random direction.
+            # Q(s), Δ and the normalised step (eqs. 1-3: QField.q_values_flat,
+            # NormalStreams.draw_pair, actions.normalised_steps), or a random direction.
             _q_values(weights, active, n_active, q)
             for j in range(4):
                 delta[j] = q[2 * j] - q[2 * j + 1]
@@ -560,7 +595,7 @@ def _run_learner(base, trials, learn, centers, radii2, weights, backup, dirty, r
             touched = _touches(hand, new_hand, arm) if arm.swept else dist2 <= arm.radius2
             new_distance = np.sqrt(dist2)
             r = _step_reward(distance, new_distance, touched, start_distance, reward)
-            n_new, pool = _active(new, centers, radii2, grid, pool, used_pool, scratch, base,
+            n_new, pool = _active(new, centers, radii2, grid, pool, used_pool, scratch,
                                   new_active)
             if learning_now:
                 # Constraint punishment per angle (rewards.constraint_punishment/unit_rewards).
@@ -592,7 +627,8 @@ def _run_learner(base, trials, learn, centers, radii2, weights, backup, dirty, r
                 if learning.mean_rule:
                     for j in range(4):
                         reference[j] = q[columns[j]]
-                # Eq. 5 on the units along the executed directions, journaled for the undo.
+                # Eq. 5 on the units along the executed directions, journaled for the undo
+                # (QField.update).
                 for i in range(n_active):
                     row = active[i]
                     if not dirty[row]:
@@ -621,6 +657,7 @@ def _run_learner(base, trials, learn, centers, radii2, weights, backup, dirty, r
         out_limit[t] = path_limit
         out_returns[t] = ret
         out_retries[t] = retries
+        # The end of a learning trial: QField.commit, or QField.rollback of a failure.
         if learning_now:
             undo = not touched and limit.undo_failed
             for i in range(journaled):
@@ -629,7 +666,7 @@ def _run_learner(base, trials, learn, centers, radii2, weights, backup, dirty, r
                     weights[row, :] = backup[row, :]
                 dirty[row] = False
             journaled = 0
-        # Eq. 7 (session.next_path_limit).
+        # Eq. 7 (learning.next_path_limit).
         if limit.fixed:
             path_limit = limit.initial
         elif touched:
