@@ -1,6 +1,6 @@
 # arm_sim node parameters at their defaults (reach_rl_ros.config.nodes.ArmSimConfig).
 # Regenerate with
-#   python -m reach_rl_ros.config.nodes arm_sim > config/arm_sim.yaml
+#   python -m reach_rl_ros.config.params_file arm_sim > config/arm_sim.yaml
 arm_sim:
   ros__parameters:
     # URDF file of the robot; empty: the packaged ARMAR-III model; read-only at run time

@@ -1,6 +1,6 @@
 # coach node parameters at their defaults (reach_rl_ros.config.nodes.CoachNodeConfig).
 # Regenerate with
-#   python -m reach_rl_ros.config.nodes coach > config/coach.yaml
+#   python -m reach_rl_ros.config.params_file coach > config/coach.yaml
 coach:
   ros__parameters:
     # natural_posture (steps toward the Soechting–Flanders posture for the target) | policy (a

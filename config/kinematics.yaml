@@ -1,6 +1,6 @@
 # kinematics node parameters at their defaults (reach_rl_ros.config.nodes.KinematicsNodeConfig).
 # Regenerate with
-#   python -m reach_rl_ros.config.nodes kinematics > config/kinematics.yaml
+#   python -m reach_rl_ros.config.params_file kinematics > config/kinematics.yaml
 kinematics:
   ros__parameters:
     # URDF file of the robot; empty: the packaged ARMAR-III model; read-only at run time

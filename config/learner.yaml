@@ -1,6 +1,6 @@
 # learner node parameters at their defaults (reach_rl_ros.config.nodes.LearnerNodeConfig).
 # Regenerate with
-#   python -m reach_rl_ros.config.nodes learner > config/learner.yaml
+#   python -m reach_rl_ros.config.params_file learner > config/learner.yaml
 learner:
   ros__parameters:
     # Seed of the kernel layout and the random stream; range [0, 2147483647]; read-only at run time

@@ -354,14 +354,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_coach_experiment(args: argparse.Namespace) -> int:
     """The report's protocol: teacher, coaching variants, coach-free phase, over repeats."""
-    import dataclasses
-
-    from reach_rl_ros.coaching.protocol import (
-        VARIANTS,
-        CoachingConfig,
-        coaching_defaults,
-        run_coach_experiment,
-    )
+    from reach_rl_ros.coaching.protocol import VARIANTS, coaching_defaults, run_coach_experiment
+    from reach_rl_ros.config.coaching import CoachingConfig
 
     config = coaching_defaults(args.env)
     coaching = CoachingConfig()
@@ -370,11 +364,12 @@ def cmd_coach_experiment(args: argparse.Namespace) -> int:
         if "=" not in item:
             raise ConfigError(f"--set takes key=value, got {item!r}")
         key, value = (part.strip() for part in item.split("=", 1))
-        if key.startswith("coaching."):
+        if key.startswith("coaching."):  # the protocol's flat settings (CoachingConfig.to_dict)
             name = key.removeprefix("coaching.")
-            if name not in {f.name for f in dataclasses.fields(CoachingConfig)}:
+            if name not in coaching.to_dict():
                 raise ConfigError(f"unknown setting {key!r}")
-            coaching = dataclasses.replace(coaching, **{name: parse_value(value)})
+            coaching = CoachingConfig.from_dict({**coaching.to_dict(),
+                                                 name: parse_value(value)})
         else:
             overrides[key] = parse_value(value)
     for name in ("repeats", "seed"):

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config.nodes import params_yaml
+from reach_rl_ros.config.params_file import params_yaml
 
 
 def write_params(out: Path) -> Path:
@@ -156,11 +156,11 @@ def summarise_demo(results: list[dict[str, Any]], trials: int, seconds: float,
 
 def plot_learning_curve(results: list[dict[str, Any]], summary: dict[str, Any],
                         path: Path) -> None:
-    from reach_rl_ros.experiments.plots import _pyplot, trial_bars
+    from reach_rl_ros.experiments.plots import pyplot, trial_bars
 
     if not results:
         return
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 3.6))
     steps = np.array([r["steps"] for r in results])
     reached = np.array([r["reached"] for r in results])

@@ -95,8 +95,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             teachers.append({"reached_last_5": float(np.mean([r.reached for r in last])),
                              "steps_last_5": float(np.mean([r.steps for r in last]))})
         for variant in variants:
+            rule = dataclasses.replace(cfg.coaching.coach_rule, variant=variant)
             coaching = dataclasses.replace(cfg.coaching, trials=args.coached_trials,
-                                           variant=variant)
+                                           coach_rule=rule)
             coach = CoachLoop(coach_config)
             _, results = drive_in_process(dataclasses.replace(cfg, mode="coached",
                                                               coaching=coaching),

@@ -32,6 +32,7 @@ cd "$REPO"
 FILES=(test_actions test_arena2d test_coaching test_experiment test_kernels test_learner_loop
        test_qfield test_rewards test_session test_sf_params test_agent test_config
        test_paper_arm test_core_imports test_coach test_joint_motion test_node_config
+       test_ros_parameters test_params_file test_urdf
        test_compiled)
 ARGS=()
 for f in "${FILES[@]}"; do ARGS+=("test/$f.py"); done

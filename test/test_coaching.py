@@ -19,6 +19,7 @@ from reach_rl_ros.coaching.protocol import (
     run_repeat,
     summarise_coaching,
 )
+from reach_rl_ros.config.coaching import CoachRule
 from reach_rl_ros.config.components import ConfigError, ExperimentConfig
 from reach_rl_ros.envs import Arena2D
 from reach_rl_ros.learners.agent import ReachingAgent
@@ -102,7 +103,7 @@ def test_eq9_moves_the_virtual_units_toward_minus_p(arena) -> None:
 def test_directional_and_euclidean_differ_and_recurrence_adds_gamma_q(arena) -> None:
     _, env, agent = arena
     euclid = _one_coached_step(agent, env, "euclidean",
-                               CoachingConfig(coached_discount=0.0)).weights()
+                               CoachingConfig(coach_rule=CoachRule(discount=0.0))).weights()
     no_rec = _one_coached_step(agent, env, "no_recurrence", CoachingConfig()).weights()
     np.testing.assert_array_equal(euclid, no_rec)  # γ = 0: eq. 8 is eq. 9
     directional = _one_coached_step(agent, env, "directional", CoachingConfig()).weights()
@@ -112,7 +113,7 @@ def test_directional_and_euclidean_differ_and_recurrence_adds_gamma_q(arena) -> 
 def test_teacher_units_option_punishes_along_the_teachers_step(arena) -> None:
     _, env, agent = arena
     learner = _one_coached_step(agent, env, "no_recurrence",
-                                CoachingConfig(punish_units="teacher"))
+                                CoachingConfig(coach_rule=CoachRule(punish_units="teacher")))
     w = learner.weights()
     assert (w[:, 0, 0] < 0).any()  # the teacher increased x: that unit was punished
     assert not (w[:, 0, 1] != 0).any()
@@ -142,6 +143,33 @@ def test_a_repeat_is_seeded_and_pairs_its_variants(arena) -> None:
 
 def test_bad_coaching_config_is_refused() -> None:
     with pytest.raises(ConfigError, match="punish_units"):
-        CoachingConfig(punish_units="both")
+        CoachingConfig(coach_rule=CoachRule(punish_units="both"))
     with pytest.raises(ConfigError, match="coached_discount"):
-        CoachingConfig(coached_discount=1.0)
+        CoachingConfig.from_dict({"coached_discount": 1.0})
+
+
+def test_coaching_settings_are_flat_as_in_the_result_files() -> None:
+    # docs/sweeps/coach_*.json carry this "coaching" section; the rule's discount is
+    # coached_discount there (and on the command line: --set coaching.coached_discount=0.9).
+    assert CoachingConfig().to_dict() == {
+        "teacher_trials": 40, "coached_trials": 20, "free_trials": 20, "coached_discount": 0.5,
+        "no_recurrence_p": "euclidean", "punish_units": "virtual", "flip_at_release": True}
+    custom = CoachingConfig.from_dict({"coached_discount": 0.9, "punish_units": "teacher",
+                                       "no_recurrence_p": "directional", "free_trials": 3})
+    assert custom.coach_rule == CoachRule(discount=0.9, punish_units="teacher",
+                                          no_recurrence_p="directional")
+    assert custom.free_trials == 3 and custom.teacher_trials == 40
+    assert CoachingConfig.from_dict(custom.to_dict()) == custom
+    assert custom.rule("euclidean") == CoachRule("euclidean", 0.9, "directional", "teacher")
+    with pytest.raises(ConfigError, match=r"unknown setting 'coaching\.discount'"):
+        CoachingConfig.from_dict({"discount": 0.9})
+
+
+def test_the_coaching_learner_is_the_measured_preset() -> None:
+    from reach_rl_ros.coaching.protocol import SLOW_LEARNER
+    from reach_rl_ros.config.nodes import NODE_LEARNING_RATE, NODE_STEP_LENGTH
+    from reach_rl_ros.config.presets import MEASURED_LEARNER
+
+    assert SLOW_LEARNER == MEASURED_LEARNER.overrides == {"action.step_length": 250.0,
+                                                          "learning.learning_rate": 0.9}
+    assert (NODE_STEP_LENGTH, NODE_LEARNING_RATE) == (250.0, 0.9)

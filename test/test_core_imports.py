@@ -60,3 +60,33 @@ def test_core_runs_without_optional_libraries() -> None:
                          text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "core ok" in out.stdout
+
+
+def _imports(path: Path) -> list[tuple[int, str, list[str]]]:
+    """Every ``from reach_rl_ros... import`` in a module (top level and inside functions)."""
+    import ast
+
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("reach_rl_ros"):
+            out.append((node.lineno, node.module, [a.name for a in node.names]))
+        elif isinstance(node, ast.Import):
+            out.extend((node.lineno, a.name, []) for a in node.names
+                       if a.name.startswith("reach_rl_ros"))
+    return out
+
+
+def test_config_is_a_leaf_layer() -> None:
+    bad = [f"{path.name}:{line} {module}"
+           for path in sorted((ROOT / "reach_rl_ros" / "config").glob("*.py"))
+           for line, module, _ in _imports(path)
+           if not (module + ".").startswith("reach_rl_ros.config.")]
+    assert not bad, bad
+
+
+def test_no_module_imports_another_ones_private_names() -> None:
+    bad = [f"{path.relative_to(ROOT)}:{line} {module} {name}"
+           for path in sorted((ROOT / "reach_rl_ros").rglob("*.py"))
+           for line, module, names in _imports(path)
+           for name in names if name.startswith("_")]
+    assert not bad, bad

@@ -11,30 +11,16 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-import yaml
-from hypothesis import given
-from hypothesis import strategies as st
 
-from reach_rl_ros.config.components import (
-    ActionConfig,
-    ArmKinematicsConfig,
-    ConfigError,
-    ExperimentConfig,
-    RewardConfig,
-)
+from reach_rl_ros.config.coaching import CoachRule
+from reach_rl_ros.config.components import ArmKinematicsConfig, ConfigError
 from reach_rl_ros.config.nodes import (
-    NODE_CONFIGS,
     ArmSimConfig,
     KinematicsNodeConfig,
-    _yaml_scalar,
-    apply_values,
-    field_docs,
-    main,
-    parameter_specs,
-    params_yaml,
-    urdf_text,
+    LearnerCoachingConfig,
+    LearnerNodeConfig,
 )
-from reach_rl_ros.robot.armar3_urdf import build_urdf
+from reach_rl_ros.config.ros_parameters import apply_values, parameter_specs
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -117,120 +103,6 @@ def test_arm_sim_specs_carry_types_ranges_and_read_only() -> None:
             ArmSimConfig(**{spec.name: spec.range[1]})
 
 
-def test_ros_values_become_config_values() -> None:
-    cfg = ArmSimConfig()
-    specs = parameter_specs(cfg)
-    same = apply_values(cfg, specs, {s.name: s.default for s in specs})
-    assert same == cfg
-    new = apply_values(cfg, specs, {"initial_positions_deg": [1.0] * 14, "rate_hz": 50.0,
-                                    "publish_on_command": False})
-    assert new.initial_positions_deg == (1.0,) * 14 and new.rate_hz == 50.0
-    assert not new.publish_on_command
-    with pytest.raises(ConfigError, match="publish_on_command must be a bool"):
-        apply_values(cfg, specs, {"publish_on_command": 1})
-
-
-def test_nested_sections_get_dotted_names() -> None:
-    cfg = ExperimentConfig()
-    specs = {s.name: s for s in parameter_specs(cfg)}
-    assert "env" in specs and "action.step_length" in specs and "reward.structure" in specs
-    assert specs["action.step_length"].path == ("action", "step_length")
-    assert specs["action.step_length"].description.startswith("Length of the normalised step")
-    new = apply_values(cfg, list(specs.values()), {"action.step_length": 100.0,
-                                                    "reward.structure": "A"})
-    assert new.action.step_length == 100.0 and new.reward.structure == "A"
-    assert new.kernels == cfg.kernels
-    with pytest.raises(ConfigError, match=re.escape("action.step_length")):
-        apply_values(cfg, list(specs.values()), {"action.step_length": -1.0})
-
-
-def test_a_mapping_of_sections_works_too() -> None:
-    sections = {"": ArmSimConfig(), "action": ActionConfig(), "reward": RewardConfig()}
-    specs = parameter_specs(sections)
-    names = [s.name for s in specs]
-    assert "rate_hz" in names and "action.smoothing" in names and "reward.slope" in names
-    new = apply_values(sections, specs, {"reward.slope": 0.5, "rate_hz": 10.0})
-    assert new["reward"].slope == 0.5 and new[""].rate_hz == 10.0
-    assert new["action"] is sections["action"]
-    with pytest.raises(ConfigError, match=re.escape("reward.slope")):
-        apply_values(sections, specs, {"reward.slope": -0.5})
-
-
-def test_clashing_names_and_unmappable_fields_are_refused() -> None:
-    with pytest.raises(TypeError, match="'rate_hz' is used by both"):
-        parameter_specs(_clash())
-
-    @dataclasses.dataclass(frozen=True)
-    class Odd:
-        value: dict = dataclasses.field(default_factory=dict)
-
-    with pytest.raises(TypeError, match="cannot map"):
-        parameter_specs(Odd())
-    with pytest.raises(TypeError, match="dataclass"):
-        parameter_specs({"x": 3})
-
-
-def _clash() -> Any:
-    @dataclasses.dataclass(frozen=True)
-    class Flat:
-        rate_hz: float = 1.0
-        sim: ArmSimConfig = dataclasses.field(default_factory=ArmSimConfig,
-                                              metadata={"parameter_prefix": ""})
-
-    return Flat()
-
-
-def test_field_docs_reads_attribute_docstrings() -> None:
-    docs = field_docs(ActionConfig)
-    assert docs["smoothing"] == "c of eq. 4: weight of the current step against the previous one."
-    assert "noise_fraction" not in docs  # no docstring
-
-
-@pytest.mark.parametrize("node", sorted(NODE_CONFIGS))
-def test_committed_params_files_are_the_generated_defaults(node: str) -> None:
-    committed = (ROOT / "config" / f"{node}.yaml").read_text()
-    assert committed == params_yaml(node), \
-        f"regenerate: python -m reach_rl_ros.config.nodes {node} > config/{node}.yaml"
-    data = yaml.safe_load(committed)
-    assert list(data) == [node] and list(data[node]) == ["ros__parameters"]
-    values = data[node]["ros__parameters"]
-    specs = parameter_specs(NODE_CONFIGS[node]())
-    assert list(values) == [s.name for s in specs]
-    for spec in specs:
-        assert values[spec.name] == spec.default, spec.name
-        if spec.kind == "float":
-            assert isinstance(values[spec.name], float), spec.name  # 1.0, never 1
-        if spec.kind == "float_array":
-            assert all(isinstance(v, float) for v in values[spec.name]), spec.name
-    assert all(len(line) <= 100 for line in committed.splitlines())
-
-
-def test_params_yaml_command(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["arm_sim"]) == 0
-    assert capsys.readouterr().out == params_yaml("arm_sim")
-    with pytest.raises(ConfigError, match="unknown node 'nope'"):
-        params_yaml("nope")
-
-
-@given(st.floats(allow_nan=False, allow_infinity=False))
-def test_yaml_floats_read_back_as_the_same_float(value: float) -> None:
-    text = _yaml_scalar(value)
-    assert "." in text or "inf" in text
-    back = yaml.safe_load(text)
-    assert isinstance(back, float) and back == value
-
-
-def test_urdf_text_prefers_robot_description(tmp_path: Path) -> None:
-    assert urdf_text("", "<robot name='x'/>") == "<robot name='x'/>"
-    assert urdf_text("/nonexistent.urdf", "<robot name='x'/>") == "<robot name='x'/>"
-    path = tmp_path / "r.urdf"
-    path.write_text("<robot name='y'/>")
-    assert urdf_text(str(path), "  ") == "<robot name='y'/>"
-    assert urdf_text("", "") == build_urdf()
-    with pytest.raises(ConfigError, match="urdf_path"):
-        urdf_text(str(tmp_path / "missing.urdf"), "")
-
-
 def test_node_config_and_joint_motion_need_only_numpy() -> None:
     script = """
 import importlib.abc, sys
@@ -243,12 +115,12 @@ class Block(importlib.abc.MetaPathFinder):
         return None
 
 sys.meta_path.insert(0, Block())
-from reach_rl_ros.config import nodes as node_config
-from reach_rl_ros.robot import joint_motion
-text = node_config.urdf_text("", "")
+from reach_rl_ros.config import params_file
+from reach_rl_ros.robot import joint_motion, urdf
+text = urdf.urdf_text("", "")
 motion = joint_motion.JointMotion(joint_motion.parse_urdf_joints(text), ["right_elbow_joint"])
 assert motion.command([9.0])[0].joint == "right_elbow_joint"
-assert "rate_hz: 100.0" in node_config.params_yaml("arm_sim")
+assert "rate_hz: 100.0" in params_file.params_yaml("arm_sim")
 print("ok")
 """
     out = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,
@@ -284,7 +156,29 @@ def test_coach_config_errors_name_the_field(kwargs: dict[str, Any], needle: str)
     ({"flip_at_release": 1}, "learner.coaching.flip_at_release"),
 ])
 def test_learner_coaching_errors_name_the_field(kwargs: dict[str, Any], needle: str) -> None:
-    from reach_rl_ros.config.nodes import LearnerCoachingConfig
-
+    rule_fields = {f.name for f in dataclasses.fields(CoachRule)}
+    rule = {k: v for k, v in kwargs.items() if k in rule_fields}
+    rest = {k: v for k, v in kwargs.items() if k not in rule_fields}
     with pytest.raises(ConfigError, match=re.escape(needle)):
-        LearnerCoachingConfig(**kwargs)
+        LearnerCoachingConfig(coach_rule=CoachRule(**rule), **rest)
+
+
+def test_learner_coaching_parameters_are_the_rule_fields_in_the_old_order() -> None:
+    specs = [s for s in parameter_specs(LearnerNodeConfig()) if s.name.startswith("coaching.")]
+    assert [s.name for s in specs] == [
+        "coaching.variant", "coaching.trials", "coaching.discount", "coaching.no_recurrence_p",
+        "coaching.punish_units", "coaching.flip_at_release", "coaching.max_steps",
+        "coaching.coach_timeout_s"]
+    by_name = {s.name: s for s in specs}
+    assert by_name["coaching.variant"].path == ("coaching", "coach_rule", "variant")
+    assert by_name["coaching.variant"].constraints == (
+        "one of euclidean, directional, no_recurrence")
+    assert by_name["coaching.discount"].range == (0.0, 1.0)
+    assert by_name["coaching.discount"].description == "γ of eq. 8 while coached"
+    cfg = apply_values(LearnerNodeConfig(), specs, {"coaching.variant": "no_recurrence",
+                                                    "coaching.punish_units": "teacher",
+                                                    "coaching.trials": 3})
+    assert cfg.coaching.coach_rule == CoachRule(variant="no_recurrence", punish_units="teacher")
+    assert cfg.coaching.trials == 3
+    with pytest.raises(ConfigError, match=re.escape("coaching.no_recurrence_p")):
+        apply_values(LearnerNodeConfig(), specs, {"coaching.no_recurrence_p": "both"})

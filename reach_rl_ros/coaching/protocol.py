@@ -21,15 +21,14 @@ One repeat of the report's protocol:
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config.coaching import COACH_VARIANTS, CoachRule
+from reach_rl_ros.config.coaching import COACH_VARIANTS, CoachingConfig
 from reach_rl_ros.config.components import ExperimentConfig
-from reach_rl_ros.config.validation import ConfigError, choice, in_range, positive_int
+from reach_rl_ros.config.presets import MEASURED_LEARNER
+from reach_rl_ros.config.validation import ConfigError
 from reach_rl_ros.core.actions import action_deltas, normalised_steps, smooth
 from reach_rl_ros.core.learning import coach_punishment, coach_update, flip_negative
 from reach_rl_ros.envs.base import Environment
@@ -46,42 +45,11 @@ RUN_OF = 3
 """Convergence: the first coach-free trial that starts a run of this many successes."""
 
 
-@dataclass(frozen=True)
-class CoachingConfig:
-    teacher_trials: int = 40
-    """Ordinary learning trials that make the teacher (then frozen)."""
-    coached_trials: int = 20
-    free_trials: int = 20
-    coached_discount: float = 0.5
-    """γ of eq. 8 (the recurrence) while coached; the coach-free phase uses learning.discount."""
-    no_recurrence_p: str = "euclidean"
-    """Which punishment eq. 9 uses: euclidean or directional (the report does not say)."""
-    punish_units: str = "virtual"
-    """virtual: the units along the learner's own virtual step learn; teacher: those along the
-    teacher's step."""
-    flip_at_release: bool = True
-
-    def __post_init__(self) -> None:
-        positive_int("coaching.teacher_trials", self.teacher_trials)
-        positive_int("coaching.coached_trials", self.coached_trials, minimum=0)
-        positive_int("coaching.free_trials", self.free_trials)
-        in_range("coaching.coached_discount", self.coached_discount, 0.0, 1.0,
-                  high_open=True)
-        choice("coaching.no_recurrence_p", self.no_recurrence_p, ("euclidean", "directional"))
-        choice("coaching.punish_units", self.punish_units, ("virtual", "teacher"))
-        if not isinstance(self.flip_at_release, bool):
-            raise ConfigError("coaching.flip_at_release must be true or false")
-
-    def rule(self, variant: str) -> CoachRule:
-        """The learning rule of ``variant`` with this protocol's settings."""
-        return CoachRule(variant=variant, discount=self.coached_discount,
-                         no_recurrence_p=self.no_recurrence_p, punish_units=self.punish_units)
-
-
-SLOW_LEARNER = {"action.step_length": 250.0, "learning.learning_rate": 0.9}
-"""The learner the coaching results were measured with (the experiment defaults before
-2026-12-13). With the current defaults (step 400, μ 1) the ARMAR-III learner alone reaches the
-target from its first trial, which leaves coaching little to show; docs/DECISIONS.md."""
+SLOW_LEARNER = MEASURED_LEARNER.overrides
+"""The learner the coaching results were measured with, as overrides:
+:data:`~reach_rl_ros.config.presets.MEASURED_LEARNER` (step 250 units, μ 0.9). With the current
+defaults (step 400, μ 1) the ARMAR-III learner alone reaches the target from its first trial,
+which leaves coaching little to show; docs/DECISIONS.md."""
 
 
 def coaching_defaults(env: str) -> ExperimentConfig:
@@ -271,5 +239,5 @@ def run_coach_experiment(config: ExperimentConfig, coaching: CoachingConfig,
                 if progress:
                     progress(1)
     return {"schema": "reach_rl_ros.coach_experiment/1", "config": config.to_dict(),
-            "coaching": dataclasses.asdict(coaching), "variants": list(variants),
+            "coaching": coaching.to_dict(), "variants": list(variants),
             "runs": rows, "summary": summarise_coaching(rows, variants, optimal)}

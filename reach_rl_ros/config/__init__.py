@@ -1,8 +1,11 @@
 """Configuration, the package's leaf layer: one validated dataclass per component.
 
 Nothing here imports the rest of the package. :mod:`.components` holds the learning and
-environment configs (mirrored by ``config/experiment.yaml``), :mod:`.nodes` the nodes' configs
-(mirrored by ``config/<node>.yaml``).
+environment configs (mirrored by ``config/experiment.yaml``), :mod:`.coaching` the coaching rule
+and protocol, :mod:`.presets` named learners (the one the nodes and the coaching results use),
+:mod:`.nodes` the nodes' configs (mirrored by ``config/<node>.yaml``, written by
+:mod:`.params_file`), and :mod:`.ros_parameters` the mapping of config dataclasses onto ROS
+parameters; :mod:`.validation` the checks they share.
 """
 
 from reach_rl_ros.config.components import (

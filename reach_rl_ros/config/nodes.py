@@ -1,39 +1,17 @@
-"""Configuration of the ROS nodes, and the mapping of config dataclasses onto ROS parameters.
+"""The ROS nodes' configs: one frozen dataclass per node, mirrored by ``config/<node>.yaml``.
 
-Each node's configuration is a frozen dataclass validated on construction (as in
-:mod:`~reach_rl_ros.config.components`), so a bad parameter value is refused with a ConfigError
-naming it, at startup and at run time alike. :func:`parameter_specs` flattens a config (nested
-dataclasses, or a mapping ``{prefix: dataclass}``) into one :class:`ParameterSpec` per leaf
-field, named ``field`` or ``section.field``; :func:`apply_values` builds the candidate config
-for new parameter values. Both are ROS-free so that they, and the params files in ``config/``
-(:func:`params_yaml`), can be tested without rclpy; :mod:`reach_rl_ros.nodes.parameters` turns
-the specs into declared ROS parameters.
-
-Per-field metadata (see :func:`param`) adds what a ROS parameter descriptor can carry: a
-description (default: the field's attribute docstring), a closed range and read-only. A nested
-dataclass field may carry ``parameter_prefix`` (``""`` flattens its fields into the parent's
-names) and ``descriptions``/``ranges``/``read_only`` for fields of a class that cannot carry
-metadata itself (such as :class:`~reach_rl_ros.config.components.ArmKinematicsConfig`).
-
-Regenerate the params files with ``python -m reach_rl_ros.config.nodes arm_sim >
-config/arm_sim.yaml`` (and ``kinematics``).
+Each is validated on construction (as in :mod:`~reach_rl_ros.config.components`), so a bad
+parameter value is refused with a ConfigError naming it, at startup and at run time alike.
+Their fields carry the ROS parameter metadata of :mod:`~reach_rl_ros.config.ros_parameters`
+(descriptions, ranges, read-only); :mod:`~reach_rl_ros.config.params_file` writes the params
+files from them.
 """
 
 from __future__ import annotations
 
-import argparse
-import ast
-import dataclasses
-import inspect
-import itertools
-import json
 import math
-import sys
-import textwrap
-import typing
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from reach_rl_ros.config.coaching import COACH_VARIANTS, CoachRule
@@ -47,215 +25,23 @@ from reach_rl_ros.config.components import (
     RewardConfig,
     armar3_joint_names,
 )
+from reach_rl_ros.config.presets import MEASURED_LEARNER
+from reach_rl_ros.config.ros_parameters import (
+    DESCRIPTIONS,
+    FIELD_CONSTRAINTS,
+    ORDER,
+    PREFIX,
+    RANGES,
+    READ_ONLY,
+    param,
+)
 from reach_rl_ros.config.validation import (
     ConfigError,
     choice,
-    finite,
     in_range,
     positive_int,
     vector,
 )
-
-KINDS = ("bool", "int", "float", "str", "float_array", "str_array", "int_array", "bool_array")
-"""Parameter kinds, one per ROS parameter type used (BOOL, INTEGER, DOUBLE, STRING, arrays)."""
-
-DESCRIPTION, RANGE, READ_ONLY, CONSTRAINTS = "description", "range", "read_only", "constraints"
-PREFIX, DESCRIPTIONS, RANGES = "parameter_prefix", "descriptions", "ranges"
-
-
-def param(default: Any, description: str = "", *, range: tuple[float, float] | None = None,
-          read_only: bool = False, constraints: str = "") -> Any:
-    """A dataclass field with the metadata its ROS parameter descriptor needs.
-
-    ``range`` must match what ``__post_init__`` accepts (it is shown to users, e.g. by
-    ``ros2 param describe``, and checked by rclpy before the config sees a value).
-    """
-    meta: dict[str, Any] = {DESCRIPTION: description, READ_ONLY: read_only,
-                            CONSTRAINTS: constraints}
-    if range is not None:
-        meta[RANGE] = range
-    return field(default=default, metadata=meta)
-
-
-@dataclass(frozen=True)
-class ParameterSpec:
-    """One ROS parameter mirroring one leaf field of a (possibly nested) config."""
-
-    name: str
-    """ROS parameter name: ``field`` or ``section.field``."""
-    path: tuple[str, ...]
-    """Attribute (or mapping key) path from the root config to the field."""
-    kind: str
-    """One of :data:`KINDS`."""
-    default: Any
-    """The value in the config the specs were made from, as a ROS value (lists, floats)."""
-    description: str = ""
-    read_only: bool = False
-    range: tuple[float, float] | None = None
-    constraints: str = ""
-
-    def to_config(self, value: Any) -> Any:
-        """A ROS parameter value as the config field expects it (tuples for arrays)."""
-        return _convert(self.name, self.kind, value, tuples=True)
-
-    def to_ros(self, value: Any) -> Any:
-        """A config field value as a ROS parameter value of this spec's type (lists)."""
-        return _convert(self.name, self.kind, value, tuples=False)
-
-
-def _convert(name: str, kind: str, value: Any, *, tuples: bool) -> Any:
-    scalar = {"bool": bool, "int": int, "float": float, "str": str}
-    try:
-        if kind in scalar:
-            if kind == "bool" and not isinstance(value, bool):
-                raise TypeError
-            if kind in ("int", "float") and isinstance(value, bool):
-                raise TypeError
-            if kind == "str" and not isinstance(value, str):
-                raise TypeError
-            return scalar[kind](value)
-        item = scalar[kind.removesuffix("_array")]
-        if isinstance(value, str):
-            raise TypeError
-        items = [item(v) for v in value]
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{name} must be a {kind.replace('_', ' ')}, got {value!r}") from exc
-    return tuple(items) if tuples else items
-
-
-def field_docs(cls: type) -> dict[str, str]:
-    """The attribute docstrings of a dataclass (the string literal after each field).
-
-    config.py documents fields this way; reusing those texts as parameter descriptions keeps
-    one source of truth. Empty when the source is not available (e.g. a zipped install).
-    """
-    docs: dict[str, str] = {}
-    for klass in reversed(cls.__mro__):
-        if not dataclasses.is_dataclass(klass):
-            continue
-        try:
-            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
-        except (OSError, TypeError, SyntaxError):
-            continue
-        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
-        for stmt, after in itertools.pairwise(body):
-            if (isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name)
-                    and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
-                    and isinstance(after.value.value, str)):
-                docs[stmt.target.id] = " ".join(inspect.cleandoc(after.value.value).split())
-    return docs
-
-
-def _kind_of(hint: Any) -> str:
-    """The parameter kind of a field from its type hint (a default of ``()`` has no type)."""
-    scalars = {bool: "bool", int: "int", float: "float", str: "str"}
-    if hint in scalars:
-        return scalars[hint]
-    if typing.get_origin(hint) is tuple:
-        items = {a for a in typing.get_args(hint) if a is not Ellipsis}
-        if len(items) == 1 and (item := items.pop()) in scalars:
-            return f"{scalars[item]}_array"
-    raise TypeError(f"cannot map the type {hint!r} onto a ROS parameter type")
-
-
-def _join(prefix: str, name: str) -> str:
-    return f"{prefix}.{name}" if prefix and name else prefix or name
-
-
-def parameter_specs(config: Any) -> tuple[ParameterSpec, ...]:
-    """One spec per leaf field of ``config``: a dataclass (nested dataclass fields become
-    ``field.sub`` names, or their ``parameter_prefix``) or a mapping ``{prefix: dataclass}``
-    (``""`` for top-level names). Raises TypeError on duplicate names or unmappable types."""
-    specs = list(_walk(config, "", (), {}))
-    seen: dict[str, ParameterSpec] = {}
-    for spec in specs:
-        if spec.name in seen:
-            raise TypeError(f"parameter name {spec.name!r} is used by both "
-                            f"{'.'.join(seen[spec.name].path)} and {'.'.join(spec.path)}")
-        seen[spec.name] = spec
-    return tuple(specs)
-
-
-def _walk(obj: Any, prefix: str, path: tuple[str, ...],
-          extra: Mapping[str, Any]) -> Iterator[ParameterSpec]:
-    if isinstance(obj, Mapping):
-        for key, sub in obj.items():
-            if not dataclasses.is_dataclass(sub):
-                raise TypeError(f"config section {key!r} must be a dataclass instance")
-            yield from _walk(sub, key, (*path, key), {})
-        return
-    if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
-        raise TypeError(f"expected a dataclass instance or a mapping of them, got {obj!r}")
-    hints = typing.get_type_hints(type(obj))
-    docs = field_docs(type(obj))
-    descriptions = extra.get(DESCRIPTIONS, {})
-    ranges = extra.get(RANGES, {})
-    read_only = set(extra.get(READ_ONLY, ()))
-    for f in dataclasses.fields(obj):
-        if not f.init:
-            continue
-        value = getattr(obj, f.name)
-        if dataclasses.is_dataclass(value):
-            sub_prefix = _join(prefix, f.metadata.get(PREFIX, f.name))
-            yield from _walk(value, sub_prefix, (*path, f.name), f.metadata)
-            continue
-        kind = _kind_of(hints.get(f.name))
-        spec = ParameterSpec(
-            name=_join(prefix, f.name), path=(*path, f.name), kind=kind, default=None,
-            description=(f.metadata.get(DESCRIPTION) or descriptions.get(f.name)
-                         or docs.get(f.name, "")),
-            read_only=bool(f.metadata.get(READ_ONLY, False) or f.name in read_only),
-            range=f.metadata.get(RANGE, ranges.get(f.name)),
-            constraints=f.metadata.get(CONSTRAINTS, ""))
-        yield dataclasses.replace(spec, default=spec.to_ros(value))
-
-
-def get_value(config: Any, spec: ParameterSpec) -> Any:
-    """The current value of ``spec``'s field in ``config``."""
-    obj = config
-    for key in spec.path:
-        obj = obj[key] if isinstance(obj, Mapping) else getattr(obj, key)
-    return obj
-
-
-def apply_values(config: Any, specs: Sequence[ParameterSpec], values: Mapping[str, Any]) -> Any:
-    """A copy of ``config`` with ROS parameter ``values`` ({name: value}) applied.
-
-    Every changed dataclass is rebuilt, so its ``__post_init__`` validates the new combination
-    and a bad value raises :class:`ConfigError`. Unknown names are errors too.
-    """
-    by_name = {s.name: s for s in specs}
-    updates: dict[str, Any] = {}
-    for name, value in values.items():
-        if name not in by_name:
-            raise ConfigError(f"unknown parameter {name!r}")
-        spec = by_name[name]
-        node = updates
-        for key in spec.path[:-1]:
-            node = node.setdefault(key, {})
-        node[spec.path[-1]] = spec.to_config(value)
-    return _rebuild(config, updates)
-
-
-def _rebuild(obj: Any, updates: Mapping[str, Any]) -> Any:
-    if not updates:
-        return obj
-    if isinstance(obj, Mapping):
-        out = dict(obj)
-        for key, sub in updates.items():
-            out[key] = _rebuild(obj[key], sub)
-        return out
-    changes = {}
-    for key, value in updates.items():
-        current = getattr(obj, key)
-        changes[key] = _rebuild(current, value) if dataclasses.is_dataclass(current) else value
-    try:
-        return dataclasses.replace(obj, **changes)
-    except TypeError as exc:  # e.g. a tuple where __post_init__ expected something else
-        raise ConfigError(str(exc)) from exc
-
-
-# -- the node configs ------------------------------------------------------------------------
 
 RATE_RANGE = (1.0, 1000.0)
 SPEED_RANGE = (0.0, 100.0)
@@ -376,11 +162,11 @@ LEARNER_MODES = ("learn", "exploit", "idle", "coached")
 stays); idle: no trials (a running one is abandoned and undone); coached: trials that execute
 the coach's steps and learn from the difference to the learner's own (then learn)."""
 _ARMAR = Armar3Config()
-NODE_STEP_LENGTH = 250.0
-NODE_LEARNING_RATE = 0.9
-"""The nodes keep the learner their integration tests, the demo and the coaching-over-topics
-results were measured with (the experiment defaults before 2026-12-13: step 250 units, μ 0.9);
-the experiment defaults are now step 400 and μ 1 (docs/DECISIONS.md, point 1)."""
+NODE_STEP_LENGTH = MEASURED_LEARNER.step_length
+NODE_LEARNING_RATE = MEASURED_LEARNER.learning_rate
+"""The nodes' learner: :data:`~reach_rl_ros.config.presets.MEASURED_LEARNER` (step 250 units,
+μ 0.9), the one their integration tests, the demo and the coaching-over-topics results were
+measured with; the experiment defaults are step 400 and μ 1 (docs/DECISIONS.md, point 1)."""
 
 
 BIG = 1e9
@@ -407,26 +193,34 @@ def _section(name: str, read_only: tuple[str, ...] = ()) -> dict[str, Any]:
     return {READ_ONLY: read_only, RANGES: SECTION_RANGES[name]}
 
 
+COACH_RULE_DESCRIPTIONS = {
+    "variant": "euclidean | directional | no_recurrence: the report's coaching rules (eq. 8 "
+               "with one p for all directions, eq. 8 per direction, eq. 9 without recurrence)",
+    "discount": "γ of eq. 8 while coached",
+    "no_recurrence_p": "Punishment eq. 9 uses: euclidean | directional",
+    "punish_units": "Units that learn: virtual (along the learner's own step) | teacher (along "
+                    "the coach's)",
+}
+
+
 @dataclass(frozen=True)
 class LearnerCoachingConfig:
     """The learner's ``coached`` mode: the report's coaching over the coach_command topic.
 
     While coached, each step executes the coach's step (smoothed, with motor noise) and the
-    learner learns from the difference to its own virtual step (:class:`CoachRule`); after
+    learner learns from the difference to its own virtual step by ``coach_rule``; after
     ``trials`` coached trials for a target, or when ``mode`` is changed, it leaves coached
-    mode (the report's sign flip) and learns alone (``mode`` becomes learn).
+    mode (the report's sign flip) and learns alone (``mode`` becomes learn). The rule's fields
+    are parameters of their own names (``coaching.variant``, ``coaching.discount``, ...).
     """
 
-    variant: str = param("directional", "euclidean | directional | no_recurrence: the "
-                         "report's coaching rules (eq. 8 with one p for all directions, eq. 8 "
-                         "per direction, eq. 9 without recurrence)",
-                         constraints="one of " + ", ".join(COACH_VARIANTS))
+    coach_rule: CoachRule = field(
+        default_factory=CoachRule,
+        metadata={PREFIX: "", DESCRIPTIONS: COACH_RULE_DESCRIPTIONS,
+                  RANGES: {"discount": (0.0, 1.0)},
+                  FIELD_CONSTRAINTS: {"variant": "one of " + ", ".join(COACH_VARIANTS)}})
     trials: int = param(20, "Coached trials per target, then the learner learns alone",
                         range=(1, 1_000_000))
-    discount: float = param(0.5, "γ of eq. 8 while coached", range=(0.0, 1.0))
-    no_recurrence_p: str = param("euclidean", "Punishment eq. 9 uses: euclidean | directional")
-    punish_units: str = param("virtual", "Units that learn: virtual (along the learner's own "
-                              "step) | teacher (along the coach's)")
     flip_at_release: bool = param(True, "On leaving coached mode turn negative weights "
                                   "positive by swapping increase/decrease (the policy stays)")
     max_steps: int = param(100, "Longest coached trial (steps); a coach that does not lead to "
@@ -437,17 +231,14 @@ class LearnerCoachingConfig:
         range=(0.001, 60.0))
 
     def __post_init__(self) -> None:
-        rule = self.rule()  # validates the rule's fields with its own messages
-        del rule
+        if not isinstance(self.coach_rule, CoachRule):
+            raise ConfigError(f"learner.coaching.coach_rule must be a CoachRule, got "
+                              f"{self.coach_rule!r}")
         positive_int("learner.coaching.trials", self.trials)
         if not isinstance(self.flip_at_release, bool):
             raise ConfigError("learner.coaching.flip_at_release must be true or false")
         positive_int("learner.coaching.max_steps", self.max_steps)
         in_range("learner.coaching.coach_timeout_s", self.coach_timeout_s, 0.001, 60.0)
-
-    def rule(self) -> CoachRule:
-        return CoachRule(variant=self.variant, discount=self.discount,
-                         no_recurrence_p=self.no_recurrence_p, punish_units=self.punish_units)
 
 
 @dataclass(frozen=True)
@@ -511,7 +302,9 @@ class LearnerNodeConfig:
                                  metadata=_section("reward"))
     path_limit: PathLimitConfig = field(default_factory=PathLimitConfig,
                                         metadata=_section("path_limit"))
-    coaching: LearnerCoachingConfig = field(default_factory=LearnerCoachingConfig)
+    coaching: LearnerCoachingConfig = field(
+        default_factory=LearnerCoachingConfig,
+        metadata={ORDER: ("variant", "trials")})  # then the rule's other fields, as before
 
     def __post_init__(self) -> None:
         positive_int("learner.seed", self.seed, minimum=0)
@@ -645,82 +438,3 @@ class CoachNodeConfig:
 NODE_CONFIGS: dict[str, type] = {"arm_sim": ArmSimConfig, "kinematics": KinematicsNodeConfig,
                                  "learner": LearnerNodeConfig, "coach": CoachNodeConfig}
 """Node name → its config class (node name = executable name)."""
-
-
-def urdf_text(urdf_path: str, robot_description: str) -> str:
-    """The URDF XML a node loads: robot_description when set, else the file at urdf_path,
-    else the packaged ARMAR-III model. A missing file is a ConfigError naming the field."""
-    if robot_description.strip():
-        return robot_description
-    if urdf_path:
-        try:
-            return Path(urdf_path).expanduser().read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"urdf_path: cannot read {urdf_path!r}: {exc.strerror}") from exc
-    from reach_rl_ros.robot.armar3_urdf import build_urdf
-
-    return build_urdf()
-
-
-# -- params files -----------------------------------------------------------------------------
-
-def _yaml_scalar(value: Any) -> str:
-    """A YAML scalar that rcl's params parser and PyYAML both read back as the same type."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        finite("value", value)
-        text = repr(value)
-        if "e" in text and "." not in text.split("e")[0]:
-            mantissa, exponent = text.split("e")
-            text = f"{mantissa}.0e{exponent}"  # PyYAML reads 1e-09 as a string
-        return text
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    raise TypeError(f"not a parameter value: {value!r}")
-
-
-def params_yaml(node_name: str) -> str:
-    """The ROS 2 params file of a node with every parameter at its default, commented."""
-    if node_name not in NODE_CONFIGS:
-        raise ConfigError(f"unknown node {node_name!r}; known: {', '.join(NODE_CONFIGS)}")
-    cls = NODE_CONFIGS[node_name]
-    lines = [f"# {node_name} node parameters at their defaults "
-             f"(reach_rl_ros.config.nodes.{cls.__name__}).",
-             "# Regenerate with",
-             f"#   python -m reach_rl_ros.config.nodes {node_name} > config/{node_name}.yaml",
-             f"{node_name}:", "  ros__parameters:"]
-    for spec in parameter_specs(cls()):
-        notes = [spec.description.rstrip(".")] if spec.description else []
-        if spec.range is not None:
-            notes.append(f"range [{spec.range[0]}, {spec.range[1]}]")
-        if spec.read_only:
-            notes.append("read-only at run time")
-        if notes:
-            wrapped = textwrap.wrap("; ".join(notes), width=100 - len("    # "))
-            lines.extend(f"    # {line}" for line in wrapped)
-        if isinstance(spec.default, list):
-            items = [_yaml_scalar(v) for v in spec.default]
-            flow = f"    {spec.name}: [{', '.join(items)}]"
-            if len(flow) <= 100:
-                lines.append(flow)
-            else:
-                lines.append(f"    {spec.name}:")
-                lines.extend(f"      - {item}" for item in items)
-        else:
-            lines.append(f"    {spec.name}: {_yaml_scalar(spec.default)}")
-    return "\n".join(lines) + "\n"
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description="Print a node's default params file.")
-    parser.add_argument("node", choices=sorted(NODE_CONFIGS))
-    args = parser.parse_args(argv)
-    sys.stdout.write(params_yaml(args.node))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (imported on first use)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -37,7 +38,7 @@ def trial_bars(ax: Any, steps: np.ndarray, reached: np.ndarray, train_trials: in
 
 
 def plot_experiment(result: dict[str, Any], out: str, repeat: int = 0) -> None:
-    plt = _pyplot()
+    plt = pyplot()
     runs = result["runs"]
     if not 0 <= repeat < len(runs):
         raise ValueError(f"repeat {repeat} not in the file (it has {len(runs)})")
@@ -79,7 +80,7 @@ def plot_experiment(result: dict[str, Any], out: str, repeat: int = 0) -> None:
 
 def plot_gallery(result: dict[str, Any], out: str, repeats: list[int]) -> None:
     """Fig. 4: per-trial bars of several repeats of one condition, one panel each."""
-    plt = _pyplot()
+    plt = pyplot()
     runs = result["runs"]
     train = result["config"]["protocol"]["train_trials"]
     fig, axes = plt.subplots(len(repeats), 1, figsize=(10, 1.9 * len(repeats)), sharex=True,
@@ -105,7 +106,7 @@ def plot_gallery(result: dict[str, Any], out: str, repeats: list[int]) -> None:
 
 def plot_sweep(index: dict[str, Any], out: str) -> None:
     """Figs. 5/6: mean test steps ± sd, and test success %, one bar per condition."""
-    plt = _pyplot()
+    plt = pyplot()
     conds = index["conditions"]
     labels = [c["label"] for c in conds]
     mean = np.array([c["summary"]["test_mean_steps"] for c in conds], dtype=float)
@@ -156,7 +157,7 @@ def plot_hand_paths(result: dict[str, Any], out: str, trials: list[int] | None =
     if missing:
         raise ValueError(f"trials {missing} were not traced (have {traced[0]}–{traced[-1]})")
     run = {t["trial"] - 1: t for t in result["runs"][0]["trials"]}  # trace keys are 0-based
-    plt = _pyplot()
+    plt = pyplot()
     fig = plt.figure(figsize=(7.5, 6.5))
     ax = fig.add_subplot(projection="3d")
     colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.85, len(trials)))
@@ -204,11 +205,11 @@ def plot_file(path: str, out: str, repeat: int = 0, gallery: list[int] | None = 
     schema = data.get("schema", "")
     if schema.startswith("reach_rl_ros.coach_experiment"):
         plot_coach_summary(data, out)
-    elif schema.startswith("reach_rl_ros.experiments.protocol") and draw_paths:
+    elif schema.startswith("reach_rl_ros.experiment/") and draw_paths:
         plot_hand_paths(data, out, paths)
-    elif schema.startswith("reach_rl_ros.experiments.protocol") and gallery:
+    elif schema.startswith("reach_rl_ros.experiment/") and gallery:
         plot_gallery(data, out, gallery)
-    elif schema.startswith("reach_rl_ros.experiments.protocol"):
+    elif schema.startswith("reach_rl_ros.experiment/"):
         plot_experiment(data, out, repeat)
     elif schema.startswith("reach_rl_ros.sweep"):
         plot_sweep(data, out)
@@ -260,7 +261,7 @@ def plot_coaching_repeat(repeat: dict[str, Any], config: Any, variants: list[str
                          out_dir: str) -> list[str]:
     """Fig. 3 (the teacher's field) and Fig. 4 A–I (fields after coaching, steps after the
     release, fields after the coach-free trials) for one repeat run with its weights."""
-    plt = _pyplot()
+    plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     weights = repeat["weights"]
@@ -293,7 +294,7 @@ def plot_coaching_repeat(repeat: dict[str, Any], config: Any, variants: list[str
 
 def plot_coach_summary(result: dict[str, Any], out: str) -> None:
     """Over all repeats: success and median steps per coach-free trial, per variant."""
-    plt = _pyplot()
+    plt = pyplot()
     summary = result["summary"]
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
     for v in result["variants"]:

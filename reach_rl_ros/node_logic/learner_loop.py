@@ -332,7 +332,7 @@ class LearnerLoop:
                 cfg = self.config
                 self.agent.begin_trial(self._to_units(waiting.radians),
                                        self._distance(waiting.hand), learn=True,
-                                       phase="coached", coach=cfg.coaching.rule(),
+                                       phase="coached", coach=cfg.coaching.coach_rule,
                                        step_limit=cfg.coaching.max_steps)
                 self.path = [waiting.hand.copy()]
                 self._origin = waiting.radians

@@ -23,10 +23,12 @@ from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from reach_rl_ros.config.nodes import ArmSimConfig, ConfigError, urdf_text
+from reach_rl_ros.config.nodes import ArmSimConfig
+from reach_rl_ros.config.validation import ConfigError
 from reach_rl_ros.nodes import STATE_QOS, run
 from reach_rl_ros.nodes.parameters import ConfigParameters
 from reach_rl_ros.robot.joint_motion import JointMotion, parse_urdf_joints
+from reach_rl_ros.robot.urdf import urdf_text
 
 NAME = "arm_sim"
 COMMAND_TOPIC = "forward_position_controller/commands"

@@ -26,12 +26,14 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from reach_rl_ros.config.nodes import ConfigError, KinematicsNodeConfig, urdf_text
+from reach_rl_ros.config.nodes import KinematicsNodeConfig
+from reach_rl_ros.config.validation import ConfigError
 from reach_rl_ros.nodes import STATE_QOS, run
 from reach_rl_ros.nodes.parameters import ConfigParameters
 from reach_rl_ros.robot.joint_motion import positions_by_name
 from reach_rl_ros.robot.kinematics import ArmKinematics
 from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
+from reach_rl_ros.robot.urdf import urdf_text
 
 NAME = "kinematics"
 COMMAND_TOPIC = "forward_position_controller/commands"

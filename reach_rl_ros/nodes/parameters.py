@@ -1,7 +1,7 @@
 """ROS parameters that mirror a config dataclass, validated by the config itself.
 
 Usage in a node (the config may nest dataclasses, giving ``section.field`` names, or be a
-mapping ``{prefix: dataclass}``; see :func:`reach_rl_ros.config.nodes.parameter_specs`)::
+mapping ``{prefix: dataclass}``; see :func:`reach_rl_ros.config.ros_parameters.parameter_specs`)::
 
     self.params = ConfigParameters(self, LearnerConfig(), check=self._check,
                                    on_change=self._apply)
@@ -39,13 +39,13 @@ from rclpy.exceptions import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from reach_rl_ros.config.nodes import (
-    ConfigError,
+from reach_rl_ros.config.ros_parameters import (
     ParameterSpec,
     apply_values,
     get_value,
     parameter_specs,
 )
+from reach_rl_ros.config.validation import ConfigError
 
 C = TypeVar("C")
 
