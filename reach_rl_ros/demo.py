@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config.nodes import params_yaml
+from reach_rl_ros.config.params_file import params_yaml
 
 
 def write_params(out: Path) -> Path:
