@@ -12,6 +12,14 @@ bash scripts/bootstrap.sh
 # Keep ROS 2 discovery on this machine (no multicast onto the network) unless told otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 
+# Hypothesis profile (test/conftest.py): HYPOTHESIS_PROFILE if set; on CI (CI=true, as CI
+# services set it) the derandomized `ci` profile, so that a commit draws the same examples on
+# every clone and uses no example database; else `default` (random draws, for local runs).
+if [[ -z "${HYPOTHESIS_PROFILE:-}" && "${CI:-}" == "true" ]]; then
+    export HYPOTHESIS_PROFILE=ci
+fi
+echo "test.sh: hypothesis profile ${HYPOTHESIS_PROFILE:-default}"
+
 dirs=()
 for d in reach_rl_ros test bench scripts launch; do
     [[ -d "$d" ]] && dirs+=("$d")

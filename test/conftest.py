@@ -3,25 +3,77 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 
 from hypothesis import HealthCheck, settings
+
+SUPPRESSED = [HealthCheck.too_slow, HealthCheck.data_too_large]
+EXAMPLES = 60
+# Hypothesis' own defaults, as the parent of every profile here. Without a parent a profile
+# inherits from the profile loaded at the time, and Hypothesis loads its own "ci" profile
+# when CI is set: "default" and "thorough" would then be derandomized too.
+BASE = settings.get_profile("default")
 
 # No deadlines: the first lookup of a grid cell does more work than the later ones, and the
 # suite must not depend on machine speed. The example count is kept moderate so that the
 # whole suite stays well inside a minute; raise it with HYPOTHESIS_PROFILE=thorough.
+#
+# default:  local runs; random draws, so every run may find something new. Failures are
+#           kept in the example database (.hypothesis/, git-ignored) and replayed first.
+# ci:       what CI runs; derandomized: each test's draws are seeded from a hash of the
+#           test (its source, with the Hypothesis and Python versions), so the same commit
+#           draws the same examples on every clone. derandomize=True implies database=None
+#           in Hypothesis (passing a database as well is refused), so no .hypothesis/examples
+#           left by earlier local runs is read or written, and a CI result cannot depend on
+#           one. Hypothesis does write .hypothesis/constants/, a cache of the constants it
+#           collects from the project's modules, keyed by each module's source hash: the
+#           same as computing them afresh, so it carries nothing from run to run. Those
+#           constants come from the modules loaded so far, so the draws are fixed for one
+#           command, but a test file run alone can draw other examples than the whole suite:
+#           replay a CI failure with its blob (print_blob). This replaces Hypothesis' own
+#           "ci" profile (which it loads when CI is set) with our count and health checks.
+# thorough: many more random examples, to look for new failures on purpose.
 settings.register_profile(
     "default",
+    parent=BASE,
+    derandomize=False,
     deadline=None,
-    max_examples=60,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    max_examples=EXAMPLES,
+    suppress_health_check=SUPPRESSED,
+)
+settings.register_profile(
+    "ci",
+    parent=BASE,
+    derandomize=True,
+    deadline=None,
+    max_examples=EXAMPLES,
+    print_blob=True,
+    suppress_health_check=SUPPRESSED,
 )
 settings.register_profile(
     "thorough",
+    parent=BASE,
+    derandomize=False,
     deadline=None,
     max_examples=1000,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    suppress_health_check=SUPPRESSED,
 )
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+
+
+def profile_name(environ: Mapping[str, str]) -> str:
+    """HYPOTHESIS_PROFILE if set (and not empty); else ``ci`` when CI is "true" (as CI
+    services and .ci/run set it); else ``default``. scripts/test.sh decides the same way."""
+    chosen = environ.get("HYPOTHESIS_PROFILE", "")
+    if chosen:
+        return chosen
+    return "ci" if environ.get("CI") == "true" else "default"
+
+
+settings.load_profile(profile_name(os.environ))
+
+
+def pytest_report_header(config):
+    return f"hypothesis profile: {settings.get_current_profile_name()}"
 
 
 def pytest_configure(config):

@@ -154,6 +154,33 @@ def test_a_policy_without_the_target_is_reported_and_sends_nothing(tmp_path: Pat
     assert loop.on_state(np.radians([15.0, 75.0, 90.0, 0.0]), 0.0) is not None
 
 
+def test_a_target_at_the_shoulder_is_reported_and_sends_nothing() -> None:
+    """No natural posture points at the shoulder itself: the coach warns and stays quiet
+    (it must not crash on such a target message), then coaches the next target as usual."""
+    shoulder = np.array(DEFAULT.shoulder_position)
+    teacher = NaturalPostureTeacher(DEFAULT)
+    assert not teacher.knows(shoulder)
+    with pytest.raises(ValueError, match="from the shoulder"):
+        teacher.posture_deg(shoulder)
+    sent = Sent()
+    loop = sent.loop()
+    state = np.radians([15.0, 75.0, 90.0, 0.0])
+    loop.set_target(shoulder)
+    assert loop.on_state(state, 0.0) is None
+    assert loop.on_state(state + np.radians([1.0, 0, 0, 0]), 1.0) is None
+    assert sent.steps == []
+    assert [lvl for lvl, text in sent.logs if "at the shoulder" in text] == ["warn"]
+    # 2e-9 m ahead is a target (above AT_SHOULDER_M), even for the fitted scales up to 4
+    # that would bring target / scale within AT_SHOULDER_M
+    near = shoulder + 2e-9 * np.array(DEFAULT.forward_axis)
+    assert teacher.knows(near)
+    assert np.all(np.isfinite(teacher.posture_deg(near)))
+    loop.set_target(near)
+    assert loop.on_state(state, 2.0) is not None
+    loop.set_target(TARGET)
+    assert loop.on_state(state, 3.0) is not None and len(sent.steps) == 2
+
+
 def test_bad_coach_configs_and_files_are_clear_errors(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="no weights file"):
         CoachLoop(CoachNodeConfig(source="policy", weights_file=str(tmp_path / "no.npz")))

@@ -4,6 +4,7 @@ natural-posture regression, checked against numbers worked out by hand (numpy on
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -11,12 +12,14 @@ from hypothesis import example, given
 from hypothesis import strategies as st
 
 from reach_rl_ros.robot.sf_params import (
+    AT_SHOULDER_M,
     PARAMETER_NAMES,
     directions,
     forearm_direction,
     natural_posture,
     parameters_from_directions,
     parameters_of_segments,
+    points_at,
     segment_directions,
     unwrap_yaws,
     upper_arm_direction,
@@ -186,11 +189,76 @@ def test_natural_posture_below_shoulder() -> None:
 
 
 @given(st.tuples(component, component, component), st.floats(0.1, 10.0))
+@example((0.0, 0.0, 5e-324), 2.0)  # failed on CI: 5e-324 / 2 rounds to 0, the shoulder itself
 def test_natural_posture_scale_divides_distance(t: tuple, scale: float) -> None:
-    """Angles χ and ψ do not change with scale, so scaling the arm equals shrinking R."""
+    """Angles χ and ψ do not change with scale, so scaling the arm equals shrinking R.
+
+    Precondition: both target and target / scale are at least AT_SHOULDER_M from the
+    shoulder, where their direction (the same one) is defined. Outside it each call that
+    gets a target within AT_SHOULDER_M refuses it (the shoulder has no direction), and the
+    call that does not still answers.
+    """
     target = np.array(t)
-    np.testing.assert_allclose(natural_posture(target, scale), natural_posture(target / scale),
-                               atol=1e-9)
+    if points_at(target) and points_at(target / scale):
+        np.testing.assert_allclose(natural_posture(target, scale),
+                                   natural_posture(target / scale), atol=1e-9)
+        return
+    for near, call in ((target, lambda: natural_posture(target, scale)),
+                       (target / scale, lambda: natural_posture(target / scale))):
+        if points_at(near):
+            assert np.all(np.isfinite(call()))
+        else:
+            with pytest.raises(ValueError, match="from the shoulder"):
+                call()
+
+
+@pytest.mark.parametrize("target", [
+    (0.0, 0.0, 0.0), (-0.0, -0.0, 0.0), (0.0, -0.0, -0.0), (0.0, 0.0, 5e-324),
+    (1e-200, -1e-200, 0.0), (0.0, 0.99e-9, 0.0), (5e-10, 5e-10, -5e-10)])
+def test_natural_posture_refuses_a_target_at_the_shoulder(target: tuple) -> None:
+    """Within AT_SHOULDER_M (1e-9 m) of the shoulder there is no direction to point in
+    (atan2(±0, ±0) gives 0 or ±π by the signs of the zeros): ValueError naming the distance,
+    whatever the scale, alone or in a batch; points_at says so beforehand."""
+    assert AT_SHOULDER_M == 1e-9
+    t = np.array(target)
+    assert points_at(t) is False
+    # math.hypot: np.linalg.norm squares first, and 1e-200² underflows to zero
+    distance = re.escape(f"{math.hypot(*target):.3g} m from the shoulder")
+    for scale in (1.0, 2.0, 0.1):
+        with pytest.raises(ValueError, match=f"target is {distance}"):
+            natural_posture(t, scale)
+    with pytest.raises(ValueError, match=f"target is {distance}"):
+        natural_posture(np.stack([[0.0, 0.5, 0.0], t]))
+    np.testing.assert_array_equal(points_at(np.stack([[0.0, 0.5, 0.0], t])), [True, False])
+
+
+def test_natural_posture_just_off_the_shoulder_points_along_the_target() -> None:
+    """From AT_SHOULDER_M on, the regression holds as published: R ≈ 0, and χ, ψ are the
+    target's own, also when the scale would shrink it below AT_SHOULDER_M."""
+    ahead, up = np.array([0.0, 1e-9, 0.0]), np.array([0.0, 0.0, 2e-9])
+    assert points_at(ahead) and points_at(up)
+    np.testing.assert_allclose(np.degrees(natural_posture(ahead)),
+                               [-4.0, 13.2, 39.4, -10.0], atol=1e-6)
+    want_up = [-4.0 + 0.90 * 90, 13.2 + 0.11 * 90, 39.4 - 1.06 * 90, -10.0 - 0.35 * 90]
+    np.testing.assert_allclose(np.degrees(natural_posture(up, scale=4.0)), want_up, atol=1e-6)
+    with pytest.raises(ValueError, match="from the shoulder"):
+        natural_posture(up / 4.0)  # dividing first lands within AT_SHOULDER_M
+
+
+def test_natural_posture_takes_one_scale_per_posture() -> None:
+    """An array of scales broadcasts against the target's leading dimensions."""
+    target = np.array([0.3, 0.3, 0.3 * math.sqrt(2.0)])
+    scales = np.array([0.5, 1.0, 2.0])
+    got = natural_posture(target, scales)
+    assert got.shape == (3, 4)
+    for row, scale in zip(got, scales):
+        np.testing.assert_allclose(row, natural_posture(target, float(scale)), atol=1e-15)
+    targets = np.stack([target, [0.0, 0.5, 0.0]])
+    np.testing.assert_allclose(natural_posture(targets, np.array([1.0, 2.0])),
+                               [natural_posture(targets[0]), natural_posture(targets[1], 2.0)],
+                               atol=1e-15)
+    with pytest.raises(ValueError, match="scale must be a positive number"):
+        natural_posture(target, np.array([1.0, 0.0]))
 
 
 def test_natural_posture_scale_example() -> None:

@@ -12,6 +12,7 @@ Two teachers:
   Soechting–Flanders posture for the target: a human-like coach that needs no earlier
   learning. The regression's distances are a human arm's; by default the coach picks the arm
   scale whose posture puts a two-segment model of the robot's arm nearest the target.
+  A target at the shoulder has no posture: the coach warns and sends nothing for it.
 * :class:`PolicyTeacher` — a policy learned earlier: Q(increase) − Q(decrease) of the weights
   a learner saved for this target (eqs. 1–3), frozen.
 
@@ -32,7 +33,7 @@ from reach_rl_ros.core.kernels import make_index
 from reach_rl_ros.core.qfield import QField
 from reach_rl_ros.learners.agent import LEARNER
 from reach_rl_ros.learners.weights import read_weights, target_key
-from reach_rl_ros.robot.sf_params import directions, natural_posture
+from reach_rl_ros.robot.sf_params import AT_SHOULDER_M, directions, natural_posture, points_at
 
 STAMP_PREFIX = "stamp "
 """coach_command's layout label: ``stamp <sec>.<nanosec>`` of the state a step answers."""
@@ -59,13 +60,17 @@ class NaturalPostureTeacher:
         upper, fore = directions(params)
         return self.config.upper_arm_length * upper + self.config.forearm_length * fore
 
+    def knows(self, target: np.ndarray) -> bool:
+        """Whether there is a posture for a base-frame target: not at the shoulder (within
+        sf_params.AT_SHOULDER_M), where no direction points at it."""
+        return bool(points_at(self.to_shoulder_frame(target)))
+
     def scale_for(self, target_shoulder: np.ndarray) -> float:
         """The regression scale whose posture brings the modelled hand nearest the target."""
         t = np.asarray(target_shoulder, dtype=float)
 
         def misses(scales: np.ndarray) -> np.ndarray:
-            # natural_posture(t, s) only sees distance/s: scale the target instead (vectorised)
-            postures = natural_posture(t[None, :] / scales[:, None])
+            postures = natural_posture(t, scales)  # one posture per scale (vectorised)
             return np.linalg.norm(self.model_hand(postures) - t, axis=-1)
 
         best = SCALES[int(np.argmin(misses(SCALES)))]
@@ -73,10 +78,11 @@ class NaturalPostureTeacher:
         return float(fine[int(np.argmin(misses(fine)))])
 
     def posture_deg(self, target: np.ndarray) -> np.ndarray:
-        """The natural posture (degrees) for a base-frame target, clipped to the bounds."""
+        """The natural posture (degrees) for a base-frame target, clipped to the bounds.
+        ValueError for a target at the shoulder (see :meth:`knows`)."""
         t = self.to_shoulder_frame(target)
         scale = self.config.posture_scale or self.scale_for(t)
-        degrees = np.degrees(natural_posture(t / scale))
+        degrees = np.degrees(natural_posture(t, scale))
         return np.clip(degrees, self.bounds.low_deg, self.bounds.high_deg)
 
     def step_units(self, state_units: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -162,7 +168,7 @@ class CoachLoop:
         teacher = self._teacher(config)
         self.config, self.teacher, self.bounds = config, teacher, config.bounds()
         self._coached = None  # answer the next state at once
-        self._report_policy_gap()
+        self._report_gap()
 
     def set_target(self, position: np.ndarray) -> None:
         p = np.asarray(position, dtype=float)
@@ -172,15 +178,22 @@ class CoachLoop:
         self.target = p
         if changed:
             self._coached = None
-            self._report_policy_gap()
+            self._report_gap()
 
-    def _report_policy_gap(self) -> None:
+    def _report_gap(self) -> None:
+        """Warn when the teacher has nothing to teach for the current target."""
         teacher = self.teacher
-        if self.target is not None and isinstance(teacher, PolicyTeacher):
+        if self.target is None:
+            return
+        if isinstance(teacher, PolicyTeacher):
             key = target_key(self.target, self.config.target_resolution)
             if not teacher.knows(key):
                 self._log("warn", f"{teacher.path} has no policy for {key} (it knows "
                                   f"{', '.join(teacher.targets)}): not coaching this target")
+        elif not teacher.knows(self.target):
+            self._log("warn", f"target {self.target.tolist()} is at the shoulder (within "
+                              f"{AT_SHOULDER_M:g} m): no natural posture points at it; not "
+                              f"coaching this target")
 
     def on_state(self, radians: np.ndarray, now: float, stamp: Any = None) -> np.ndarray | None:
         """A state of the arm (four parameters, radians; ``stamp`` its message's): the step
@@ -213,6 +226,8 @@ class CoachLoop:
                 return None
             step = teacher.step_units(units, key)
         else:
+            if not teacher.knows(self.target):
+                return None
             step = teacher.step_units(units, self.target)
         return np.radians(self.bounds.step_to_degrees(step))
 

@@ -433,7 +433,8 @@ class ArmKinematics:
     # -- natural posture -------------------------------------------------------------------------
     def natural_posture(self, target: np.ndarray, scale: float = 1.0) -> np.ndarray:
         """Soechting–Flanders parameters of the human-like posture pointing at a base-frame
-        target (metres); see :func:`reach_rl_ros.robot.sf_params.natural_posture`."""
+        target (metres); see :func:`reach_rl_ros.robot.sf_params.natural_posture` (ValueError
+        for a target at the shoulder, where there is no direction to point in)."""
         return natural_posture(self.to_shoulder_frame(target), scale)
 
 

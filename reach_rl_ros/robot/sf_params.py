@@ -88,7 +88,25 @@ def unwrap_yaws(params: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return out
 
 
-def natural_posture(target: np.ndarray, scale: float = 1.0) -> np.ndarray:
+AT_SHOULDER_M = 1e-9
+"""Targets closer to the shoulder than this (metres) have no pointing direction:
+:func:`natural_posture` refuses them (see there)."""
+
+
+def _shoulder_distance(t: np.ndarray) -> np.ndarray:
+    """Distance (m) of shoulder-frame points (..., 3) from the shoulder."""
+    # hypot, not sqrt(x² + y² + z²): the squares of a tiny target underflow to zero
+    return np.hypot(np.hypot(t[..., 0], t[..., 1]), t[..., 2])
+
+
+def points_at(target: np.ndarray) -> bool | np.ndarray:
+    """Whether :func:`natural_posture` has a posture for ``target`` (..., 3; shoulder frame,
+    metres): at least :data:`AT_SHOULDER_M` from the shoulder. An array for a batch."""
+    far = _shoulder_distance(np.asarray(target, dtype=float)) >= AT_SHOULDER_M
+    return bool(far) if np.ndim(far) == 0 else far
+
+
+def natural_posture(target: np.ndarray, scale: float | np.ndarray = 1.0) -> np.ndarray:
     """The four parameters (radians) of the human posture pointing at ``target``.
 
     ``target`` (..., 3) is in metres in the shoulder-centred frame. Soechting & Flanders'
@@ -97,20 +115,39 @@ def natural_posture(target: np.ndarray, scale: float = 1.0) -> np.ndarray:
     elevation above the horizontal, in degrees:
     θ = −4.0 + 1.10 R + 0.90 ψ,  β = 39.4 + 0.54 R − 1.06 ψ,
     η = 13.2 + 0.86 χ + 0.11 ψ,  α = −10.0 + 1.08 χ − 0.35 ψ.
+
+    ``scale`` is a positive number, or an array of them that broadcasts against the target's
+    leading dimensions (one posture per scale: a target (3,) and scales (n,) give (n, 4)).
+    Scale the arm here rather than dividing the target by it: χ and ψ are those of the
+    target itself, so they cannot change when a tiny target/scale rounds to zero.
+
+    At the shoulder there is nothing to point at: χ and ψ are undefined there (atan2 of
+    zeros, whose result depends on the signs of the zeros), and any posture returned would
+    be an arbitrary one that the caller cannot tell from a real answer. A target less than
+    :data:`AT_SHOULDER_M` (1e-9 m) from the shoulder therefore raises ValueError, which
+    names its distance; :func:`points_at` tells beforehand. Targets farther away keep the
+    regression as published, however close (the direction of a point 1e-9 m away is still
+    exact in floating point).
     """
     t = np.asarray(target, dtype=float)
     if t.shape[-1:] != (3,):
         raise ValueError(f"target must have 3 coordinates, got shape {t.shape}")
     if not np.all(np.isfinite(t)):
         raise ValueError(f"target must be finite, got {t}")
-    if not (np.isfinite(scale) and scale > 0):
+    s = np.asarray(scale, dtype=float)
+    if not np.all(np.isfinite(s) & (s > 0)):
         raise ValueError(f"scale must be a positive number, got {scale!r}")
+    distance = _shoulder_distance(t)
+    if np.any(distance < AT_SHOULDER_M):
+        nearest = float(np.min(distance))
+        raise ValueError(f"target is {nearest:.3g} m from the shoulder (less than "
+                         f"AT_SHOULDER_M = {AT_SHOULDER_M:g} m): no pointing direction there")
     x, y, z = t[..., 0], t[..., 1], t[..., 2]
-    r_cm = 100.0 * np.sqrt(x * x + y * y + z * z) / scale
+    r_cm = 100.0 * distance / s
     chi = np.degrees(np.arctan2(x, y))
     psi = np.degrees(np.arctan2(z, np.hypot(x, y)))
     theta = -4.0 + 1.10 * r_cm + 0.90 * psi
     eta = 13.2 + 0.86 * chi + 0.11 * psi
     beta = 39.4 + 0.54 * r_cm - 1.06 * psi
     alpha = -10.0 + 1.08 * chi - 0.35 * psi
-    return np.radians(np.stack([theta, eta, beta, alpha], axis=-1))
+    return np.radians(np.stack(np.broadcast_arrays(theta, eta, beta, alpha), axis=-1))
