@@ -78,29 +78,18 @@ def _agent(config: ExperimentConfig, env: Environment, seed: Any) -> ReachingAge
 
 def coached_trial(teacher: ReachingAgent, learner: ReachingAgent, env: Environment,
                   variant: str, coaching: CoachingConfig) -> TrialResult:
-    """One trial led by the teacher; the learner follows each of its steps and learns from
-    its virtual steps (eqs. 8, 9). Returns the teacher's trial."""
+    """One trial led by the teacher (frozen); the learner follows each of its steps and
+    learns from its virtual steps (eqs. 8, 9). Returns the teacher's trial."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown coaching variant {variant!r}; known: {', '.join(VARIANTS)}")
-    feasible = getattr(env, "feasible", None)
     start = np.asarray(env.start, dtype=float)[None]
-    hand, distance, _ = env.measure(start, env.hand(start))
-    teacher.begin_trial(start[0], float(distance[0]), learn=False, phase="coached")
+    _, distance, _ = env.measure(start, env.hand(start))
     learner.begin_trial(start[0], float(distance[0]), phase="coached",
                         coach=coaching.rule(variant))
-    state = start
-    while True:
-        proposal = teacher.propose()[None]
-        while feasible is not None and not feasible(proposal, state)[0]:
-            proposal = teacher.retry()[None]
-        new_hand, new_distance, touched = env.measure(proposal, hand)
-        learner.follow(teacher.intended_step()[0], proposal[0], float(new_distance[0]),
-                       bool(touched[0]))
-        result = teacher.observe(proposal[0], float(new_distance[0]), bool(touched[0]))
-        hand, state = new_hand, proposal
-        if result is not None:
-            learner.end_trial(result.reached)  # coached learning is never undone
-            return result
+    [result] = run_trials(teacher, env, 1, learn=np.zeros(1, dtype=bool), phase="coached",
+                          watcher=learner.follow)
+    learner.end_trial(result.reached)  # coached learning is never undone
+    return result
 
 
 def run_repeat(config: ExperimentConfig, coaching: CoachingConfig, repeat: int,

@@ -28,6 +28,7 @@ target, so a new target starts learning without losing what was learned for the 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -343,10 +344,17 @@ class ReachingAgent:
         return s[None, :]
 
 
+StepWatcher = Callable[[np.ndarray, np.ndarray, float, bool], None]
+"""Told of every step before the agent learns from it: (the agent's final step Δ_final,
+the posture reached, the hand's distance there, touched)."""
+
+
 def run_trials(agent: ReachingAgent, env: Environment, trials: int,
-               learn: np.ndarray | None = None) -> list[TrialResult]:
+               learn: np.ndarray | None = None, phase: str = "train",
+               watcher: StepWatcher | None = None) -> list[TrialResult]:
     """Drive the agent against an environment in-process, as a robot would (the reference the
-    ROS loop is checked and benchmarked against)."""
+    ROS loop is checked and benchmarked against). ``watcher`` sees each step as it is taken
+    (a coached learner following the agent as its teacher)."""
     learn = np.ones(trials, dtype=bool) if learn is None else np.asarray(learn, dtype=bool)
     feasible = getattr(env, "feasible", None)
     limit_punishment = getattr(env, "limit_punishment", None)
@@ -354,7 +362,7 @@ def run_trials(agent: ReachingAgent, env: Environment, trials: int,
     start_hand, start_distance, _ = env.measure(start, env.hand(start))
     results: list[TrialResult] = []
     for t in range(trials):
-        agent.begin_trial(start[0], float(start_distance[0]), learn=bool(learn[t]))
+        agent.begin_trial(start[0], float(start_distance[0]), learn=bool(learn[t]), phase=phase)
         hand = start_hand
         state = start
         while True:
@@ -362,6 +370,9 @@ def run_trials(agent: ReachingAgent, env: Environment, trials: int,
             while feasible is not None and not feasible(proposal, state)[0]:
                 proposal = agent.retry()[None]
             new_hand, distance, touched = env.measure(proposal, hand)
+            if watcher is not None:
+                watcher(agent.intended_step()[0], proposal[0], float(distance[0]),
+                        bool(touched[0]))
             extra = float(limit_punishment(proposal)[0]) if limit_punishment else 0.0
             result = agent.observe(proposal[0], float(distance[0]), bool(touched[0]), extra)
             hand, state = new_hand, proposal

@@ -137,16 +137,14 @@ class TrialStepper:
         own previous virtual step, not executed) that coached learning compares it with.
         """
         act = self.action
-        q = self.q_field.q_values_flat(self.active)
         fallback, normals = self.streams.draw_pair(self.learners)
-        own, _ = normalised_steps(action_deltas(q), act.step_length, fallback,
-                                  self.active.counts)  # eqs. 2-3
+        own = self._own_step(fallback)
         if teacher_step is None:
             intended = smooth(own, self.previous_step, act.smoothing)  # eq. 4
         else:
             self.virtual = smooth(own, self.previous_virtual, act.smoothing)
             intended = smooth(teacher_step, self.previous_step, act.smoothing)
-        self.q, self.intended = q, intended
+        self.intended = intended
         self.step_tries = np.zeros(self.learners.size, dtype=np.int64)
         return self.state + intended + motor_noise(intended, normals, act)
 
@@ -163,12 +161,17 @@ class TrialStepper:
     def virtual_step(self, teacher_step: np.ndarray) -> None:
         """A step someone else executes (the coaching experiment's teacher): only the rows'
         own virtual steps are formed (eqs. 1–4 without noise), for coached learning."""
-        act = self.action
-        q = self.q_field.q_values_flat(self.active)
-        own, _ = normalised_steps(action_deltas(q), act.step_length,
-                                  self.streams.draw(self.learners), self.active.counts)
-        self.virtual = smooth(own, self.previous_virtual, act.smoothing)
-        self.q, self.intended = q, teacher_step
+        own = self._own_step(self.streams.draw(self.learners))
+        self.virtual = smooth(own, self.previous_virtual, self.action.smoothing)
+        self.intended = teacher_step
+
+    def _own_step(self, fallback: np.ndarray) -> np.ndarray:
+        """Eqs. 1–3 at the rows' states: the normalised step along Δ, or along ``fallback``
+        where Δ is all zero; keeps Q(s) for eq. 5."""
+        self.q = self.q_field.q_values_flat(self.active)
+        own, _ = normalised_steps(action_deltas(self.q), self.action.step_length, fallback,
+                                  self.active.counts)
+        return own
 
     def retry(self, proposal: np.ndarray, feasible: Feasible | None = None) -> np.ndarray:
         """The proposals themselves where allowed; elsewhere random steps from the state until
