@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 
+import pytest
 from hypothesis import HealthCheck, settings
 
 SUPPRESSED = [HealthCheck.too_slow, HealthCheck.data_too_large]
@@ -79,3 +80,15 @@ def pytest_report_header(config):
 def pytest_configure(config):
     # Also declared in pyproject.toml; repeated here so the tests run without it.
     config.addinivalue_line("markers", "slow: long-running test (deselect with -m 'not slow')")
+
+
+@pytest.fixture(autouse=True)
+def no_callback_error_caught():
+    """A node's guard keeps it alive through an unexpected exception; a test still fails on
+    one (node_logic.robust.CAUGHT collects them in this process)."""
+    from reach_rl_ros.node_logic import robust
+
+    before = len(robust.CAUGHT)
+    yield
+    caught = robust.CAUGHT[before:]
+    assert not caught, f"a callback guard caught {len(caught)} exception(s): {caught}"
