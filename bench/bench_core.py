@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config.components import ExperimentConfig
+from reach_rl_ros.config import ExperimentConfig
 from reach_rl_ros.experiments.protocol import make_env, run_condition
 from reach_rl_ros.learners.batch import LearnerBatch
 

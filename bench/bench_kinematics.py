@@ -31,7 +31,7 @@ import pinocchio as pin
 import scipy
 from scipy.optimize import least_squares
 
-from reach_rl_ros.config.components import ArmKinematicsConfig
+from reach_rl_ros.config import ArmKinematicsConfig
 from reach_rl_ros.robot import armar3_urdf
 from reach_rl_ros.robot.kinematics import SOLVED, ArmKinematics
 from reach_rl_ros.robot.sf_params import parameters_of_segments

@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config.components import Armar3Config
+from reach_rl_ros.config import Armar3Config
 from reach_rl_ros.config.nodes import LearnerNodeConfig
 from reach_rl_ros.envs import Armar3Arm
 from reach_rl_ros.node_logic.learner_loop import drive_in_process

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from reach_rl_ros.config.components import (
+from reach_rl_ros.config import (
     ENVIRONMENTS,
     UNITS_PER_TURN,
     ConfigError,

@@ -131,7 +131,7 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
 
 def summarise_demo(results: list[dict[str, Any]], trials: int, seconds: float,
                    target: Sequence[float]) -> dict[str, Any]:
-    from reach_rl_ros.config.components import ExperimentConfig
+    from reach_rl_ros.config import ExperimentConfig
     from reach_rl_ros.config.nodes import LearnerNodeConfig
     from reach_rl_ros.experiments.protocol import shortest_path_for
 

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from reach_rl_ros.coaching.protocol import convergence_trial
-from reach_rl_ros.config.components import Armar3Config, ExperimentConfig
+from reach_rl_ros.config import Armar3Config, ExperimentConfig
 from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerNodeConfig
 from reach_rl_ros.envs import Armar3Arm
 from reach_rl_ros.experiments.protocol import shortest_path_for

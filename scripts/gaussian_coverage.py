@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from reach_rl_ros.config.components import KernelConfig
+from reach_rl_ros.config import KernelConfig
 from reach_rl_ros.core.kernels import GaussianIndex, KernelLayout
 
 

@@ -14,7 +14,7 @@ import argparse
 
 import numpy as np
 
-from reach_rl_ros.config.components import ExperimentConfig
+from reach_rl_ros.config import ExperimentConfig
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners import batch as session
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from reach_rl_ros.config.components import ActionConfig
+from reach_rl_ros.config import ActionConfig
 from reach_rl_ros.core.actions import (
     NormalStreams,
     action_deltas,

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reach_rl_ros.config.components import ActionConfig, ExperimentConfig
+from reach_rl_ros.config import ActionConfig, ExperimentConfig
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials
 from reach_rl_ros.learners.batch import LearnerBatch

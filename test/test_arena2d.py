@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reach_rl_ros.config.components import ArenaConfig, ConfigError, ExperimentConfig
+from reach_rl_ros.config import ArenaConfig, ConfigError, ExperimentConfig
 from reach_rl_ros.envs import Arena2D
 from reach_rl_ros.experiments.protocol import shortest_path_for
 

@@ -19,7 +19,7 @@ from rosgraph import RosGraph, next_domain_id
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from reach_rl_ros.config.components import ConfigError, armar3_joint_names
+from reach_rl_ros.config import ConfigError, armar3_joint_names
 from reach_rl_ros.config.ros_parameters import param
 from reach_rl_ros.nodes.parameters import ConfigParameters, ParameterStartupError
 from reach_rl_ros.robot.joint_motion import parse_urdf_joints

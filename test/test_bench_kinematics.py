@@ -58,7 +58,7 @@ def test_bench_rejects_bad_counts() -> None:
 def test_baselines_agree_with_the_package() -> None:
     """The numpy DH chain gives forward()'s points; scipy solves the same residual."""
     bench = load_bench()
-    from reach_rl_ros.config.components import ArmKinematicsConfig
+    from reach_rl_ros.config import ArmKinematicsConfig
     from reach_rl_ros.robot.kinematics import ArmKinematics
 
     arm = ArmKinematics(bench.URDF, ArmKinematicsConfig.armar3("right"))

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from reach_rl_ros.cli import defaults_yaml, main
-from reach_rl_ros.config.components import ExperimentConfig
+from reach_rl_ros.config import ExperimentConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["--repeats", "2", "--train-trials", "3", "--test-trials", "2", "--jobs", "1",

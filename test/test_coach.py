@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reach_rl_ros.config.components import Armar3Config, ConfigError, ExperimentConfig
+from reach_rl_ros.config import Armar3Config, ConfigError, ExperimentConfig
 from reach_rl_ros.config.nodes import CoachNodeConfig
 from reach_rl_ros.core.actions import action_deltas
 from reach_rl_ros.experiments.protocol import make_env

@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from reach_rl_ros.coaching.protocol import convergence_trial
-from reach_rl_ros.config.components import Armar3Config, ExperimentConfig
+from reach_rl_ros.config import Armar3Config, ExperimentConfig
 from reach_rl_ros.config.nodes import CoachNodeConfig
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials

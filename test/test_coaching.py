@@ -19,8 +19,8 @@ from reach_rl_ros.coaching.protocol import (
     run_repeat,
     summarise_coaching,
 )
+from reach_rl_ros.config import ConfigError, ExperimentConfig
 from reach_rl_ros.config.coaching import CoachRule
-from reach_rl_ros.config.components import ConfigError, ExperimentConfig
 from reach_rl_ros.envs import Arena2D
 from reach_rl_ros.learners.agent import ReachingAgent
 

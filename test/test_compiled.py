@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import reach_rl_ros.learners
-from reach_rl_ros.config.components import ConfigError, ExperimentConfig
+from reach_rl_ros.config import ConfigError, ExperimentConfig
 from reach_rl_ros.experiments.protocol import make_env, run_condition
 from reach_rl_ros.learners.batch import LearnerBatch, select_engine
 from reach_rl_ros.learners.engine import EngineBatch

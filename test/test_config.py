@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from reach_rl_ros.config.components import (
+from reach_rl_ros.config import (
     UNITS_PER_TURN,
     ActionConfig,
     ConfigError,
@@ -218,7 +218,7 @@ def test_from_dict_partial_reward_section_keeps_the_experiment_defaults():
 
 
 def test_armar3_steps_convert_like_differences_of_postures() -> None:
-    from reach_rl_ros.config.components import Armar3Config
+    from reach_rl_ros.config import Armar3Config
 
     bounds = Armar3Config()
     a, b = np.array([10.0, 20.0, 30.0, 40.0]), np.array([12.0, 15.0, 31.0, 70.0])

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from reach_rl_ros.cli import main as cli_main
-from reach_rl_ros.config.components import Armar3Config
+from reach_rl_ros.config import Armar3Config
 from reach_rl_ros.demo import run_demo
 
 pytestmark = pytest.mark.ros

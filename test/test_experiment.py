@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from reach_rl_ros.config.components import ExperimentConfig
+from reach_rl_ros.config import ExperimentConfig
 from reach_rl_ros.experiments.protocol import make_env, run_condition, shortest_path_for, swapped
 
 SMALL = {"kernels.count": 2000, "protocol.repeats": 3, "protocol.train_trials": 4,

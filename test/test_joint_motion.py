@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from reach_rl_ros.config.components import armar3_joint_names
+from reach_rl_ros.config import armar3_joint_names
 from reach_rl_ros.robot.joint_motion import JointMotion, parse_urdf_joints, positions_by_name
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from reach_rl_ros.config.components import KernelConfig
+from reach_rl_ros.config import KernelConfig
 from reach_rl_ros.core.kernels import (
     ActiveSet,
     GridIndex,

@@ -17,7 +17,7 @@ import pytest
 
 pin = pytest.importorskip("pinocchio")
 
-from reach_rl_ros.config.components import ArmKinematicsConfig, ConfigError  # noqa: E402
+from reach_rl_ros.config import ArmKinematicsConfig, ConfigError  # noqa: E402
 from reach_rl_ros.robot import armar3_urdf  # noqa: E402
 from reach_rl_ros.robot.kinematics import (  # noqa: E402
     SOLVED,

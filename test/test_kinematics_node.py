@@ -13,7 +13,7 @@ from rosgraph import Inbox, Probe, RosGraph
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from reach_rl_ros.config.components import armar3_joint_names
+from reach_rl_ros.config import armar3_joint_names
 from reach_rl_ros.robot.armar3_urdf import build_urdf
 from reach_rl_ros.robot.kinematics import ArmKinematics
 from reach_rl_ros.robot.sf_params import PARAMETER_NAMES

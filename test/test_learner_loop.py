@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from reach_rl_ros.config.components import Armar3Config, KernelConfig, PathLimitConfig
+from reach_rl_ros.config import Armar3Config, KernelConfig, PathLimitConfig
 from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerNodeConfig
 from reach_rl_ros.envs import Armar3Arm
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials

@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from reach_rl_ros.config.components import Armar3Config
+from reach_rl_ros.config import Armar3Config
 
 pytestmark = pytest.mark.ros
 

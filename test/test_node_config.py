@@ -12,8 +12,8 @@ from typing import Any
 
 import pytest
 
+from reach_rl_ros.config import ArmKinematicsConfig, ConfigError
 from reach_rl_ros.config.coaching import CoachRule
-from reach_rl_ros.config.components import ArmKinematicsConfig, ConfigError
 from reach_rl_ros.config.nodes import (
     ArmSimConfig,
     KinematicsNodeConfig,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reach_rl_ros.config.components import PaperArmConfig
+from reach_rl_ros.config import PaperArmConfig
 from reach_rl_ros.envs import PaperArm
 from reach_rl_ros.envs.paper_arm import segment_direction, segment_touches_sphere
 

@@ -9,7 +9,7 @@ import yaml
 from hypothesis import given
 from hypothesis import strategies as st
 
-from reach_rl_ros.config.components import ConfigError
+from reach_rl_ros.config import ConfigError
 from reach_rl_ros.config.nodes import NODE_CONFIGS
 from reach_rl_ros.config.params_file import _yaml_scalar, main, params_yaml
 from reach_rl_ros.config.ros_parameters import parameter_specs

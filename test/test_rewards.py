@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reach_rl_ros.config.components import RewardConfig
+from reach_rl_ros.config import RewardConfig
 from reach_rl_ros.core.rewards import (
     constraint_punishment,
     distance_reward,

@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from reach_rl_ros.config.components import (
+from reach_rl_ros.config import (
     ActionConfig,
     ConfigError,
     ExperimentConfig,

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from reach_rl_ros.config.components import (
+from reach_rl_ros.config import (
     ActionConfig,
     ExperimentConfig,
     KernelConfig,

@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from reach_rl_ros.config import ExperimentConfig
 from reach_rl_ros.config.coaching import COACH_VARIANTS, CoachingConfig
-from reach_rl_ros.config.components import ExperimentConfig
 from reach_rl_ros.config.presets import MEASURED_LEARNER
 from reach_rl_ros.config.validation import ConfigError
 from reach_rl_ros.core.learning import coach_punishment, flip_negative

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from reach_rl_ros.config.components import ActionConfig
+from reach_rl_ros.config import ActionConfig
 
 
 class LearnerStream(NamedTuple):

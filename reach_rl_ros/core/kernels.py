@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from reach_rl_ros.config.components import KernelConfig
+from reach_rl_ros.config import KernelConfig
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from reach_rl_ros.config.components import RewardConfig
+from reach_rl_ros.config import RewardConfig
 
 
 def distance_reward(distance: np.ndarray, config: RewardConfig) -> np.ndarray:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from reach_rl_ros.config.components import ArenaConfig
+from reach_rl_ros.config import ArenaConfig
 
 
 class Arena2D:

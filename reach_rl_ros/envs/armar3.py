@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config.components import Armar3Config, ConfigError
+from reach_rl_ros.config import Armar3Config, ConfigError
 from reach_rl_ros.envs.paper_arm import measure_sphere
 
 CACHE_LIMIT = 200_000

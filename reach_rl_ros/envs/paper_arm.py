@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from reach_rl_ros.config.components import UNITS_PER_TURN, PaperArmConfig
+from reach_rl_ros.config import UNITS_PER_TURN, PaperArmConfig
 
 RAD_PER_UNIT = 2.0 * np.pi / UNITS_PER_TURN
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from reach_rl_ros.config.components import ExperimentConfig
+from reach_rl_ros.config import ExperimentConfig
 
 SLOPES = [("1/3", 1 / 3), ("1/4", 1 / 4), ("1/5", 1 / 5), ("1/10", 1 / 10), ("1/20", 1 / 20),
           ("1/50", 1 / 50)]

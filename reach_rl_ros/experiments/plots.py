@@ -141,7 +141,7 @@ def plot_hand_paths(result: dict[str, Any], out: str, trials: list[int] | None =
     """The hand's path in 3-D for a few traced trials of an ARMAR-III run (``--trace``), with
     the target sphere and the arm (shoulder, elbow, wrist centre, TCP) at the start and at the
     end of the last trial drawn."""
-    from reach_rl_ros.config.components import ExperimentConfig
+    from reach_rl_ros.config import ExperimentConfig
     from reach_rl_ros.experiments.protocol import make_env
 
     if "trace" not in result:

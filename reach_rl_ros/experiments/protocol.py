@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config.components import UNITS_PER_TURN, ExperimentConfig
+from reach_rl_ros.config import UNITS_PER_TURN, ExperimentConfig
 from reach_rl_ros.envs import Arena2D, Armar3Arm, PaperArm
 from reach_rl_ros.envs.base import Environment
 from reach_rl_ros.learners.batch import LearnerBatch

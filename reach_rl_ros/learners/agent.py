@@ -34,14 +34,14 @@ from pathlib import Path
 
 import numpy as np
 
-from reach_rl_ros.config.coaching import CoachRule
-from reach_rl_ros.config.components import (
+from reach_rl_ros.config import (
     ActionConfig,
     KernelConfig,
     LearningConfig,
     PathLimitConfig,
     RewardConfig,
 )
+from reach_rl_ros.config.coaching import CoachRule
 from reach_rl_ros.core.actions import NormalStreams
 from reach_rl_ros.core.kernels import KernelLayout, learner_streams, make_index
 from reach_rl_ros.core.learning import flip_negative

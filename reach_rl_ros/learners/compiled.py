@@ -58,7 +58,7 @@ import numba
 import numpy as np
 from numba import njit
 
-from reach_rl_ros.config.components import REWARD_STRUCTURES
+from reach_rl_ros.config import REWARD_STRUCTURES
 from reach_rl_ros.core.actions import mean_normal_norm
 from reach_rl_ros.envs.paper_arm import RAD_PER_UNIT, PaperArm
 from reach_rl_ros.learners.engine import EngineBatch

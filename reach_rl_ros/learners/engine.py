@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Protocol, runtime_checkable
 
-from reach_rl_ros.config.components import (
+from reach_rl_ros.config import (
     ActionConfig,
     KernelConfig,
     LearningConfig,

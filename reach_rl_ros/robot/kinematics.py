@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from reach_rl_ros.config.components import ArmKinematicsConfig
+from reach_rl_ros.config import ArmKinematicsConfig
 from reach_rl_ros.robot.sf_params import (
     natural_posture,
     parameters_of_segments,
