@@ -3,6 +3,7 @@ coaching rules (eqs. 8 and 9) and the sign flip at the release. Every engine cal
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -65,6 +66,14 @@ def next_path_limit(limit: int, reached: bool, steps: int, config: PathLimitConf
     return limit + config.failure_increment
 
 
+@functools.cache
+def increase_columns(dims: int) -> np.ndarray:
+    """The Q field's "increase" column of each angle (2j); "decrease" is 2j + 1."""
+    columns = 2 * np.arange(dims)
+    columns.flags.writeable = False
+    return columns
+
+
 def eq5_targets(r_units: np.ndarray, decrease: np.ndarray, q_next_state: Callable[[], np.ndarray],
                 touched: np.ndarray, config: LearningConfig) -> np.ndarray:
     """The target of eq. 5 per unit (n, dims): r_j + γ·Q_j(s′, a_j) of the unit that drove
@@ -95,7 +104,7 @@ def eq5_update(q_field: QField, active: ActiveSet, q: np.ndarray, executed: np.n
     do not learn on this step (None: all learn).
     """
     decrease = executed < 0  # the unit that drove each angle
-    columns = 2 * np.arange(executed.shape[1]) + decrease
+    columns = increase_columns(executed.shape[1]) + decrease
     targets = eq5_targets(r_units, decrease, q_next_state, touched, config)
     reference = (np.where(decrease, q[:, 1::2], q[:, 0::2]) if config.update_rule == "mean"
                  else None)

@@ -121,8 +121,9 @@ class TrialStepper:
         self.limit = limit
         """The step limit in force for each row's trial (eq. 7's path-length limit)."""
         self.active = None if index is None else index.active(learners, state)
-        self.step_tries = np.zeros(m, dtype=np.int64)
-        """Random retries of the current step (a step may use ``max_retries`` in all)."""
+        self.step_tries: np.ndarray | None = None
+        """Random retries of the current step per row (a step may use ``max_retries`` in
+        all); None while the step has needed none."""
         self.q = np.zeros((m, 2 * dims))
         self.intended = np.zeros((m, dims))
         self.virtual: np.ndarray | None = None
@@ -145,7 +146,7 @@ class TrialStepper:
             self.virtual = smooth(own, self.previous_virtual, act.smoothing)
             intended = smooth(teacher_step, self.previous_step, act.smoothing)
         self.intended = intended
-        self.step_tries = np.zeros(self.learners.size, dtype=np.int64)
+        self.step_tries = None
         return self.state + intended + motor_noise(intended, normals, act)
 
     def propose_along(self, directions: np.ndarray) -> np.ndarray:
@@ -154,7 +155,7 @@ class TrialStepper:
         act = self.action
         current = act.step_length * unit_rows(directions)
         self.intended = smooth(current, self.previous_step, act.smoothing)
-        self.step_tries = np.zeros(self.learners.size, dtype=np.int64)
+        self.step_tries = None
         return self.state + self.intended + motor_noise(
             self.intended, self.streams.draw(self.learners), act)
 
@@ -179,23 +180,26 @@ class TrialStepper:
         if feasible is None and not (np.count_nonzero(proposal < self.low)
                                      or np.count_nonzero(proposal > self.high)):
             return proposal
-        budget = self.action.max_retries - int(self.step_tries.max())
+        used = 0 if self.step_tries is None else int(self.step_tries.max())
         new, tries = retry_inside(self.state, proposal, self.low, self.high, self.learners,
-                                  self.streams, self.action.step_length, budget, feasible)
-        self.step_tries += tries
-        self.retries += tries
+                                  self.streams, self.action.step_length,
+                                  self.action.max_retries - used, feasible)
+        self._count_tries(tries)
         return new
 
     def retry_refused(self) -> np.ndarray:
         """A robot could not reach the last proposal: a random step from the state instead
         (kept inside the box), or the state once the step's ``max_retries`` are used up.
         A batch of one only."""
-        if self.step_tries[0] >= self.action.max_retries:
+        if self.step_tries is not None and self.step_tries[0] >= self.action.max_retries:
             return self.state.copy()
         first = random_steps(self.state, self.learners, self.streams, self.action.step_length)
-        self.step_tries += 1
-        self.retries += 1
+        self._count_tries(np.ones(self.learners.size, dtype=np.int64))
         return self.retry(first)
+
+    def _count_tries(self, tries: np.ndarray) -> None:
+        self.step_tries = tries if self.step_tries is None else self.step_tries + tries
+        self.retries += tries
 
     def observe(self, new: np.ndarray, new_distance: np.ndarray, touched: np.ndarray,
                 extra_punishment: np.ndarray | None = None,
@@ -259,9 +263,11 @@ class TrialStepper:
         if self.active is not None:
             self.active = self.active.select(keep)
         for name in ("state", "distance", "origin_distance", "previous_step", "steps",
-                     "returns", "retries", "limit", "step_tries", "q", "intended",
+                     "returns", "retries", "limit", "q", "intended",
                      "previous_virtual"):
             setattr(self, name, getattr(self, name)[keep])
+        if self.step_tries is not None:
+            self.step_tries = self.step_tries[keep]
 
 
 class LearnerBatch:
