@@ -13,6 +13,9 @@ coach:
     seed: 0
     # Frame target_pose must be given in
     base_frame: "base_link"
+    # target_pose positions farther than this from the base_frame origin (m) are dropped with a
+    # warning; range [0.01, 1000.0]
+    workspace_radius_m: 3.0
     # The learner's lower parameter bounds (degrees; kernel unit 0)
     low_deg: [0.0, -30.0, 0.0, -120.0]
     # The learner's upper parameter bounds (degrees; kernel unit 10000)

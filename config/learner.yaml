@@ -9,6 +9,15 @@ learner:
     mode: "learn"
     # Frame target_pose must be given in (hand_pose's)
     base_frame: "base_link"
+    # target_pose and hand_pose positions farther than this from the base_frame origin (m) are
+    # dropped with a warning; range [0.01, 1000.0]
+    workspace_radius_m: 3.0
+    # Shoulder centre in base_frame (m): a target farther than arm_reach_m from it is warned about
+    # as unreachable (and still learned for)
+    shoulder_position: [0.232, 0.123, 1.375]
+    # Longest shoulder-to-hand distance of the arm (m; the coach's upper_arm_length +
+    # forearm_length); 0: no reachability warning; range [0.0, 100.0]
+    arm_reach_m: 0.6807
     # Lower bounds of the four arm parameters (degrees), mapped onto kernel unit 0; read-only at run
     # time
     low_deg: [0.0, -30.0, 0.0, -120.0]

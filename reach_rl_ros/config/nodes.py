@@ -169,6 +169,16 @@ NODE_LEARNING_RATE = MEASURED_LEARNER.learning_rate
 measured with; the experiment defaults are step 400 and μ 1 (docs/DECISIONS.md, point 1)."""
 
 
+WORKSPACE_RADIUS_M = 3.0
+"""Default bound on positions taken from messages (m from the base origin): the packaged
+ARMAR-III hand stays within 2 m of base_link."""
+WORKSPACE_RANGE = (0.01, 1000.0)
+SHOULDER_POSITION = (0.232, 0.123, 1.375)
+"""The packaged ARMAR-III right shoulder centre in base_link (m)."""
+UPPER_ARM_M, FOREARM_M = 0.3106, 0.3701
+ARM_REACH_M = round(UPPER_ARM_M + FOREARM_M, 4)
+"""Its longest shoulder-to-hand distance (m): the largest over the learner's parameter box."""
+
 BIG = 1e9
 """Upper end of descriptor ranges whose config bound is open-ended (ROS ranges are closed)."""
 SECTION_RANGES: dict[str, dict[str, tuple[float, float]]] = {
@@ -256,6 +266,15 @@ class LearnerNodeConfig:
     mode: str = param("learn", "learn | exploit | idle", constraints="one of " + ", ".join(
         LEARNER_MODES))
     base_frame: str = param("base_link", "Frame target_pose must be given in (hand_pose's)")
+    workspace_radius_m: float = param(
+        WORKSPACE_RADIUS_M, "target_pose and hand_pose positions farther than this from the "
+        "base_frame origin (m) are dropped with a warning", range=WORKSPACE_RANGE)
+    shoulder_position: tuple[float, float, float] = param(
+        SHOULDER_POSITION, "Shoulder centre in base_frame (m): a target farther than arm_reach_m "
+        "from it is warned about as unreachable (and still learned for)", constraints="3 values")
+    arm_reach_m: float = param(
+        ARM_REACH_M, "Longest shoulder-to-hand distance of the arm (m; the coach's "
+        "upper_arm_length + forearm_length); 0: no reachability warning", range=(0.0, 100.0))
     low_deg: tuple[float, float, float, float] = param(
         _ARMAR.low_deg, "Lower bounds of the four arm parameters (degrees), mapped onto kernel "
         "unit 0", read_only=True, constraints="4 values")
@@ -312,6 +331,10 @@ class LearnerNodeConfig:
         _text("learner.base_frame", self.base_frame)
         if not self.base_frame:
             raise ConfigError("learner.base_frame must not be empty")
+        in_range("learner.workspace_radius_m", self.workspace_radius_m, *WORKSPACE_RANGE)
+        object.__setattr__(self, "shoulder_position",
+                           vector("learner.shoulder_position", self.shoulder_position, 3))
+        in_range("learner.arm_reach_m", self.arm_reach_m, 0.0, 100.0)
         bounds = Armar3Config(low_deg=self.low_deg, high_deg=self.high_deg,
                               start_deg=self.start_deg)  # the same rules as the environment's
         object.__setattr__(self, "low_deg", bounds.low_deg)
@@ -364,6 +387,9 @@ class CoachNodeConfig:
     seed: int = param(0, "Seed of the policy's random choices (where it knows no direction)",
                       read_only=True, range=(0, 2**31 - 1))
     base_frame: str = param("base_link", "Frame target_pose must be given in")
+    workspace_radius_m: float = param(
+        WORKSPACE_RADIUS_M, "target_pose positions farther than this from the base_frame origin "
+        "(m) are dropped with a warning", range=WORKSPACE_RANGE)
     low_deg: tuple[float, float, float, float] = param(
         _ARMAR.low_deg, "The learner's lower parameter bounds (degrees; kernel unit 0)",
         constraints="4 values")
@@ -382,7 +408,7 @@ class CoachNodeConfig:
         0.2, "A state that stays gets its coach_command again after this long (s), so a "
         "learner that starts a trial there is not left waiting", range=(0.001, 60.0))
     shoulder_position: tuple[float, float, float] = param(
-        (0.232, 0.123, 1.375), "Shoulder centre in base_frame (m), the origin of the natural "
+        SHOULDER_POSITION, "Shoulder centre in base_frame (m), the origin of the natural "
         "posture's target direction", constraints="3 values")
     lateral_axis: tuple[float, float, float] = param(
         (1.0, 0.0, 0.0), "Shoulder frame x (outward) as a unit vector in base_frame",
@@ -393,8 +419,8 @@ class CoachNodeConfig:
     up_axis: tuple[float, float, float] = param(
         (0.0, 0.0, 1.0), "Shoulder frame z (up) as a unit vector in base_frame",
         constraints="3 values")
-    upper_arm_length: float = param(0.3106, "Shoulder to elbow (m)", range=(1e-3, 10.0))
-    forearm_length: float = param(0.3701, "Elbow to hand (m), along the forearm",
+    upper_arm_length: float = param(UPPER_ARM_M, "Shoulder to elbow (m)", range=(1e-3, 10.0))
+    forearm_length: float = param(FOREARM_M, "Elbow to hand (m), along the forearm",
                                   range=(1e-3, 10.0))
     posture_scale: float = param(
         0.0, "Arm scale of the Soechting–Flanders regression (its distances are a human "
@@ -408,6 +434,7 @@ class CoachNodeConfig:
         _text("coach.base_frame", self.base_frame)
         if not self.base_frame:
             raise ConfigError("coach.base_frame must not be empty")
+        in_range("coach.workspace_radius_m", self.workspace_radius_m, *WORKSPACE_RANGE)
         bounds = Armar3Config(low_deg=self.low_deg, high_deg=self.high_deg,
                               start_deg=self.low_deg)
         object.__setattr__(self, "low_deg", bounds.low_deg)

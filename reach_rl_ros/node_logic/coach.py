@@ -17,11 +17,16 @@ Two teachers:
   a learner saved for this target (eqs. 1–3), frozen.
 
 numpy only: the coach needs no kinematics library.
+
+Inputs are bounded before use (:mod:`~reach_rl_ros.node_logic.inputs`): :meth:`CoachLoop.set_target`
+and :meth:`CoachLoop.on_state` raise :class:`~reach_rl_ros.node_logic.inputs.InputError` (a
+ValueError) for values they do not take, and :class:`CoachTopics` does the node's checks of
+frames, names and stamps without rclpy.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +38,8 @@ from reach_rl_ros.core.kernels import make_index
 from reach_rl_ros.core.qfield import QField
 from reach_rl_ros.learners.agent import LEARNER
 from reach_rl_ros.learners.weights import read_weights, target_key
+from reach_rl_ros.node_logic import inputs
+from reach_rl_ros.node_logic.robust import readable
 from reach_rl_ros.robot.sf_params import AT_SHOULDER_M, directions, natural_posture, points_at
 
 STAMP_PREFIX = "stamp "
@@ -145,10 +152,14 @@ class CoachLoop:
 
     def __init__(self, config: CoachNodeConfig,
                  send_step: Callable[[np.ndarray, Any], None] | None = None,
-                 log: Callable[[str, str], None] | None = None) -> None:
-        """Raises ValueError when the policy source's weights file cannot be used."""
+                 log: Callable[[str, str], None] | None = None,
+                 warn: Callable[[str, str], None] | None = None) -> None:
+        """Raises ValueError when the policy source's weights file cannot be used.
+        ``warn(cause, text)`` gets the warnings with their cause (default: ``log("warn",
+        text)``)."""
         self._send_step = send_step or (lambda step, stamp: None)
         self._log = log or (lambda level, text: None)
+        self._warn = warn or (lambda cause, text: self._log("warn", text))
         self.config = config
         self.bounds = config.bounds()
         self.teacher = self._teacher(config)
@@ -171,14 +182,27 @@ class CoachLoop:
         self._report_gap()
 
     def set_target(self, position: np.ndarray) -> None:
-        p = np.asarray(position, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ValueError(f"target position must be 3 finite numbers, got {p}")
+        """A target (base frame, m); InputError unless 3 finite metres within
+        workspace_radius_m."""
+        p = inputs.position("target_pose", position, self.config.workspace_radius_m,
+                            what="target position")
         changed = self.target is None or not np.array_equal(p, self.target)
         self.target = p
         if changed:
             self._coached = None
             self._report_gap()
+            self._check_reach(p)
+
+    def _check_reach(self, target: np.ndarray) -> None:
+        cfg = self.config
+        reach = cfg.upper_arm_length + cfg.forearm_length
+        beyond = inputs.beyond_reach(target, cfg.shoulder_position, reach)
+        if beyond > 0:
+            self._warn("target_pose.reach",
+                       f"target_pose {readable(target)} is unreachable: {readable(beyond)} m "
+                       f"beyond the arm's reach (upper_arm_length + forearm_length = "
+                       f"{readable(reach)} m around shoulder_position "
+                       f"{readable(cfg.shoulder_position)}); coaching toward it anyway")
 
     def _report_gap(self) -> None:
         """Warn when the teacher has nothing to teach for the current target."""
@@ -188,19 +212,21 @@ class CoachLoop:
         if isinstance(teacher, PolicyTeacher):
             key = target_key(self.target, self.config.target_resolution)
             if not teacher.knows(key):
-                self._log("warn", f"{teacher.path} has no policy for {key} (it knows "
-                                  f"{', '.join(teacher.targets)}): not coaching this target")
+                self._warn("target_pose.policy",
+                           f"{teacher.path} has no policy for {key} (it knows "
+                           f"{', '.join(teacher.targets)}): not coaching this target")
         elif not teacher.knows(self.target):
-            self._log("warn", f"target {self.target.tolist()} is at the shoulder (within "
-                              f"{AT_SHOULDER_M:g} m): no natural posture points at it; not "
-                              f"coaching this target")
+            self._warn("target_pose.shoulder",
+                       f"target {readable(self.target)} is at the shoulder (within "
+                       f"{AT_SHOULDER_M:g} m): no natural posture points at it; not "
+                       f"coaching this target")
 
     def on_state(self, radians: np.ndarray, now: float, stamp: Any = None) -> np.ndarray | None:
         """A state of the arm (four parameters, radians; ``stamp`` its message's): the step
-        sent for it, if any."""
-        r = np.asarray(radians, dtype=float)
-        if r.shape != (4,) or not np.all(np.isfinite(r)):
-            raise ValueError(f"a state is 4 finite parameters, got {radians!r}")
+        sent for it, if any. InputError for parameters that are not 4 finite radians within
+        ±4π, or a stamp that is no time."""
+        r = inputs.angles("arm_parameter_states", radians, what="a state")
+        stamp = inputs.stamp("arm_parameter_states", stamp, now)
         if self.target is None:
             return None
         new = (self._coached is None or np.max(np.abs(np.degrees(r - self._coached)))
@@ -230,6 +256,23 @@ class CoachLoop:
                 return None
             step = teacher.step_units(units, self.target)
         return np.radians(self.bounds.step_to_degrees(step))
+
+
+class CoachTopics:
+    """The coach node's subscriptions without rclpy: plain message fields in, checked, handed
+    to the :class:`CoachLoop`; InputError for a message dropped, nothing else."""
+
+    def __init__(self, loop: CoachLoop) -> None:
+        self.loop = loop
+
+    def target_pose(self, frame_id: str, xyz: Sequence[float]) -> None:
+        inputs.frame("target_pose", frame_id, self.loop.config.base_frame)
+        self.loop.set_target(xyz)
+
+    def arm_parameter_states(self, names: Sequence[str], positions: Sequence[float],
+                             stamp: tuple[int, int] | None, now: float) -> np.ndarray | None:
+        radians = inputs.parameter_state(names, positions)
+        return self.loop.on_state(radians, now, stamp)
 
 
 def stamp_label(stamp: tuple[int, int]) -> str:

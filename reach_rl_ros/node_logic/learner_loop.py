@@ -23,12 +23,19 @@ start then learns alone (the ordinary rule), a coached trial under way ends ther
 is kept). After ``coaching.trials`` coached trials for a target, or when ``mode`` changes, the
 learner leaves coached mode with the report's sign flip and learns alone (``mode`` becomes
 learn).
+
+Every input is bounded before it is used (:mod:`~reach_rl_ros.node_logic.inputs`): an entry
+point raises :class:`~reach_rl_ros.node_logic.inputs.InputError` (a ValueError) for a value it
+does not take, and nothing else; the node warns and drops the message. :class:`LearnerTopics`
+is the node's side of it without rclpy: the plain fields of each subscribed message in, frames,
+names and stamps checked, hands paired with states by stamp.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -38,10 +45,14 @@ from reach_rl_ros.config.nodes import LearnerNodeConfig
 from reach_rl_ros.learners.agent import ReachingAgent
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.learners.weights import target_key
+from reach_rl_ros.node_logic import inputs
 from reach_rl_ros.node_logic.coach import CoachLoop
+from reach_rl_ros.node_logic.robust import readable
 
 STILL_RAD = 1e-9
 """Two states closer than this (radians, every parameter) mean the arm has not moved."""
+HANDS_KEPT = 64
+"""Hand poses kept to pair with parameter states of the same stamp."""
 
 
 @dataclass
@@ -67,13 +78,16 @@ class LearnerLoop:
     def __init__(self, config: LearnerNodeConfig, send_command: Callable[[np.ndarray], None],
                  send_trial: Callable[[TrialResult], None],
                  log: Callable[[str, str], None] | None = None,
-                 mode_changed: Callable[[str], None] | None = None) -> None:
+                 mode_changed: Callable[[str], None] | None = None,
+                 warn: Callable[[str, str], None] | None = None) -> None:
         """``mode_changed`` hears of the loop changing its own mode (leaving coached mode),
-        so that the node's ``mode`` parameter can follow."""
+        so that the node's ``mode`` parameter can follow. ``warn(cause, text)`` gets the
+        warnings with their cause (default: ``log("warn", text)``)."""
         self.config = config
         self._send_command = send_command
         self._send_trial = send_trial
         self._log = log or (lambda level, text: None)
+        self._warn = warn or (lambda cause, text: self._log("warn", text))
         self._mode_changed = mode_changed or (lambda mode: None)
         self.bounds = config.bounds()
         self.agent = ReachingAgent(config.seed, 4, config.kernels, config.action,
@@ -101,10 +115,10 @@ class LearnerLoop:
 
     # -- inputs ------------------------------------------------------------------------------
     def set_target(self, position: np.ndarray, now: float) -> None:
-        """A target pose (base frame, metres): a new one starts learning for it."""
-        p = np.asarray(position, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ValueError(f"target position must be 3 finite numbers, got {p}")
+        """A target pose (base frame, metres): a new one starts learning for it.
+        InputError for a position that is not 3 finite metres within workspace_radius_m."""
+        p = inputs.position("target_pose", position, self.config.workspace_radius_m,
+                            what="target position")
         key = self._target_key(p)
         agent = self.agent
         if (self.target is None and agent.target == "default" and agent.trial == 0
@@ -121,7 +135,20 @@ class LearnerLoop:
         self.coached_for_target = 0
         self._log("info", f"target {key}: learning for it "
                           f"({len(self.agent.targets)} target(s) known)")
+        self._check_reach(p)
         self._restart(now)
+
+    def _check_reach(self, target: np.ndarray) -> None:
+        cfg = self.config
+        if cfg.arm_reach_m <= 0:
+            return
+        beyond = inputs.beyond_reach(target, cfg.shoulder_position, cfg.arm_reach_m)
+        if beyond > 0:
+            self._warn("target_pose.reach",
+                       f"target_pose {readable(target)} is unreachable: {readable(beyond)} m "
+                       f"beyond the arm's reach (arm_reach_m = {readable(cfg.arm_reach_m)} m "
+                       f"around shoulder_position {readable(cfg.shoulder_position)}); "
+                       f"learning for it anyway")
 
     def set_config(self, config: LearnerNodeConfig, now: float) -> None:
         """Parameters changed at run time: the learning sections take effect at once."""
@@ -160,12 +187,12 @@ class LearnerLoop:
     def on_measurement(self, radians: np.ndarray, hand: np.ndarray, now: float,
                        stamp: Any = None) -> None:
         """A state of the arm: its four parameters and the hand of the same joint state
-        (``stamp``: the state message's, comparable, e.g. (sec, nanosec); None if unknown)."""
-        r = np.asarray(radians, dtype=float)
-        h = np.asarray(hand, dtype=float)
-        if r.shape != (4,) or h.shape != (3,) or not (np.all(np.isfinite(r))
-                                                      and np.all(np.isfinite(h))):
-            raise ValueError("a measurement is 4 finite parameters and a finite 3-D hand")
+        (``stamp``: the state message's (sec, nanosec); None if unknown). InputError for
+        parameters beyond ±4π, a hand outside the workspace, or a stamp that is no time."""
+        r = inputs.angles("arm_parameter_states", radians, what="measurement parameters")
+        h = inputs.position("hand_pose", hand, self.config.workspace_radius_m,
+                            what="measurement hand")
+        stamp = inputs.stamp("arm_parameter_states", stamp, now)
         if self._latest is not None and np.max(np.abs(r - self._latest[0])) <= STILL_RAD:
             if self._still_since is None:
                 self._still_since = now
@@ -177,20 +204,24 @@ class LearnerLoop:
 
     def on_coach_command(self, step_radians: np.ndarray, now: float, stamp: Any = None) -> None:
         """The coach's step (four parameters, radians) for the state with ``stamp`` (None: for
-        the state it saw last)."""
-        step = np.asarray(step_radians, dtype=float)
-        if step.shape != (4,) or not np.all(np.isfinite(step)):
-            raise ValueError(f"a coach command is 4 finite values, got {step_radians!r}")
+        the state it saw last). InputError for a step that is not 4 finite values within
+        inputs.COACH_STEP_FACTOR step lengths, or a stamp that is no time."""
+        step = inputs.coach_step(step_radians, self.bounds.step_to_units,
+                                 self.config.action.step_length)
+        stamp = inputs.stamp("coach_command", stamp, now)
         self._coach_step, self._coach_at, self._coach_stamp = step, now, stamp
         if self._awaiting is not None:
             self._serve_coached(now)
 
     def on_refused(self, radians: np.ndarray, now: float) -> None:
         """The kinematics refused a command (beyond the joint limits): if it is the one we wait
-        for, retry at once instead of waiting for the arm to settle."""
+        for, retry at once instead of waiting for the arm to settle. InputError for anything
+        but 4 finite radians within ±4π."""
+        refused = inputs.angles("arm_parameter_command_refused", radians,
+                                what="a refused command", field="data")
         command = self._command
         if (command is None or self._awaiting is not None or command.to_start
-                or not np.array_equal(np.asarray(radians, dtype=float), command.radians)):
+                or not np.array_equal(refused, command.radians)):
             return
         self._send(self._to_radians(self.agent.retry()), now, to_start=False)
 
@@ -202,7 +233,8 @@ class LearnerLoop:
         if self._command is None:
             return
         if self._command.to_start and now - self._command.sent_at > self.config.step_timeout_s:
-            self._log("warn", "the arm has not reached the start posture: commanding it again")
+            self._warn("arm_parameter_states.start",
+                       "the arm has not reached the start posture: commanding it again")
             self._command_start(now)
             return
         self._decide(now)
@@ -348,10 +380,11 @@ class LearnerLoop:
                None: "coach missing or stale"}[self.coach_connected]
         silent = f"no coach_command for {self.config.coaching.coach_timeout_s} s ({why})"
         if waiting.begin:
-            self._log("warn", f"{silent}: this trial learns alone")
+            self._warn("coach_command.missing", f"{silent}: this trial learns alone")
             self._begin_ordinary(waiting.radians, waiting.hand, now)
             return
-        self._log("warn", f"{silent}: the coached trial ends here, its learning kept")
+        self._warn("coach_command.missing",
+                   f"{silent}: the coached trial ends here, its learning kept")
         result = self.agent.abort_trial()
         if result is not None:
             self._finish(result, now)
@@ -375,8 +408,9 @@ class LearnerLoop:
         units = self.bounds.to_units(np.degrees(radians))
         clipped = np.clip(units, 0.0, 10000.0)
         if not np.array_equal(clipped, units):
-            self._log("warn", f"arm parameters {np.degrees(radians).round(1)}° lie outside the "
-                              "learner's bounds: clipped")
+            self._warn("arm_parameter_states.bounds",
+                       f"arm parameters {readable(np.degrees(radians))}° lie outside the "
+                       "learner's bounds: clipped")
         return clipped
 
     def _to_radians(self, units: np.ndarray) -> np.ndarray:
@@ -384,6 +418,57 @@ class LearnerLoop:
 
     def _target_key(self, position: np.ndarray) -> str:
         return target_key(position, self.config.target_resolution)
+
+
+class LearnerTopics:
+    """The learner node's subscriptions without rclpy: each message's plain fields in, checked
+    (:mod:`~reach_rl_ros.node_logic.inputs`), handed to the :class:`LearnerLoop`.
+
+    A joint state of the arm parameters is paired with the hand_pose of the same stamp
+    (whichever comes first waits, the last :data:`HANDS_KEPT` hands are kept). Every method
+    raises :class:`InputError` for a message it drops, and nothing else.
+    """
+
+    def __init__(self, loop: LearnerLoop) -> None:
+        self.loop = loop
+        self._hands: OrderedDict[tuple[int, int], np.ndarray] = OrderedDict()
+        self._pending: tuple[tuple[int, int], np.ndarray] | None = None
+
+    def target_pose(self, frame_id: str, xyz: Sequence[float], now: float) -> None:
+        inputs.frame("target_pose", frame_id, self.loop.config.base_frame)
+        self.loop.set_target(xyz, now)
+
+    def hand_pose(self, frame_id: str, xyz: Sequence[float], stamp: tuple[int, int],
+                  now: float) -> None:
+        inputs.frame("hand_pose", frame_id, self.loop.config.base_frame)
+        hand = inputs.position("hand_pose", xyz, self.loop.config.workspace_radius_m)
+        key = inputs.stamp("hand_pose", stamp, now)
+        assert key is not None
+        self._hands[key] = hand
+        while len(self._hands) > HANDS_KEPT:
+            self._hands.popitem(last=False)
+        if self._pending is not None and self._pending[0] == key:
+            radians = self._pending[1]
+            self._pending = None
+            self.loop.on_measurement(radians, hand, now, key)
+
+    def arm_parameter_states(self, names: Sequence[str], positions: Sequence[float],
+                             stamp: tuple[int, int], now: float) -> None:
+        radians = inputs.parameter_state(names, positions)
+        key = inputs.stamp("arm_parameter_states", stamp, now)
+        assert key is not None
+        hand = self._hands.get(key)
+        if hand is None:
+            self._pending = (key, radians)  # its hand_pose is still on the way
+            return
+        self.loop.on_measurement(radians, hand, now, key)
+
+    def coach_command(self, data: Sequence[float], stamp: tuple[int, int] | None,
+                      now: float) -> None:
+        self.loop.on_coach_command(data, now, stamp)
+
+    def refused(self, data: Sequence[float], now: float) -> None:
+        self.loop.on_refused(data, now)
 
 
 def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,

@@ -9,34 +9,36 @@ chosen by ``source``: ``natural_posture`` (toward the Soechting–Flanders postu
 or ``policy`` (a weights file saved by an earlier learning run; it must hold weights for the
 target). A learner in ``coached`` mode executes the steps and learns from them.
 
+Every value taken from a message is bounded (:mod:`reach_rl_ros.node_logic.inputs`); a
+message outside is dropped with a warning naming the topic, the field and the bound, throttled
+per cause. Every callback, timer and service runs guarded
+(:class:`~reach_rl_ros.nodes.guarded.GuardedNode`); the faults are counted in ``node.faults``.
+
     python -m reach_rl_ros.nodes.coach_node --ros-args --params-file config/coach.yaml
 """
 
 from __future__ import annotations
 
-import math
 import sys
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from reach_rl_ros.config.nodes import CoachNodeConfig
-from reach_rl_ros.node_logic.coach import CoachLoop, stamp_label
+from reach_rl_ros.node_logic.coach import CoachLoop, CoachTopics, stamp_label
+from reach_rl_ros.node_logic.inputs import InputError
 from reach_rl_ros.nodes import STATE_QOS, header_stamp, run
-from reach_rl_ros.nodes.parameters import ConfigParameters
-from reach_rl_ros.robot.joint_motion import positions_by_name
-from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
+from reach_rl_ros.nodes.guarded import GuardedNode
+from reach_rl_ros.nodes.parameters import ConfigParameters, warn_unknown_parameters
 
 NAME = "coach"
-WARN_EVERY_S = 2.0
 
 
-class CoachNode(Node):
+class CoachNode(GuardedNode):
     """A teacher over topics; translations only."""
 
     def __init__(self, **node_options: Any) -> None:
@@ -44,12 +46,14 @@ class CoachNode(Node):
         super().__init__(NAME, **node_options)
         self.params = ConfigParameters(self, CoachNodeConfig(), check=self._check,
                                        on_change=self._on_change)
+        warn_unknown_parameters(self, self.params.specs)
         cfg = self.params.config
         self._pub = self.create_publisher(Float64MultiArray, "coach_command", STATE_QOS)
         try:
-            self.loop = CoachLoop(cfg, self._publish, self._log)
+            self.loop = CoachLoop(cfg, self._publish, self._log, warn=self.faults.warn)
         except ValueError as exc:
             self.params.fail(f"coach cannot start with source {cfg.source}: {exc}")
+        self.topics = CoachTopics(self.loop)
         self.create_subscription(JointState, "arm_parameter_states", self._on_states, STATE_QOS)
         self.create_subscription(PoseStamped, "target_pose", self._on_target, 10)
         what = (f"policy {cfg.weights_file}" if cfg.source == "policy"
@@ -60,7 +64,7 @@ class CoachNode(Node):
     def _log(self, level: str, text: str) -> None:
         logger = self.get_logger()  # one call site per severity: rclpy insists on that
         if level == "warn":
-            logger.warning(text, throttle_duration_sec=WARN_EVERY_S)
+            self.faults.warn("coach", text)
         else:
             logger.info(text)
 
@@ -80,30 +84,20 @@ class CoachNode(Node):
         self.loop.set_config(cfg)
 
     # -- messages ----------------------------------------------------------------------------
-    def _on_states(self, msg: JointState) -> None:
+    def _take(self, deliver: Any, *args: Any) -> None:
+        """Hand a message's fields to the topics logic; a dropped one becomes a warning."""
         try:
-            radians = positions_by_name(msg.name, msg.position, PARAMETER_NAMES)
-        except ValueError as exc:
-            self.get_logger().warning(f"dropped arm_parameter_states: {exc}",
-                                      throttle_duration_sec=WARN_EVERY_S)
-            return
-        self.loop.on_state(radians, self.get_clock().now().nanoseconds * 1e-9,
-                           header_stamp(msg.header))
+            deliver(*args)
+        except InputError as exc:
+            self.faults.warn(exc.cause, str(exc))
+
+    def _on_states(self, msg: JointState) -> None:
+        self._take(self.topics.arm_parameter_states, msg.name, msg.position,
+                   header_stamp(msg.header), self.get_clock().now().nanoseconds * 1e-9)
 
     def _on_target(self, msg: PoseStamped) -> None:
-        frame = self.loop.config.base_frame
         p = msg.pose.position
-        target = [p.x, p.y, p.z]
-        if msg.header.frame_id != frame:
-            self.get_logger().warning(f"dropped target_pose in frame {msg.header.frame_id!r}: "
-                                      f"targets must be given in {frame!r}",
-                                      throttle_duration_sec=WARN_EVERY_S)
-            return
-        if not all(math.isfinite(v) for v in target):
-            self.get_logger().warning(f"dropped target_pose {target}: not finite",
-                                      throttle_duration_sec=WARN_EVERY_S)
-            return
-        self.loop.set_target(np.array(target, dtype=float))
+        self._take(self.topics.target_pose, msg.header.frame_id, (p.x, p.y, p.z))
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -11,6 +11,12 @@ file is the ``weights_file`` parameter). Every parameter of
 :class:`~reach_rl_ros.config.nodes.LearnerNodeConfig` is a ROS parameter; learning rate, noise,
 rewards, mode and the rest change at run time, the kernel layout does not.
 
+Every value taken from a message is bounded (:mod:`reach_rl_ros.node_logic.inputs`;
+``workspace_radius_m`` for positions); a message outside is dropped with a warning naming the
+topic, the field and the bound, throttled per cause. Every callback, timer and service runs
+guarded (:class:`~reach_rl_ros.nodes.guarded.GuardedNode`); the faults are counted in
+``node.faults``.
+
     python -m reach_rl_ros.nodes.learner_node --ros-args --params-file config/learner.yaml
 """
 
@@ -18,16 +24,13 @@ from __future__ import annotations
 
 import itertools
 import json
-import math
 import sys
-from collections import OrderedDict
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import Point, PoseStamped
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -37,33 +40,33 @@ from visualization_msgs.msg import Marker, MarkerArray
 from reach_rl_ros.config.nodes import LearnerNodeConfig
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.node_logic.coach import coach_stamp
-from reach_rl_ros.node_logic.learner_loop import LearnerLoop
+from reach_rl_ros.node_logic.inputs import InputError
+from reach_rl_ros.node_logic.learner_loop import LearnerLoop, LearnerTopics
 from reach_rl_ros.nodes import STATE_QOS, header_stamp, run
-from reach_rl_ros.nodes.parameters import ConfigParameters
-from reach_rl_ros.robot.joint_motion import positions_by_name
-from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
+from reach_rl_ros.nodes.guarded import GuardedNode
+from reach_rl_ros.nodes.parameters import ConfigParameters, warn_unknown_parameters
 
 NAME = "learner"
 WARN_EVERY_S = 2.0
 TICK_S = 0.01
-HANDS_KEPT = 64
-"""Hand poses kept to pair with parameter states of the same stamp."""
 
 
-class LearnerNode(Node):
+class LearnerNode(GuardedNode):
     """Trials, learning and persistence of one learner; translations only."""
 
     def __init__(self, **node_options: Any) -> None:
         """``node_options`` go to rclpy's Node (e.g. ``context`` for several graphs)."""
         super().__init__(NAME, **node_options)
         self.params = ConfigParameters(self, LearnerNodeConfig(), on_change=self._on_change)
+        warn_unknown_parameters(self, self.params.specs)
         cfg = self.params.config
         self._command_pub = self.create_publisher(Float64MultiArray, "arm_parameter_command",
                                                   STATE_QOS)
         self._trial_pub = self.create_publisher(String, "~/trial_result", 10)
         self._field_pub = self.create_publisher(MarkerArray, "~/vector_field", 1)
         self.loop = LearnerLoop(cfg, self._publish_command, self._publish_trial, self._log,
-                                mode_changed=self._mode_changed)
+                                mode_changed=self._mode_changed, warn=self.faults.warn)
+        self.topics = LearnerTopics(self.loop)
         path = Path(cfg.weights_file).expanduser()
         if cfg.load_on_start and path.is_file():
             try:
@@ -73,8 +76,6 @@ class LearnerNode(Node):
                                  "set load_on_start:=false to start afresh and overwrite it)")
             self.get_logger().info(f"resumed from {path}: target {self.loop.agent.target}, "
                                    f"{self.loop.agent.trial} trials")
-        self._hands: OrderedDict[tuple[int, int], np.ndarray] = OrderedDict()
-        self._pending: tuple[tuple[int, int], np.ndarray] | None = None
         self.create_subscription(JointState, "arm_parameter_states", self._on_states, STATE_QOS)
         self.create_subscription(PoseStamped, "hand_pose", self._on_hand, STATE_QOS)
         self.create_subscription(PoseStamped, "target_pose", self._on_target, 10)
@@ -99,7 +100,7 @@ class LearnerNode(Node):
         if level == "error":
             logger.error(text)
         elif level == "warn":
-            logger.warning(text, throttle_duration_sec=WARN_EVERY_S)
+            self.faults.warn("learner", text)
         else:
             logger.info(text)
 
@@ -171,68 +172,31 @@ class LearnerNode(Node):
             self.get_logger().error(f"could not set mode to {mode}: {result.reason}")
 
     # -- messages ----------------------------------------------------------------------------
-    def _on_states(self, msg: JointState) -> None:
+    def _take(self, deliver: Any, *args: Any) -> None:
+        """Hand a message's fields to the topics logic; a dropped one becomes a warning."""
         try:
-            radians = positions_by_name(msg.name, msg.position, PARAMETER_NAMES)
-        except ValueError as exc:
-            self.get_logger().warning(f"dropped arm_parameter_states: {exc}",
-                                      throttle_duration_sec=WARN_EVERY_S)
-            return
-        stamp = header_stamp(msg.header)
-        hand = self._hands.get(stamp)
-        if hand is None:
-            self._pending = (stamp, radians)  # its hand_pose is still on the way
-            return
-        self._measure(radians, hand, stamp)
+            deliver(*args)
+        except InputError as exc:
+            self.faults.warn(exc.cause, str(exc))
+
+    def _on_states(self, msg: JointState) -> None:
+        self._take(self.topics.arm_parameter_states, msg.name, msg.position,
+                   header_stamp(msg.header), self._now())
 
     def _on_hand(self, msg: PoseStamped) -> None:
-        frame = self.loop.config.base_frame
         p = msg.pose.position
-        hand = np.array([p.x, p.y, p.z], dtype=float)
-        if msg.header.frame_id != frame or not np.all(np.isfinite(hand)):
-            self.get_logger().warning(
-                f"dropped hand_pose in frame {msg.header.frame_id!r} ({hand.tolist()}): expected "
-                f"finite values in {frame!r}", throttle_duration_sec=WARN_EVERY_S)
-            return
-        stamp = header_stamp(msg.header)
-        self._hands[stamp] = hand
-        while len(self._hands) > HANDS_KEPT:
-            self._hands.popitem(last=False)
-        if self._pending is not None and self._pending[0] == stamp:
-            radians = self._pending[1]
-            self._pending = None
-            self._measure(radians, hand, stamp)
-
-    def _measure(self, radians: np.ndarray, hand: np.ndarray, stamp: tuple[int, int]) -> None:
-        self.loop.on_measurement(radians, hand, self._now(), stamp)
+        self._take(self.topics.hand_pose, msg.header.frame_id, (p.x, p.y, p.z),
+                   header_stamp(msg.header), self._now())
 
     def _on_target(self, msg: PoseStamped) -> None:
-        frame = self.loop.config.base_frame
         p = msg.pose.position
-        target = np.array([p.x, p.y, p.z], dtype=float)
-        if msg.header.frame_id != frame:
-            self.get_logger().warning(f"dropped target_pose in frame {msg.header.frame_id!r}: "
-                                      f"targets must be given in {frame!r}",
-                                      throttle_duration_sec=WARN_EVERY_S)
-            return
-        if not all(math.isfinite(v) for v in target.tolist()):
-            self.get_logger().warning(f"dropped target_pose {target.tolist()}: not finite",
-                                      throttle_duration_sec=WARN_EVERY_S)
-            return
-        self.loop.set_target(target, self._now())
+        self._take(self.topics.target_pose, msg.header.frame_id, (p.x, p.y, p.z), self._now())
 
     def _on_coach(self, msg: Float64MultiArray) -> None:
-        step = np.array(msg.data, dtype=float)
-        if step.shape != (4,) or not np.all(np.isfinite(step)):
-            self.get_logger().warning(f"dropped coach_command {step.tolist()}: expected 4 finite "
-                                      f"values ({', '.join(PARAMETER_NAMES)}, radians)",
-                                      throttle_duration_sec=WARN_EVERY_S)
-            return
-        self.loop.on_coach_command(step, self._now(), coach_stamp(msg))
+        self._take(self.topics.coach_command, msg.data, coach_stamp(msg), self._now())
 
     def _on_refused(self, msg: Float64MultiArray) -> None:
-        if len(msg.data) == 4:
-            self.loop.on_refused(np.array(msg.data, dtype=float), self._now())
+        self._take(self.topics.refused, msg.data, self._now())
 
     def _on_tick(self) -> None:
         coaches = self._coach_sub.get_publisher_count()

@@ -19,13 +19,24 @@ mapping ``{prefix: dataclass}``; see :func:`reach_rl_ros.config.ros_parameters.p
 Empty-array defaults cannot be declared by value (rclpy would infer a byte array), and rcl
 reads ``[]`` in a params file as "not set": they are declared by type, and "not set" means
 the field's default. Writable ones are then set to a typed empty array.
+
+rcl ignores what a params file holds for no declared parameter, silently: a typo in a key
+(``lerning.learning_rate``) or in a node's section (``lerner:``) leaves the default in force.
+:func:`warn_unknown_parameters` says so, naming the key and the nearest known one; every node
+calls it once at startup, after declaring its parameters::
+
+    warn_unknown_parameters(self, self.params.specs)
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+import difflib
+import re
+import sys
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, Generic, NoReturn, TypeVar
 
+import yaml
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -194,3 +205,146 @@ class ConfigParameters(Generic[C]):
     def get(self, name: str) -> Any:
         """The current config value behind parameter ``name`` (for messages and tests)."""
         return get_value(self._config, self._by_name[name])
+
+
+STANDARD_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
+"""Parameters every rclpy node has (besides ``qos_overrides.*``)."""
+
+
+def params_files(args: Sequence[str]) -> list[str]:
+    """The ``--params-file PATH`` arguments among the ROS arguments of a command line
+    (between ``--ros-args`` and ``--`` or the end)."""
+    files: list[str] = []
+    ros = False
+    items = iter(args)
+    for arg in items:
+        if arg == "--ros-args":
+            ros = True
+        elif arg == "--":
+            ros = False
+        elif ros and arg == "--params-file":
+            path = next(items, None)
+            if path is not None:
+                files.append(path)
+        elif ros and arg.startswith("--params-file="):
+            files.append(arg.partition("=")[2])
+    return files
+
+
+def _sections(data: Any, path: tuple[str, ...] = ()) -> Iterator[tuple[str, Any]]:
+    """(node path such as ``/ns/learner`` or ``/**``, its ros__parameters) of a params file."""
+    if not isinstance(data, dict):
+        return
+    for key, value in data.items():
+        if key == "ros__parameters":
+            yield "/" + "/".join(t for p in path for t in str(p).split("/") if t), value
+        else:
+            yield from _sections(value, (*path, str(key)))
+
+
+def _section_pattern(section: str) -> re.Pattern[str]:
+    """rcl's matching of a section name against a fully qualified node name: ``*`` is one
+    name token (or part of one), ``**`` any number of tokens."""
+    regex = ""
+    for token in section.strip("/").split("/"):
+        if token == "**":
+            regex += "(?:/[^/]+)*"
+        else:
+            regex += "/" + re.escape(token).replace(r"\*", "[^/]*")
+    return re.compile(regex or "/")
+
+
+def _names(values: Any, prefix: str = "") -> Iterator[str]:
+    """The parameter names of a ros__parameters mapping (nested mappings give a.b names)."""
+    if not isinstance(values, dict):
+        return
+    for key, value in values.items():
+        if isinstance(value, dict):
+            yield from _names(value, f"{prefix}{key}.")
+        else:
+            yield f"{prefix}{key}"
+
+
+def _package_parameter_names() -> frozenset[str]:
+    from reach_rl_ros.config.nodes import NODE_CONFIGS
+
+    return frozenset(spec.name for cls in NODE_CONFIGS.values()
+                     for spec in parameter_specs(cls()))
+
+
+def _nearest(word: str, known: Iterable[str]) -> str | None:
+    near = difflib.get_close_matches(word, sorted(known), n=1, cutoff=0.6)
+    return near[0] if near else None
+
+
+def warn_unknown_parameters(node: Any, specs: Iterable[ParameterSpec],
+                            args: Sequence[str] | None = None) -> list[str]:
+    """Warn about what the node's params files hold that the node will not use.
+
+    The files are the ``--params-file`` arguments of ``args`` (default ``sys.argv``, which is
+    what ``rclpy.init`` parses when a node's ``main`` runs). Two kinds of entry are reported:
+
+    * a key in a section that applies to this node (its name, ``/**``, ``/**/name``, ...) that
+      is no parameter of it: named with the nearest parameter name (difflib). In a wildcard
+      section only keys that no node of this package has are reported, since the section is
+      meant for several nodes;
+    * a section whose node name matches no node of this package (``lerner:``): named with the
+      nearest node name. Only the node nearest to it reports it (every node does when none is
+      near), so a launch that gives one file to all nodes says it once.
+
+    ``node`` needs ``get_name``, ``get_fully_qualified_name``, ``get_logger`` and
+    ``has_parameter`` (an rclpy Node); a :class:`~reach_rl_ros.nodes.guarded.GuardedNode`'s
+    warnings go through its ``faults``. Returns the warnings (for tests).
+    """
+    from reach_rl_ros.config.nodes import NODE_CONFIGS
+
+    faults = getattr(node, "faults", None)
+    warnings: list[str] = []
+
+    def warn(cause: str, text: str) -> None:
+        warnings.append(text)
+        if faults is not None:
+            faults.warn(cause, text)
+        else:
+            node.get_logger().warning(text)
+
+    own = {spec.name for spec in specs}
+    name, fqn = node.get_name(), node.get_fully_qualified_name()
+    node_names = set(NODE_CONFIGS) | {name}
+    package_names: frozenset[str] | None = None
+    for path in params_files(sys.argv if args is None else args):
+        try:
+            with open(path, encoding="utf-8") as stream:
+                data = yaml.safe_load(stream)
+        except (OSError, yaml.YAMLError) as exc:
+            warn(f"params_file.{path}", f"params file {path}: cannot read it: {exc}")
+            continue
+        for section, values in _sections(data):
+            last = section.rsplit("/", 1)[-1]
+            if "*" not in last and last not in node_names:
+                near = _nearest(last, node_names)
+                if near is None or near == name or near not in NODE_CONFIGS:
+                    hint = f"; did you mean {near!r}?" if near else ""
+                    warn(f"params_file.section.{section}",
+                         f"params file {path}: section {section!r} is for no node of this "
+                         f"package (they are {', '.join(sorted(NODE_CONFIGS))}){hint}; "
+                         f"its parameters are ignored")
+                continue
+            if not _section_pattern(section).fullmatch(fqn):
+                continue
+            wildcard = "*" in section
+            for key in _names(values):
+                if (key in own or key in STANDARD_PARAMETERS or key.startswith("qos_overrides.")
+                        or node.has_parameter(key)):
+                    continue
+                if wildcard:
+                    if package_names is None:
+                        package_names = _package_parameter_names()
+                    if key in package_names:
+                        continue
+                near = _nearest(key, own)
+                hint = f"did you mean {near!r}?" if near else "no parameter of that name is near"
+                warn(f"params_file.{key}",
+                     f"params file {path}: {key!r} in section {section!r} is no parameter of "
+                     f"{fqn} and is ignored ({hint})")
+    return warnings

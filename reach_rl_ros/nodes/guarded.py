@@ -1,0 +1,86 @@
+"""A node whose callbacks cannot kill it, and that says when its name is taken.
+
+:class:`GuardedNode` is an rclpy Node that runs every subscription callback, timer and service
+it creates — its own and those rclpy creates for it, such as the parameter services — inside
+:meth:`FaultLog.guard <reach_rl_ros.node_logic.robust.FaultLog.guard>`: an unexpected
+exception is logged with its traceback, that one input is dropped, the node keeps running (a
+service answers with an empty or ``success = False`` response). Its warnings go through
+:attr:`GuardedNode.faults` (throttled per cause, counted: ``faults.counts``, ``faults.errors``,
+``faults.last_fault``, ``faults.dropped``; a /diagnostics publisher can read them).
+
+Shortly after start (:data:`NAME_CHECK_S`) a one-shot timer looks at the graph and warns
+when another node has the same fully qualified name: both would share parameters and
+services, and tools cannot tell them apart.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any
+
+from rclpy.node import Node
+
+from reach_rl_ros.node_logic.robust import FaultLog
+
+NAME_CHECK_S = 2.0
+"""When (s after start) the graph is checked for another node of the same name."""
+
+
+class _NodeLogger:
+    """The node's logger, looked up when a line is logged (the FaultLog exists before the
+    Node is initialised, so that the services rclpy creates in ``Node.__init__`` are guarded
+    too)."""
+
+    def __init__(self, node: Node) -> None:
+        self._node = node
+
+    def warning(self, text: str) -> None:
+        self._node.get_logger().warning(text)
+
+    def error(self, text: str) -> None:
+        self._node.get_logger().error(text)
+
+
+class GuardedNode(Node):
+    """An rclpy Node with guarded callbacks, :attr:`faults` and the duplicate-name check."""
+
+    def __init__(self, node_name: str, **node_options: Any) -> None:
+        self.faults = FaultLog(_NodeLogger(self))
+        """This node's faults: warnings per cause, counts, the last fault, guard errors."""
+        super().__init__(node_name, **node_options)
+        self._name_check = self.create_timer(NAME_CHECK_S, self._check_name)
+
+    def create_subscription(self, msg_type: Any, topic: str, callback: Callable[..., Any],
+                            *args: Any, **kwargs: Any) -> Any:
+        return super().create_subscription(msg_type, topic, self.faults.guard(topic, callback),
+                                           *args, **kwargs)
+
+    def create_timer(self, timer_period_sec: float, callback: Callable[..., Any],
+                     *args: Any, **kwargs: Any) -> Any:
+        name = f"timer {getattr(callback, '__qualname__', callback)}"
+        return super().create_timer(timer_period_sec, self.faults.guard(name, callback),
+                                    *args, **kwargs)
+
+    def create_service(self, srv_type: Any, srv_name: str, callback: Callable[..., Any],
+                       *args: Any, **kwargs: Any) -> Any:
+        guarded = self.faults.guard(f"service {srv_name}", callback)
+
+        @functools.wraps(callback)
+        def answer(request: Any, response: Any) -> Any:
+            result = guarded(request, response)
+            return response if result is None else result  # rclpy needs a response
+
+        return super().create_service(srv_type, srv_name, answer, *args, **kwargs)
+
+    def _check_name(self) -> None:
+        """Warn when another node on the graph has this node's fully qualified name."""
+        self._name_check.cancel()
+        mine = (self.get_name(), self.get_namespace())
+        same = sum(1 for entry in self.get_node_names_and_namespaces() if tuple(entry) == mine)
+        if same > 1:
+            fqn = self.get_fully_qualified_name()
+            self.faults.warn("graph.node_name",
+                             f"{same} nodes named {fqn} are on the graph: they share "
+                             f"topics, parameters and services; give each its own name "
+                             f"(--ros-args -r __node:=NAME) or namespace")
