@@ -25,5 +25,5 @@ arm_sim:
     # Publish joint_states right after a command, so a listener need not wait for the timer
     publish_on_command: true
     # Start posture (degrees), one value per movable URDF joint in URDF order; empty: all zero
-    # (clamped to the limits); read-only at run time
+    # (clamped to the limits); each value in [-360.0, 360.0]; read-only at run time
     initial_positions_deg: []

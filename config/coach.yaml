@@ -13,12 +13,13 @@ coach:
     seed: 0
     # Frame target_pose must be given in
     base_frame: "base_link"
-    # The learner's lower parameter bounds (degrees; kernel unit 0)
+    # The learner's lower parameter bounds (degrees; kernel unit 0); each value in [-360.0, 360.0]
     low_deg: [0.0, -30.0, 0.0, -120.0]
-    # The learner's upper parameter bounds (degrees; kernel unit 10000)
+    # The learner's upper parameter bounds (degrees; kernel unit 10000); each value in [-360.0,
+    # 360.0]
     high_deg: [120.0, 180.0, 180.0, 180.0]
     # Length of the coach's step in kernel units (the learner's action.step_length); range [0.0,
-    # 1000000000.0]
+    # 10000.0]
     step_length: 250.0
     # The learner's target_resolution (m): the policy's weights for a target are looked up by the
     # same rounding; range [1e-06, 10.0]
@@ -29,13 +30,14 @@ coach:
     # A state that stays gets its coach_command again after this long (s), so a learner that starts
     # a trial there is not left waiting; range [0.001, 60.0]
     republish_s: 0.2
-    # Shoulder centre in base_frame (m), the origin of the natural posture's target direction
+    # Shoulder centre in base_frame (m), the origin of the natural posture's target direction; each
+    # value in [-10.0, 10.0]
     shoulder_position: [0.232, 0.123, 1.375]
-    # Shoulder frame x (outward) as a unit vector in base_frame
+    # Shoulder frame x (outward) as a unit vector in base_frame; each value in [-1.0, 1.0]
     lateral_axis: [1.0, 0.0, 0.0]
-    # Shoulder frame y (forward) as a unit vector in base_frame
+    # Shoulder frame y (forward) as a unit vector in base_frame; each value in [-1.0, 1.0]
     forward_axis: [0.0, 1.0, 0.0]
-    # Shoulder frame z (up) as a unit vector in base_frame
+    # Shoulder frame z (up) as a unit vector in base_frame; each value in [-1.0, 1.0]
     up_axis: [0.0, 0.0, 1.0]
     # Shoulder to elbow (m); range [0.001, 10.0]
     upper_arm_length: 0.3106

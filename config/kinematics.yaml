@@ -8,7 +8,7 @@ kinematics:
     # URDF XML of the robot; wins over urdf_path when set; read-only at run time
     robot_description: ""
     # Yaws on arm_parameter_states are unwrapped to within 180° of this posture's yaws (degrees; the
-    # centres of the learner's default bounds; elevations are unused)
+    # centres of the learner's default bounds; elevations are unused); each value in [-720.0, 720.0]
     yaw_reference_deg: [60.0, 75.0, 90.0, 30.0]
     # The arm's 7 joints (3 shoulder, 2 elbow, 2 wrist); also the order of
     # forward_position_controller/commands; read-only at run time
@@ -30,20 +30,20 @@ kinematics:
     wrist_frame: "right_wrist_center"
     # Tool centre point: the hand of hand_pose
     tcp_frame: "right_tcp"
-    # Shoulder frame x (outward) as a unit vector in base_frame
+    # Shoulder frame x (outward) as a unit vector in base_frame; each value in [-1.0, 1.0]
     lateral_axis: [1.0, 0.0, 0.0]
-    # Shoulder frame y (forward) as a unit vector in base_frame
+    # Shoulder frame y (forward) as a unit vector in base_frame; each value in [-1.0, 1.0]
     forward_axis: [0.0, 1.0, 0.0]
-    # Shoulder frame z (up) as a unit vector in base_frame
+    # Shoulder frame z (up) as a unit vector in base_frame; each value in [-1.0, 1.0]
     up_axis: [0.0, 0.0, 1.0]
-    # Forearm roll and the two wrist joints (degrees), held during IK
+    # Forearm roll and the two wrist joints (degrees), held during IK; each value in [-360.0, 360.0]
     held_joints_deg: [0.0, 0.0, 0.0]
     # The damped least-squares iteration stops when elbow and wrist are this close; range [0.0, 1.0]
     ik_tolerance_m: 1.0e-09
     # A solution farther than this from the requested elbow/wrist points is unreachable; range [0.0,
     # 1.0]
     reach_tolerance_m: 1.0e-05
-    # Iteration budget of the IK from the warm-start seed
+    # Iteration budget of the IK from the warm-start seed; range [1, 1000]
     ik_max_iterations: 60
     # Levenberg damping λ (metres): keeps steps finite near singular postures; range [0.0, 1.0]
     ik_damping: 0.0001

@@ -9,13 +9,13 @@ learner:
     mode: "learn"
     # Frame target_pose must be given in (hand_pose's)
     base_frame: "base_link"
-    # Lower bounds of the four arm parameters (degrees), mapped onto kernel unit 0; read-only at run
-    # time
+    # Lower bounds of the four arm parameters (degrees), mapped onto kernel unit 0; each value in
+    # [-360.0, 360.0]; read-only at run time
     low_deg: [0.0, -30.0, 0.0, -120.0]
-    # Upper bounds of the four arm parameters (degrees), mapped onto kernel unit 10000; read-only at
-    # run time
+    # Upper bounds of the four arm parameters (degrees), mapped onto kernel unit 10000; each value
+    # in [-360.0, 360.0]; read-only at run time
     high_deg: [120.0, 180.0, 180.0, 180.0]
-    # Posture every trial starts from (degrees)
+    # Posture every trial starts from (degrees); each value in [-360.0, 360.0]
     start_deg: [15.0, 75.0, 90.0, 0.0]
     # Radius of the target sphere (m); range [0.0001, 10.0]
     target_radius: 0.08
@@ -41,16 +41,16 @@ learner:
     autosave: true
     # Publish learner/vector_field every this many trials; 0: never; range [0, 1000000]
     vector_field_every: 1
-    # range [1, 10000000]; read-only at run time
+    # range [1, 1000000]; read-only at run time
     kernels.count: 10000
-    # range [0.0, 1000000000.0]; read-only at run time
+    # range [0.0, 100000.0]; read-only at run time
     kernels.diameter_min: 1382.0
-    # range [0.0, 1000000000.0]; read-only at run time
+    # range [0.0, 100000.0]; read-only at run time
     kernels.diameter_max: 3358.0
-    # range [0.0, 1000000000.0]; read-only at run time
+    # range [0.0, 100000.0]; read-only at run time
     kernels.space_size: 10000.0
     # Edge of the grid cells used to find active kernels without testing all of them; range [0.0,
-    # 1000000000.0]; read-only at run time
+    # 100000.0]; read-only at run time
     kernels.cell_size: 2000.0
     # grid: the cell index; brute_force: test every kernel (the reference; same results); read-only
     # at run time
@@ -59,12 +59,12 @@ learner:
     # probability min(1, A·exp(−δ²/2σ²)) of the distance δ to its centre (the report); read-only at
     # run time
     kernels.activation: "binary"
-    # σ of the gaussian activation (kernel units); range [0.0, 1000000000.0]; read-only at run time
+    # σ of the gaussian activation (kernel units); range [0.0, 100000.0]; read-only at run time
     kernels.sigma: 283.0
-    # A of the gaussian activation; range [0.0, 1000000000.0]; read-only at run time
+    # A of the gaussian activation; range [0.0, 1000.0]; read-only at run time
     kernels.amplitude: 2.5
     # Length of the normalised step in kernel units (on the paper arm 400 units = 14.4°); range
-    # [0.0, 1000000000.0]
+    # [0.0, 10000.0]
     action.step_length: 250.0
     # c of eq. 4: weight of the current step against the previous one; range [0.0, 1.0]
     action.smoothing: 0.6
@@ -88,35 +88,34 @@ learner:
     learning.bootstrap_at_touch: false
     reward.structure: "D"
     # Distance reward r = slope·max(0, distance_offset − x); Fig. 5's values fix the offset 3; range
-    # [0.0, 1000000000.0]
+    # [0.0, 1000.0]
     reward.slope: 0.25
-    # range [0.0, 1000000000.0]
+    # range [0.0, 100.0]
     reward.distance_offset: 3.0
-    # range [0.0, 1000000000.0]
+    # range [0.0, 1000.0]
     reward.touch_reward: 1.0
     # Whether touching pays touch_reward (off: the structure's own reward, Fig. 5 C's first column).
     # Structure B never pays it
     reward.touch_bonus: true
-    # The reward of every approaching step in the D_const variant; range [0.0, 1000000000.0]
+    # The reward of every approaching step in the D_const variant; range [0.0, 1000.0]
     reward.constant_reward: 0.3
-    # D_away punishes a step that increases the distance by more than this; range [0.0,
-    # 1000000000.0]
+    # D_away punishes a step that increases the distance by more than this; range [0.0, 100.0]
     reward.away_threshold: 0.0
-    # E: r = clip(gain·(x − x′)/x₀, 0, 1), x₀ the start distance; range [0.0, 1000000000.0]
+    # E: r = clip(gain·(x − x′)/x₀, 0, 1), x₀ the start distance; range [0.0, 1000.0]
     reward.differential_gain: 5.0
     # Constraint punishment at a border (0 switches it off); the paper uses 1–100; range [0.0,
-    # 1000000000.0]
+    # 1000.0]
     reward.punishment_max: 35.0
     # Fraction of the field width from a border at which the punishment starts (1/20); range [0.0,
     # 0.5]
     reward.punishment_zone: 0.05
     # per_angle: each angle's units get r − p_j for its own border; shared: all get r − max p_j
     reward.punishment_mode: "per_angle"
-    # range [1, 1000000000]
+    # range [1, 1000000]
     path_limit.initial: 1000
-    # range [1.0, 1000000000.0]
+    # range [1.0, 100.0]
     path_limit.success_factor: 2.5
-    # range [0, 1000000000]
+    # range [0, 1000000]
     path_limit.failure_increment: 20
     path_limit.undo_failed: true
     # Keep the limit at ``initial`` (the coaching report's 300-step trials) instead of eq. 7

@@ -99,8 +99,9 @@ def test_arm_sim_specs_carry_types_ranges_and_read_only() -> None:
     assert specs["publish_on_command"].kind == "bool"
     for spec in specs.values():  # a range never forbids what the config accepts
         if spec.range is not None:
-            ArmSimConfig(**{spec.name: spec.range[0]})
-            ArmSimConfig(**{spec.name: spec.range[1]})
+            wrap = (lambda v: (v,)) if spec.kind.endswith("_array") else (lambda v: v)
+            ArmSimConfig(**{spec.name: wrap(spec.range[0])})
+            ArmSimConfig(**{spec.name: wrap(spec.range[1])})
 
 
 def test_node_config_and_joint_motion_need_only_numpy() -> None:

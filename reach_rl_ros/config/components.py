@@ -17,6 +17,7 @@ import numpy as np
 from reach_rl_ros.config.validation import (
     ConfigError,
     choice,
+    each_in_range,
     in_range,
     positive_int,
     vector,
@@ -24,6 +25,27 @@ from reach_rl_ros.config.validation import (
 
 UNITS_PER_TURN = 10000.0
 """The paper maps 0–360° of every angle onto 0–10000 kernel-space units."""
+
+# Upper bounds of what used to be open-ended. ROS parameter ranges are closed, and a value no
+# experiment needs (a 10⁹-step trial, 10⁹ kernels) only turns a typo into a hang or an
+# exhausted memory. Each bound is far beyond the paper's and the report's values.
+COUNT_MAX = 1_000_000
+"""Kernels, retries, steps of a trial, trials: the paper uses at most 10000 and 1000."""
+KERNEL_UNITS_MAX = 10 * UNITS_PER_TURN
+"""Kernel space size, kernel diameters and σ (kernel units): ten turns of every angle."""
+AMPLITUDE_MAX = 1000.0
+"""A of the gaussian activation (the report uses 2.5)."""
+REWARD_MAX = 1000.0
+"""Rewards, punishments, slopes and gains (the paper's punishments are 1–100)."""
+DISTANCE_MAX = 100.0
+"""Reward distances (the paper's reaching space is 4 long)."""
+SUCCESS_FACTOR_MAX = 100.0
+"""Eq. 7's growth of the path limit after a success (the paper uses 2.5)."""
+IK_MAX_ITERATIONS = 1000
+"""Largest IK iteration budget: an unreachable request then costs ~25 ms (docs/RELIABILITY.md);
+the default 60 converges from a near seed in a few iterations."""
+ANGLE_DEG_MAX = 360.0
+"""Bound of configured postures and held joint angles (degrees, either sign): one turn."""
 
 
 @dataclass(frozen=True)
@@ -47,14 +69,15 @@ class KernelConfig:
     """A of the gaussian activation."""
 
     def __post_init__(self) -> None:
-        positive_int("kernels.count", self.count)
+        positive_int("kernels.count", self.count, maximum=COUNT_MAX)
         choice("kernels.index", self.index, ("grid", "brute_force"))
         choice("kernels.activation", self.activation, ("binary", "gaussian"))
-        in_range("kernels.sigma", self.sigma, 0.0, math.inf, low_open=True)
-        in_range("kernels.amplitude", self.amplitude, 0.0, math.inf, low_open=True)
-        in_range("kernels.space_size", self.space_size, 0.0, math.inf, low_open=True)
-        in_range("kernels.diameter_min", self.diameter_min, 0.0, math.inf, low_open=True)
-        in_range("kernels.diameter_max", self.diameter_max, self.diameter_min, math.inf)
+        in_range("kernels.sigma", self.sigma, 0.0, KERNEL_UNITS_MAX, low_open=True)
+        in_range("kernels.amplitude", self.amplitude, 0.0, AMPLITUDE_MAX, low_open=True)
+        in_range("kernels.space_size", self.space_size, 0.0, KERNEL_UNITS_MAX, low_open=True)
+        in_range("kernels.diameter_min", self.diameter_min, 0.0, KERNEL_UNITS_MAX,
+                 low_open=True)
+        in_range("kernels.diameter_max", self.diameter_max, self.diameter_min, KERNEL_UNITS_MAX)
         in_range("kernels.cell_size", self.cell_size, self.space_size / 64, self.space_size)
 
 
@@ -75,12 +98,12 @@ class ActionConfig:
     max_retries: int = 1000
 
     def __post_init__(self) -> None:
-        in_range("action.step_length", self.step_length, 0.0, math.inf, low_open=True)
+        in_range("action.step_length", self.step_length, 0.0, UNITS_PER_TURN, low_open=True)
         in_range("action.smoothing", self.smoothing, 0.0, 1.0, low_open=True)
         in_range("action.noise_fraction", self.noise_fraction, 0.0, 1.0)
         choice("action.noise_model", self.noise_model, ("isotropic", "per_component"))
         choice("action.smooth_with", self.smooth_with, ("executed", "intended"))
-        positive_int("action.max_retries", self.max_retries)
+        positive_int("action.max_retries", self.max_retries, maximum=COUNT_MAX)
 
 
 @dataclass(frozen=True)
@@ -135,15 +158,15 @@ class RewardConfig:
 
     def __post_init__(self) -> None:
         choice("reward.structure", self.structure, REWARD_STRUCTURES)
-        in_range("reward.slope", self.slope, 0.0, math.inf)
-        in_range("reward.distance_offset", self.distance_offset, 0.0, math.inf)
-        in_range("reward.touch_reward", self.touch_reward, 0.0, math.inf)
+        in_range("reward.slope", self.slope, 0.0, REWARD_MAX)
+        in_range("reward.distance_offset", self.distance_offset, 0.0, DISTANCE_MAX)
+        in_range("reward.touch_reward", self.touch_reward, 0.0, REWARD_MAX)
         if not isinstance(self.touch_bonus, bool):
             raise ConfigError(f"reward.touch_bonus must be true or false, got {self.touch_bonus!r}")
-        in_range("reward.constant_reward", self.constant_reward, 0.0, math.inf)
-        in_range("reward.away_threshold", self.away_threshold, 0.0, math.inf)
-        in_range("reward.differential_gain", self.differential_gain, 0.0, math.inf)
-        in_range("reward.punishment_max", self.punishment_max, 0.0, math.inf)
+        in_range("reward.constant_reward", self.constant_reward, 0.0, REWARD_MAX)
+        in_range("reward.away_threshold", self.away_threshold, 0.0, DISTANCE_MAX)
+        in_range("reward.differential_gain", self.differential_gain, 0.0, REWARD_MAX)
+        in_range("reward.punishment_max", self.punishment_max, 0.0, REWARD_MAX)
         in_range("reward.punishment_zone", self.punishment_zone, 0.0, 0.5, low_open=True)
         choice("reward.punishment_mode", self.punishment_mode, ("per_angle", "shared"))
 
@@ -160,9 +183,10 @@ class PathLimitConfig:
     """Keep the limit at ``initial`` (the coaching report's 300-step trials) instead of eq. 7."""
 
     def __post_init__(self) -> None:
-        positive_int("path_limit.initial", self.initial)
-        in_range("path_limit.success_factor", self.success_factor, 1.0, math.inf)
-        positive_int("path_limit.failure_increment", self.failure_increment, minimum=0)
+        positive_int("path_limit.initial", self.initial, maximum=COUNT_MAX)
+        in_range("path_limit.success_factor", self.success_factor, 1.0, SUCCESS_FACTOR_MAX)
+        positive_int("path_limit.failure_increment", self.failure_increment, minimum=0,
+                     maximum=COUNT_MAX)
         if not isinstance(self.undo_failed, bool):
             raise ConfigError("path_limit.undo_failed must be true or false")
         if not isinstance(self.fixed, bool):
@@ -252,6 +276,7 @@ class ArmKinematicsConfig:
     reach_tolerance_m: float = 1e-5
     """A solution farther than this from the requested elbow/wrist points is unreachable."""
     ik_max_iterations: int = 60
+    """Iteration budget from the warm-start seed (at most :data:`IK_MAX_ITERATIONS`)."""
     ik_damping: float = 1e-4
     """Levenberg damping λ (metres): keeps steps finite near singular postures."""
 
@@ -263,7 +288,9 @@ class ArmKinematicsConfig:
                 raise ConfigError(f"kinematics.{name} must be a non-empty frame name")
         axes = []
         for name in ("lateral_axis", "forward_axis", "up_axis"):
-            axis = np.asarray(vector(f"kinematics.{name}", getattr(self, name), 3))
+            items = vector(f"kinematics.{name}", getattr(self, name), 3)
+            each_in_range(f"kinematics.{name}", items, -1.0, 1.0)
+            axis = np.asarray(items)
             if not math.isclose(float(np.linalg.norm(axis)), 1.0, abs_tol=1e-6):
                 raise ConfigError(f"kinematics.{name} must be a unit vector, got {axis}")
             object.__setattr__(self, name, tuple(float(v) for v in axis))
@@ -272,11 +299,13 @@ class ArmKinematicsConfig:
         if not np.allclose(gram, np.eye(3), atol=1e-6):
             raise ConfigError("kinematics lateral, forward and up axes must be orthogonal")
         held = vector("kinematics.held_joints_deg", self.held_joints_deg, 3)
+        each_in_range("kinematics.held_joints_deg", held, -ANGLE_DEG_MAX, ANGLE_DEG_MAX)
         object.__setattr__(self, "held_joints_deg", held)
         in_range("kinematics.ik_tolerance_m", self.ik_tolerance_m, 0.0, 1.0, low_open=True)
         in_range("kinematics.reach_tolerance_m", self.reach_tolerance_m, self.ik_tolerance_m,
                   1.0)
-        positive_int("kinematics.ik_max_iterations", self.ik_max_iterations)
+        positive_int("kinematics.ik_max_iterations", self.ik_max_iterations,
+                     maximum=IK_MAX_ITERATIONS)
         in_range("kinematics.ik_damping", self.ik_damping, 0.0, 1.0, low_open=True)
 
     @classmethod
@@ -327,6 +356,8 @@ class Armar3Config:
         low = vector("armar3.low_deg", self.low_deg, 4)
         high = vector("armar3.high_deg", self.high_deg, 4)
         start = vector("armar3.start_deg", self.start_deg, 4)
+        for name, values in (("low_deg", low), ("high_deg", high), ("start_deg", start)):
+            each_in_range(f"armar3.{name}", values, -ANGLE_DEG_MAX, ANGLE_DEG_MAX)
         for i in range(4):
             if not low[i] < high[i]:
                 raise ConfigError(f"armar3.low_deg[{i}] must be below high_deg[{i}]")

@@ -16,6 +16,15 @@ from typing import Any
 
 from reach_rl_ros.config.coaching import COACH_VARIANTS, CoachRule
 from reach_rl_ros.config.components import (
+    AMPLITUDE_MAX,
+    ANGLE_DEG_MAX,
+    COUNT_MAX,
+    DISTANCE_MAX,
+    IK_MAX_ITERATIONS,
+    KERNEL_UNITS_MAX,
+    REWARD_MAX,
+    SUCCESS_FACTOR_MAX,
+    UNITS_PER_TURN,
     ActionConfig,
     Armar3Config,
     ArmKinematicsConfig,
@@ -38,6 +47,7 @@ from reach_rl_ros.config.ros_parameters import (
 from reach_rl_ros.config.validation import (
     ConfigError,
     choice,
+    each_in_range,
     in_range,
     positive_int,
     vector,
@@ -45,6 +55,16 @@ from reach_rl_ros.config.validation import (
 
 RATE_RANGE = (1.0, 1000.0)
 SPEED_RANGE = (0.0, 100.0)
+ANGLE_DEG_RANGE = (-ANGLE_DEG_MAX, ANGLE_DEG_MAX)
+"""Each value of a configured posture or parameter bound (degrees): one turn either way."""
+YAW_REFERENCE_RANGE = (-2 * ANGLE_DEG_MAX, 2 * ANGLE_DEG_MAX)
+"""Each yaw reference (degrees): two turns, so a reference may sit a turn off the bounds."""
+UNIT_RANGE = (-1.0, 1.0)
+"""Each component of a unit vector."""
+SEED_RANGE = (0, 2**31 - 1)
+COUNT_RANGE = (0, COUNT_MAX)
+POSITION_RANGE_M = (-10.0, 10.0)
+"""Each coordinate of a point in base_frame (m): a robot's reach is a few metres."""
 
 
 def _text(name: str, value: Any) -> None:
@@ -84,7 +104,7 @@ class ArmSimConfig:
         "timer")
     initial_positions_deg: tuple[float, ...] = param(
         (), "Start posture (degrees), one value per movable URDF joint in URDF order; "
-        "empty: all zero (clamped to the limits)", read_only=True)
+        "empty: all zero (clamped to the limits)", read_only=True, range=ANGLE_DEG_RANGE)
 
     def __post_init__(self) -> None:
         _text("arm_sim.urdf_path", self.urdf_path)
@@ -99,8 +119,9 @@ class ArmSimConfig:
         if isinstance(initial, str) or not isinstance(initial, Sequence):
             raise ConfigError(f"arm_sim.initial_positions_deg must be a list of numbers, got "
                               f"{initial!r}")
-        object.__setattr__(self, "initial_positions_deg",
-                           vector("arm_sim.initial_positions_deg", initial, len(initial)))
+        initial = vector("arm_sim.initial_positions_deg", initial, len(initial))
+        each_in_range("arm_sim.initial_positions_deg", initial, *ANGLE_DEG_RANGE)
+        object.__setattr__(self, "initial_positions_deg", initial)
 
 
 KINEMATICS_DESCRIPTIONS = {
@@ -118,8 +139,13 @@ KINEMATICS_DESCRIPTIONS = {
     "ik_max_iterations": "Iteration budget of the IK from the warm-start seed",
 }
 KINEMATICS_RANGES = {  # never stricter than ArmKinematicsConfig (it has the last word)
+    "lateral_axis": UNIT_RANGE,
+    "forward_axis": UNIT_RANGE,
+    "up_axis": UNIT_RANGE,
+    "held_joints_deg": ANGLE_DEG_RANGE,
     "ik_tolerance_m": (0.0, 1.0),
     "reach_tolerance_m": (0.0, 1.0),
+    "ik_max_iterations": (1, IK_MAX_ITERATIONS),
     "ik_damping": (0.0, 1.0),
 }
 KINEMATICS_READ_ONLY = ("joints",)
@@ -142,7 +168,7 @@ class KinematicsNodeConfig:
         (60.0, 75.0, 90.0, 30.0),
         "Yaws on arm_parameter_states are unwrapped to within 180° of this posture's yaws "
         "(degrees; the centres of the learner's default bounds; elevations are unused)",
-        constraints="4 values")
+        constraints="4 values", range=YAW_REFERENCE_RANGE)
     arm: ArmKinematicsConfig = field(
         default_factory=ArmKinematicsConfig,
         metadata={PREFIX: "", DESCRIPTIONS: KINEMATICS_DESCRIPTIONS, RANGES: KINEMATICS_RANGES,
@@ -152,6 +178,7 @@ class KinematicsNodeConfig:
         _text("kinematics.urdf_path", self.urdf_path)
         _text("kinematics.robot_description", self.robot_description)
         ref = vector("kinematics.yaw_reference_deg", self.yaw_reference_deg, 4)
+        each_in_range("kinematics.yaw_reference_deg", ref, *YAW_REFERENCE_RANGE)
         object.__setattr__(self, "yaw_reference_deg", ref)
         if not isinstance(self.arm, ArmKinematicsConfig):
             raise ConfigError(f"kinematics.arm must be an ArmKinematicsConfig, got {self.arm!r}")
@@ -169,23 +196,23 @@ NODE_LEARNING_RATE = MEASURED_LEARNER.learning_rate
 measured with; the experiment defaults are step 400 and μ 1 (docs/DECISIONS.md, point 1)."""
 
 
-BIG = 1e9
-"""Upper end of descriptor ranges whose config bound is open-ended (ROS ranges are closed)."""
+_UNITS = (0.0, KERNEL_UNITS_MAX)
 SECTION_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     # Never narrower than what the config accepts: the config has the last word, with its own
-    # message (e.g. for open bounds such as a step length of exactly 0).
-    "kernels": {"count": (1, 10_000_000), "diameter_min": (0.0, BIG),
-                "diameter_max": (0.0, BIG), "space_size": (0.0, BIG), "cell_size": (0.0, BIG),
-                "sigma": (0.0, BIG), "amplitude": (0.0, BIG)},
-    "action": {"step_length": (0.0, BIG), "smoothing": (0.0, 1.0),
-               "noise_fraction": (0.0, 1.0), "max_retries": (1, 1_000_000)},
+    # message (e.g. for open bounds such as a step length of exactly 0). Every bound is finite
+    # and the config refuses what lies beyond it (test/test_parameter_ranges.py).
+    "kernels": {"count": (1, COUNT_MAX), "diameter_min": _UNITS, "diameter_max": _UNITS,
+                "space_size": _UNITS, "cell_size": _UNITS, "sigma": _UNITS,
+                "amplitude": (0.0, AMPLITUDE_MAX)},
+    "action": {"step_length": (0.0, UNITS_PER_TURN), "smoothing": (0.0, 1.0),
+               "noise_fraction": (0.0, 1.0), "max_retries": (1, COUNT_MAX)},
     "learning": {"learning_rate": (0.0, 1.0), "discount": (0.0, 1.0)},
-    "reward": {"slope": (0.0, BIG), "distance_offset": (0.0, BIG), "touch_reward": (0.0, BIG),
-               "constant_reward": (0.0, BIG), "away_threshold": (0.0, BIG),
-               "differential_gain": (0.0, BIG), "punishment_max": (0.0, BIG),
-               "punishment_zone": (0.0, 0.5)},
-    "path_limit": {"initial": (1, 1_000_000_000), "success_factor": (1.0, BIG),
-                   "failure_increment": (0, 1_000_000_000)},
+    "reward": {"slope": (0.0, REWARD_MAX), "distance_offset": (0.0, DISTANCE_MAX),
+               "touch_reward": (0.0, REWARD_MAX), "constant_reward": (0.0, REWARD_MAX),
+               "away_threshold": (0.0, DISTANCE_MAX), "differential_gain": (0.0, REWARD_MAX),
+               "punishment_max": (0.0, REWARD_MAX), "punishment_zone": (0.0, 0.5)},
+    "path_limit": {"initial": (1, COUNT_MAX), "success_factor": (1.0, SUCCESS_FACTOR_MAX),
+                   "failure_increment": COUNT_RANGE},
 }
 
 
@@ -220,11 +247,11 @@ class LearnerCoachingConfig:
                   RANGES: {"discount": (0.0, 1.0)},
                   FIELD_CONSTRAINTS: {"variant": "one of " + ", ".join(COACH_VARIANTS)}})
     trials: int = param(20, "Coached trials per target, then the learner learns alone",
-                        range=(1, 1_000_000))
+                        range=(1, COUNT_MAX))
     flip_at_release: bool = param(True, "On leaving coached mode turn negative weights "
                                   "positive by swapping increase/decrease (the policy stays)")
     max_steps: int = param(100, "Longest coached trial (steps); a coach that does not lead to "
-                           "the target ends the trial here", range=(1, 1_000_000))
+                           "the target ends the trial here", range=(1, COUNT_MAX))
     coach_timeout_s: float = param(
         0.5, "Longest wait for a coach_command for the current state (s); then the coach "
         "counts as missing: the learner reports it and learns alone (ordinary rule)",
@@ -234,10 +261,10 @@ class LearnerCoachingConfig:
         if not isinstance(self.coach_rule, CoachRule):
             raise ConfigError(f"learner.coaching.coach_rule must be a CoachRule, got "
                               f"{self.coach_rule!r}")
-        positive_int("learner.coaching.trials", self.trials)
+        positive_int("learner.coaching.trials", self.trials, maximum=COUNT_MAX)
         if not isinstance(self.flip_at_release, bool):
             raise ConfigError("learner.coaching.flip_at_release must be true or false")
-        positive_int("learner.coaching.max_steps", self.max_steps)
+        positive_int("learner.coaching.max_steps", self.max_steps, maximum=COUNT_MAX)
         in_range("learner.coaching.coach_timeout_s", self.coach_timeout_s, 0.001, 60.0)
 
 
@@ -252,25 +279,26 @@ class LearnerNodeConfig:
     """
 
     seed: int = param(0, "Seed of the kernel layout and the random stream", read_only=True,
-                      range=(0, 2**31 - 1))
+                      range=SEED_RANGE)
     mode: str = param("learn", "learn | exploit | idle", constraints="one of " + ", ".join(
         LEARNER_MODES))
     base_frame: str = param("base_link", "Frame target_pose must be given in (hand_pose's)")
     low_deg: tuple[float, float, float, float] = param(
         _ARMAR.low_deg, "Lower bounds of the four arm parameters (degrees), mapped onto kernel "
-        "unit 0", read_only=True, constraints="4 values")
+        "unit 0", read_only=True, constraints="4 values", range=ANGLE_DEG_RANGE)
     high_deg: tuple[float, float, float, float] = param(
         _ARMAR.high_deg, "Upper bounds of the four arm parameters (degrees), mapped onto kernel "
-        "unit 10000", read_only=True, constraints="4 values")
+        "unit 10000", read_only=True, constraints="4 values", range=ANGLE_DEG_RANGE)
     start_deg: tuple[float, float, float, float] = param(
-        _ARMAR.start_deg, "Posture every trial starts from (degrees)", constraints="4 values")
+        _ARMAR.start_deg, "Posture every trial starts from (degrees)", constraints="4 values",
+        range=ANGLE_DEG_RANGE)
     target_radius: float = param(_ARMAR.target_radius, "Radius of the target sphere (m)",
                                  range=(1e-4, 10.0))
     target_resolution: float = param(
         0.01, "Targets closer than this (m, per axis after rounding) count as the same "
         "target; another one starts learning with its own weights", range=(1e-6, 10.0))
     max_trials: int = param(0, "Trials per target, then the learner stops; 0: no limit",
-                            range=(0, 1_000_000))
+                            range=COUNT_RANGE)
     step_timeout_s: float = param(
         2.0, "Longest wait for the arm after a command (s); then the latest state counts",
         range=(0.01, 600.0))
@@ -286,7 +314,7 @@ class LearnerNodeConfig:
     load_on_start: bool = param(True, "Load weights_file at startup when it exists (resume)")
     autosave: bool = param(True, "Save weights_file after every trial")
     vector_field_every: int = param(1, "Publish learner/vector_field every this many trials; "
-                                    "0: never", range=(0, 1_000_000))
+                                    "0: never", range=COUNT_RANGE)
     kernels: KernelConfig = field(
         default_factory=KernelConfig,
         metadata=_section("kernels", ("count", "diameter_min", "diameter_max", "space_size",
@@ -307,7 +335,7 @@ class LearnerNodeConfig:
         metadata={ORDER: ("variant", "trials")})  # then the rule's other fields, as before
 
     def __post_init__(self) -> None:
-        positive_int("learner.seed", self.seed, minimum=0)
+        positive_int("learner.seed", self.seed, *SEED_RANGE)
         choice("learner.mode", self.mode, LEARNER_MODES)
         _text("learner.base_frame", self.base_frame)
         if not self.base_frame:
@@ -319,7 +347,7 @@ class LearnerNodeConfig:
         object.__setattr__(self, "start_deg", bounds.start_deg)
         in_range("learner.target_radius", self.target_radius, 1e-4, 10.0)
         in_range("learner.target_resolution", self.target_resolution, 1e-6, 10.0)
-        positive_int("learner.max_trials", self.max_trials, minimum=0)
+        positive_int("learner.max_trials", self.max_trials, *COUNT_RANGE)
         in_range("learner.step_timeout_s", self.step_timeout_s, 0.01, 600.0)
         in_range("learner.settle_time_s", self.settle_time_s, 0.0, 60.0)
         in_range("learner.reach_tolerance_deg", self.reach_tolerance_deg, 1e-6, 90.0)
@@ -327,7 +355,7 @@ class LearnerNodeConfig:
         for name in ("load_on_start", "autosave"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"learner.{name} must be true or false")
-        positive_int("learner.vector_field_every", self.vector_field_every, minimum=0)
+        positive_int("learner.vector_field_every", self.vector_field_every, *COUNT_RANGE)
 
     def bounds(self) -> Armar3Config:
         """The parameter box as the environment config (degrees ↔ kernel units)."""
@@ -342,6 +370,7 @@ coach that needs no earlier learning); policy: a policy learned earlier (a weigh
 
 def _axis(name: str, value: Any) -> tuple[float, float, float]:
     axis = vector(name, value, 3)
+    each_in_range(name, axis, *UNIT_RANGE)
     norm = math.sqrt(sum(v * v for v in axis))
     if abs(norm - 1.0) > 1e-6:
         raise ConfigError(f"{name} must be a unit vector, got {axis} (norm {norm:.6g})")
@@ -362,16 +391,16 @@ class CoachNodeConfig:
     weights_file: str = param("reach_rl_teacher.npz",
                               "Weights file of the policy source (the learner node writes one)")
     seed: int = param(0, "Seed of the policy's random choices (where it knows no direction)",
-                      read_only=True, range=(0, 2**31 - 1))
+                      read_only=True, range=SEED_RANGE)
     base_frame: str = param("base_link", "Frame target_pose must be given in")
     low_deg: tuple[float, float, float, float] = param(
         _ARMAR.low_deg, "The learner's lower parameter bounds (degrees; kernel unit 0)",
-        constraints="4 values")
+        constraints="4 values", range=ANGLE_DEG_RANGE)
     high_deg: tuple[float, float, float, float] = param(
         _ARMAR.high_deg, "The learner's upper parameter bounds (degrees; kernel unit 10000)",
-        constraints="4 values")
+        constraints="4 values", range=ANGLE_DEG_RANGE)
     step_length: float = param(NODE_STEP_LENGTH, "Length of the coach's step in kernel units (the "
-                               "learner's action.step_length)", range=(0.0, BIG))
+                               "learner's action.step_length)", range=(0.0, UNITS_PER_TURN))
     target_resolution: float = param(
         0.01, "The learner's target_resolution (m): the policy's weights for a target are "
         "looked up by the same rounding", range=(1e-6, 10.0))
@@ -383,16 +412,16 @@ class CoachNodeConfig:
         "learner that starts a trial there is not left waiting", range=(0.001, 60.0))
     shoulder_position: tuple[float, float, float] = param(
         (0.232, 0.123, 1.375), "Shoulder centre in base_frame (m), the origin of the natural "
-        "posture's target direction", constraints="3 values")
+        "posture's target direction", constraints="3 values", range=POSITION_RANGE_M)
     lateral_axis: tuple[float, float, float] = param(
         (1.0, 0.0, 0.0), "Shoulder frame x (outward) as a unit vector in base_frame",
-        constraints="3 values")
+        constraints="3 values", range=UNIT_RANGE)
     forward_axis: tuple[float, float, float] = param(
         (0.0, 1.0, 0.0), "Shoulder frame y (forward) as a unit vector in base_frame",
-        constraints="3 values")
+        constraints="3 values", range=UNIT_RANGE)
     up_axis: tuple[float, float, float] = param(
         (0.0, 0.0, 1.0), "Shoulder frame z (up) as a unit vector in base_frame",
-        constraints="3 values")
+        constraints="3 values", range=UNIT_RANGE)
     upper_arm_length: float = param(0.3106, "Shoulder to elbow (m)", range=(1e-3, 10.0))
     forearm_length: float = param(0.3701, "Elbow to hand (m), along the forearm",
                                   range=(1e-3, 10.0))
@@ -404,7 +433,7 @@ class CoachNodeConfig:
     def __post_init__(self) -> None:
         choice("coach.source", self.source, COACH_SOURCES)
         _text("coach.weights_file", self.weights_file)
-        positive_int("coach.seed", self.seed, minimum=0)
+        positive_int("coach.seed", self.seed, *SEED_RANGE)
         _text("coach.base_frame", self.base_frame)
         if not self.base_frame:
             raise ConfigError("coach.base_frame must not be empty")
@@ -412,12 +441,13 @@ class CoachNodeConfig:
                               start_deg=self.low_deg)
         object.__setattr__(self, "low_deg", bounds.low_deg)
         object.__setattr__(self, "high_deg", bounds.high_deg)
-        in_range("coach.step_length", self.step_length, 0.0, BIG, low_open=True)
+        in_range("coach.step_length", self.step_length, 0.0, UNITS_PER_TURN, low_open=True)
         in_range("coach.target_resolution", self.target_resolution, 1e-6, 10.0)
         in_range("coach.new_state_deg", self.new_state_deg, 0.0, 90.0)
         in_range("coach.republish_s", self.republish_s, 0.001, 60.0)
-        object.__setattr__(self, "shoulder_position",
-                           vector("coach.shoulder_position", self.shoulder_position, 3))
+        shoulder = vector("coach.shoulder_position", self.shoulder_position, 3)
+        each_in_range("coach.shoulder_position", shoulder, *POSITION_RANGE_M)
+        object.__setattr__(self, "shoulder_position", shoulder)
         axes = [_axis(f"coach.{n}", getattr(self, n))
                 for n in ("lateral_axis", "forward_axis", "up_axis")]
         for n, a in zip(("lateral_axis", "forward_axis", "up_axis"), axes, strict=True):

@@ -50,7 +50,8 @@ def params_yaml(node_name: str) -> str:
     for spec in parameter_specs(cls()):
         notes = [spec.description.rstrip(".")] if spec.description else []
         if spec.range is not None:
-            notes.append(f"range [{spec.range[0]}, {spec.range[1]}]")
+            each = "each value in" if spec.kind.endswith("_array") else "range"
+            notes.append(f"{each} [{spec.range[0]}, {spec.range[1]}]")
         if spec.read_only:
             notes.append("read-only at run time")
         if notes:

@@ -34,10 +34,18 @@ def in_range(name: str, value: float, low: float, high: float, *, low_open: bool
         raise ConfigError(f"{name} must be in {lo}{low}, {high}{hi}, got {value!r}")
 
 
-def positive_int(name: str, value: int, minimum: int = 1) -> None:
+def positive_int(name: str, value: int, minimum: int = 1, maximum: int | None = None) -> None:
+    """An integer >= ``minimum`` (and <= ``maximum`` when given)."""
     if (not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_))
-            or value < minimum):
-        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+            or value < minimum or (maximum is not None and value > maximum)):
+        bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+        raise ConfigError(f"{name} must be an integer {bound}, got {value!r}")
+
+
+def each_in_range(name: str, values: tuple[float, ...], low: float, high: float) -> None:
+    """Every item of an already checked vector within [low, high] (``name[i]`` in the error)."""
+    for i, v in enumerate(values):
+        in_range(f"{name}[{i}]", v, low, high)
 
 
 def choice(name: str, value: str, choices: tuple[str, ...]) -> None:

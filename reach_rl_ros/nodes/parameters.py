@@ -78,9 +78,15 @@ class ParameterStartupError(RuntimeError):
 def descriptor_of(spec: ParameterSpec) -> ParameterDescriptor:
     """The ROS descriptor of one parameter spec (type, description, range, read-only)."""
     kind = ROS_TYPES[spec.kind]
+    constraints = spec.constraints
+    if spec.range is not None and spec.kind.endswith("_array"):
+        # ROS ranges apply to scalars only: an array's item range is told in words (the
+        # config checks it).
+        each = f"each value in [{spec.range[0]}, {spec.range[1]}]"
+        constraints = f"{constraints}; {each}" if constraints else each
     descriptor = ParameterDescriptor(name=spec.name, type=kind.value,
                                      description=spec.description, read_only=spec.read_only,
-                                     additional_constraints=spec.constraints)
+                                     additional_constraints=constraints)
     if spec.range is not None and kind == Parameter.Type.DOUBLE:
         descriptor.floating_point_range = [FloatingPointRange(
             from_value=float(spec.range[0]), to_value=float(spec.range[1]), step=0.0)]

@@ -20,6 +20,17 @@ MOVABLE_TYPES = ("revolute", "continuous", "prismatic")
 """1-DoF joint types a position controller commands (floating and planar joints are not)."""
 
 
+class InputError(ValueError):
+    """A message field that cannot be used: ``field`` names it (``name``, ``position``, ...)
+    and ``kind`` what is wrong with it (``length``, ``finite``, ``missing``, ...), so a node
+    can throttle its warnings per field and problem."""
+
+    def __init__(self, field: str, kind: str, text: str) -> None:
+        super().__init__(text)
+        self.field = field
+        self.kind = kind
+
+
 @dataclass(frozen=True)
 class UrdfJoint:
     """One movable joint of a URDF: name, type and position limits (±inf if unbounded)."""
@@ -207,11 +218,13 @@ def positions_by_name(names: Sequence[str], positions: Sequence[float],
                       wanted: Sequence[str]) -> np.ndarray:
     """The positions of ``wanted`` joints from a joint-state message's name/position lists.
 
-    Raises ValueError naming the problem: mismatched lengths, a wanted joint missing or
-    repeated, or a non-finite value of a wanted joint (others are not looked at).
+    Raises :class:`InputError` (a ValueError) naming the problem: mismatched lengths, a wanted
+    joint missing or repeated, or a non-finite value of a wanted joint (others are not looked
+    at).
     """
     if len(names) != len(positions):
-        raise ValueError(f"joint state has {len(names)} names but {len(positions)} positions")
+        raise InputError("position", "length", f"joint state has {len(names)} names but "
+                         f"{len(positions)} positions")
     index: dict[str, int] = {}
     repeated = set()
     for i, name in enumerate(names):
@@ -220,12 +233,13 @@ def positions_by_name(names: Sequence[str], positions: Sequence[float],
         index[name] = i
     missing = [name for name in wanted if name not in index]
     if missing:
-        raise ValueError(f"joint state lacks {', '.join(missing)}")
+        raise InputError("name", "missing", f"joint state lacks {', '.join(missing)}")
     twice = [name for name in wanted if name in repeated]
     if twice:
-        raise ValueError(f"joint state repeats {', '.join(twice)}")
+        raise InputError("name", "repeated", f"joint state repeats {', '.join(twice)}")
     q = np.array([float(positions[index[name]]) for name in wanted])
     bad = [f"{n} = {v}" for n, v in zip(wanted, q.tolist()) if not math.isfinite(v)]
     if bad:
-        raise ValueError(f"joint state values must be finite: {', '.join(bad)}")
+        raise InputError("position", "finite",
+                         f"joint state values must be finite: {', '.join(bad)}")
     return q

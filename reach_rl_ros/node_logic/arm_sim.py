@@ -1,0 +1,84 @@
+"""The arm_sim node's logic without ROS: checked commands in, checked joint states out.
+
+forward_position_controller/commands
+    dropped, with a warning naming topic, field and bound (causes
+    ``forward_position_controller/commands.data:<problem>``): not one value per commanded
+    joint, a non-finite value, or one beyond ±:data:`COMMAND_BOUND` (no joint turns that far;
+    such a value is a broken message, not a wish to move to the limit).
+    clamped, with a warning naming joint, value and limit: a value beyond its joint's URDF
+    limit but within the bound (a position controller's behaviour).
+
+The joint states it hands out are finite and inside the URDF limits (:meth:`ArmSimLogic.state`
+checks, and drops a state that is not, rather than publishing it).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from reach_rl_ros.node_logic.robust import FaultLog, readable
+from reach_rl_ros.robot.joint_motion import JointMotion
+
+COMMAND_TOPIC = "forward_position_controller/commands"
+COMMAND_BOUND = 4 * math.pi
+"""Largest |value| of a command (rad, or m for a prismatic joint): two turns either way."""
+
+
+class ArmSimLogic:
+    """Commands checked into a :class:`JointMotion`, states checked out of it."""
+
+    def __init__(self, motion: JointMotion, faults: FaultLog, now: float) -> None:
+        self.motion = motion
+        self.faults = faults
+        self._last_step = now
+
+    def step(self, now: float) -> None:
+        """Advance the motion to ``now`` (seconds, a monotonic clock; never backwards)."""
+        self.motion.advance(max(0.0, now - self._last_step))
+        self._last_step = max(now, self._last_step)
+
+    def _drop(self, kind: str, text: str) -> None:
+        names = self.motion.commanded
+        self.faults.warn(f"{COMMAND_TOPIC}.data:{kind}",
+                         f"dropped command on {COMMAND_TOPIC}: {text} (expected "
+                         f"{len(names)} values ({', '.join(names)}), finite, within "
+                         f"±{readable(COMMAND_BOUND)})")
+
+    def on_command(self, data: Sequence[float], now: float) -> bool:
+        """Set the goal from one command message; whether it was taken (clamped or not)."""
+        self.step(now)
+        names = self.motion.commanded
+        if len(data) != len(names):
+            self._drop("length", f"data has {len(data)} values")
+            return False
+        values = [float(v) for v in data]
+        bad = [i for i, v in enumerate(values) if not math.isfinite(v)]
+        if bad:
+            self._drop("finite", ", ".join(f"data[{i}] ({names[i]}) = {readable(values[i])}"
+                                           for i in bad) + " not finite")
+            return False
+        far = [i for i, v in enumerate(values) if abs(v) > COMMAND_BOUND]
+        if far:
+            self._drop("range", ", ".join(f"data[{i}] ({names[i]}) = {readable(values[i])}"
+                                          for i in far) + f" beyond ±{readable(COMMAND_BOUND)}")
+            return False
+        clamps = self.motion.command(values)
+        if clamps:
+            self.faults.warn(f"{COMMAND_TOPIC}.data:limits", "command beyond the joint limits: "
+                             + "; ".join(c.describe() for c in clamps))
+        return True
+
+    def state(self) -> tuple[tuple[str, ...], list[float], list[float]] | None:
+        """Names, positions and velocities to publish; None (warned about) if they are not
+        finite and inside the limits, which the motion model should never produce."""
+        motion = self.motion
+        positions, velocities = motion.positions, motion.velocities
+        if not (np.isfinite(positions).all() and np.isfinite(velocities).all()
+                and np.all(positions >= motion.lower) and np.all(positions <= motion.upper)):
+            self.faults.warn("joint_states:invalid", f"not publishing joint_states "
+                             f"{readable(positions)}: not finite or beyond the limits")
+            return None
+        return motion.names, positions.tolist(), velocities.tolist()
