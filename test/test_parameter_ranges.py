@@ -9,10 +9,10 @@ of the four node configs:
 - the ROS descriptor carries it (a scalar's integer/floating-point range, which rclpy checks
   before the config sees a value; an array's ``additional_constraints`` text);
 - the config refuses what lies beyond it (the next float, or the next integer, past either
-  end), so the range is what the config accepts, not a looser decoration of it.
-
-The range may be wider than what the config accepts (an open end such as a step length of
-exactly 0, or a bound that depends on another field): the config has the last word.
+  end), so the range is what the config accepts, not a looser decoration of it;
+- and, for a scalar, the config accepts each end or the next value inside it (an open end
+  such as a step length of exactly 0), unless that end depends on another field
+  (:data:`CROSS_FIELD`): the range is not wider than the config either.
 """
 
 from __future__ import annotations
@@ -29,6 +29,19 @@ from reach_rl_ros.config.validation import ConfigError
 NUMERIC = ("int", "float", "int_array", "float_array")
 SPECS = [(node, spec) for node, cls in NODE_CONFIGS.items()
          for spec in parameter_specs(cls()) if spec.kind in NUMERIC]
+
+
+CROSS_FIELD = {  # an end of the range the config accepts only with other fields changed too
+    ("learner", "kernels.cell_size", "high"): "at most kernels.space_size",
+    ("learner", "kernels.diameter_min", "high"): "at most kernels.diameter_max",
+    ("learner", "kernels.diameter_max", "low"): "at least kernels.diameter_min",
+    ("learner", "kernels.cell_size", "low"): "at least kernels.space_size / 64",
+    ("learner", "kernels.space_size", "low"): "at least kernels.cell_size",
+    ("kinematics", "reach_tolerance_m", "low"): "at least ik_tolerance_m",
+    ("kinematics", "ik_tolerance_m", "high"): "at most reach_tolerance_m",
+}
+"""Arrays are left out of that check: their items constrain each other (unit vectors, bounds
+below bounds)."""
 
 
 def _id(item: tuple[str, ParameterSpec]) -> str:
@@ -95,6 +108,21 @@ def test_a_numeric_parameter_has_a_finite_range_the_config_agrees_with(
                 apply_values(config, specs, {spec.name: value})
                 pytest.fail(f"{where} = {value!r} lies beyond its range {spec.range} but the "
                             f"config accepts it")
+    # ... and a scalar's range is no wider than the config: each end, or the next value inside
+    # it (an open end), is accepted, unless that end depends on another field.
+    for bound, end in ((low, "low"), (high, "high")):
+        if spec.kind.endswith("_array") or (node, spec.name, end) in CROSS_FIELD:
+            continue
+        inside = _beyond(spec, bound, end == "low")
+        accepted = []
+        for value in (bound, inside):
+            try:
+                apply_values(config, specs, {spec.name: _with_item(spec, value, 0)})
+                accepted.append(value)
+            except ConfigError:
+                pass
+        assert accepted, f"{where}: the config refuses both {bound!r} and {inside!r}, so the " \
+                         f"range {spec.range} is wider than what it accepts"
 
 
 def test_the_ik_iteration_budget_is_bounded() -> None:
