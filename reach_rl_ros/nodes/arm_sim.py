@@ -6,7 +6,7 @@ replace it unchanged: subscribes ``forward_position_controller/commands`` (posit
 with ``publish_on_command``, right after each command. Commands beyond a limit are clamped
 with a warning; malformed or out-of-range ones are logged and dropped
 (:mod:`reach_rl_ros.node_logic.arm_sim`), and every callback runs in a guard
-(:mod:`reach_rl_ros.node_logic.robust`); :attr:`ArmSimNode.faults` counts it all. The motion
+(:class:`~reach_rl_ros.nodes.guarded.GuardedNode`); :attr:`ArmSimNode.faults` counts it all. The motion
 model is :class:`reach_rl_ros.robot.joint_motion.JointMotion`.
 
     python -m reach_rl_ros.nodes.arm_sim --ros-args --params-file config/arm_sim.yaml
@@ -20,7 +20,6 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from rclpy.node import Node
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -28,9 +27,9 @@ from std_msgs.msg import Float64MultiArray
 from reach_rl_ros.config.nodes import ArmSimConfig
 from reach_rl_ros.config.validation import ConfigError
 from reach_rl_ros.node_logic.arm_sim import COMMAND_TOPIC, ArmSimLogic
-from reach_rl_ros.node_logic.robust import FaultLog
 from reach_rl_ros.nodes import STATE_QOS, run
-from reach_rl_ros.nodes.parameters import ConfigParameters
+from reach_rl_ros.nodes.guarded import GuardedNode
+from reach_rl_ros.nodes.parameters import ConfigParameters, warn_unknown_parameters
 from reach_rl_ros.robot.joint_motion import JointMotion, parse_urdf_joints
 from reach_rl_ros.robot.urdf import urdf_text
 
@@ -38,17 +37,16 @@ NAME = "arm_sim"
 __all__ = ["COMMAND_TOPIC", "NAME", "ArmSimNode", "main"]
 
 
-class ArmSimNode(Node):
+class ArmSimNode(GuardedNode):
     """Integrates commanded joint positions and broadcasts the joint states."""
 
     def __init__(self, **node_options: Any) -> None:
         """``node_options`` go to rclpy's Node (e.g. ``context`` for several graphs)."""
-        super().__init__(NAME, **node_options)
-        self.faults = FaultLog(self.get_logger())
-        """Dropped inputs per cause, unexpected errors and the last fault (for diagnostics)."""
+        super().__init__(NAME, **node_options)  # self.faults: dropped inputs, errors, last fault
         self.params = ConfigParameters(self, ArmSimConfig(),
                                        on_change=self.faults.guard("parameters",
                                                                    self._on_change))
+        warn_unknown_parameters(self, self.params.specs)
         cfg = self.params.config
         try:
             joints = parse_urdf_joints(urdf_text(cfg.urdf_path, cfg.robot_description))
@@ -60,10 +58,8 @@ class ArmSimNode(Node):
             self.get_logger().warning(f"initial_positions_deg: {clamp.describe()}")
         self.logic = ArmSimLogic(motion, self.faults, time.monotonic())
         self._publisher = self.create_publisher(JointState, "joint_states", STATE_QOS)
-        self.create_subscription(Float64MultiArray, COMMAND_TOPIC,
-                                 self.faults.guard(COMMAND_TOPIC, self._on_command), STATE_QOS)
-        self._on_timer_guarded = self.faults.guard("timer", self._on_timer)
-        self._timer: Timer = self.create_timer(1.0 / cfg.rate_hz, self._on_timer_guarded)
+        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, STATE_QOS)
+        self._timer: Timer = self.create_timer(1.0 / cfg.rate_hz, self._on_timer)
         self.get_logger().info(
             f"simulating {len(motion.names)} joints, commanding {len(cfg.joints)} "
             f"({', '.join(cfg.joints)}); joint_states at {cfg.rate_hz:g} Hz, max joint speed "
@@ -79,7 +75,7 @@ class ArmSimNode(Node):
             self.motion.max_speed = cfg.max_joint_speed
         if "rate_hz" in changed:
             self.destroy_timer(self._timer)
-            self._timer = self.create_timer(1.0 / cfg.rate_hz, self._on_timer_guarded)
+            self._timer = self.create_timer(1.0 / cfg.rate_hz, self._on_timer)
 
     def _on_timer(self) -> None:
         self.logic.step(time.monotonic())

@@ -13,7 +13,7 @@ republished at once, so that a waiting learner knows at once that the arm will n
 Inputs are checked before they reach Pinocchio (:mod:`reach_rl_ros.node_logic.kinematics`):
 malformed or out-of-range ones are dropped with a warning naming topic, field and bound, arm
 joints beyond their URDF limits are clamped (with a warning), and every callback runs in a
-guard (:mod:`reach_rl_ros.node_logic.robust`). :attr:`KinematicsNode.faults` counts it all.
+guard (:class:`~reach_rl_ros.nodes.guarded.GuardedNode`). :attr:`KinematicsNode.faults` counts it all.
 
     python -m reach_rl_ros.nodes.kinematics_node --ros-args --params-file config/kinematics.yaml
 """
@@ -26,16 +26,15 @@ from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from reach_rl_ros.config.nodes import KinematicsNodeConfig
 from reach_rl_ros.config.validation import ConfigError
 from reach_rl_ros.node_logic.kinematics import KinematicsLogic, quaternion_of
-from reach_rl_ros.node_logic.robust import FaultLog
 from reach_rl_ros.nodes import STATE_QOS, header_stamp, run
-from reach_rl_ros.nodes.parameters import ConfigParameters
+from reach_rl_ros.nodes.guarded import GuardedNode
+from reach_rl_ros.nodes.parameters import ConfigParameters, warn_unknown_parameters
 from reach_rl_ros.robot.kinematics import ArmKinematics
 from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
 from reach_rl_ros.robot.urdf import urdf_text
@@ -47,18 +46,17 @@ REFUSED_TOPIC = "arm_parameter_command_refused"
 __all__ = ["COMMAND_TOPIC", "NAME", "REFUSED_TOPIC", "KinematicsNode", "main", "quaternion_of"]
 
 
-class KinematicsNode(Node):
+class KinematicsNode(GuardedNode):
     """Forward kinematics of every joint state, inverse kinematics of every command."""
 
     def __init__(self, **node_options: Any) -> None:
         """``node_options`` go to rclpy's Node (e.g. ``context`` for several graphs)."""
-        super().__init__(NAME, **node_options)
-        self.faults = FaultLog(self.get_logger())
-        """Dropped inputs per cause, unexpected errors and the last fault (for diagnostics)."""
+        super().__init__(NAME, **node_options)  # self.faults: dropped inputs, errors, last fault
         self._checked: tuple[object, ArmKinematics] | None = None
         self.params = ConfigParameters(self, KinematicsNodeConfig(), check=self._check,
                                        on_change=self.faults.guard("parameters",
                                                                    self._on_change))
+        warn_unknown_parameters(self, self.params.specs)
         cfg = self.params.config
         try:
             self._urdf = urdf_text(cfg.urdf_path, cfg.robot_description)
@@ -71,11 +69,8 @@ class KinematicsNode(Node):
         self._pose_pub = self.create_publisher(PoseStamped, "hand_pose", STATE_QOS)
         self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STATE_QOS)
         self._refused_pub = self.create_publisher(Float64MultiArray, REFUSED_TOPIC, STATE_QOS)
-        self.create_subscription(JointState, "joint_states",
-                                 self.faults.guard("joint_states", self._on_joint_states),
-                                 STATE_QOS)
-        self.create_subscription(Float64MultiArray, "arm_parameter_command",
-                                 self.faults.guard("arm_parameter_command", self._on_command),
+        self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS)
+        self.create_subscription(Float64MultiArray, "arm_parameter_command", self._on_command,
                                  STATE_QOS)
         self.get_logger().info(
             f"arm {', '.join(cfg.arm.joints)}; hand {cfg.arm.tcp_frame} in {cfg.arm.base_frame}")
