@@ -6,8 +6,8 @@ replace it unchanged: subscribes ``forward_position_controller/commands`` (posit
 with ``publish_on_command``, right after each command. Commands beyond a limit are clamped
 with a warning; malformed or out-of-range ones are logged and dropped
 (:mod:`reach_rl_ros.node_logic.arm_sim`), and every callback runs in a guard
-(:class:`~reach_rl_ros.nodes.guarded.GuardedNode`); :attr:`ArmSimNode.faults` counts it all. The motion
-model is :class:`reach_rl_ros.robot.joint_motion.JointMotion`.
+(:class:`~reach_rl_ros.nodes.guarded.GuardedNode`); :attr:`ArmSimNode.faults` counts it all.
+The motion model is :class:`reach_rl_ros.robot.joint_motion.JointMotion`.
 
     python -m reach_rl_ros.nodes.arm_sim --ros-args --params-file config/arm_sim.yaml
 """

@@ -13,7 +13,8 @@ republished at once, so that a waiting learner knows at once that the arm will n
 Inputs are checked before they reach Pinocchio (:mod:`reach_rl_ros.node_logic.kinematics`):
 malformed or out-of-range ones are dropped with a warning naming topic, field and bound, arm
 joints beyond their URDF limits are clamped (with a warning), and every callback runs in a
-guard (:class:`~reach_rl_ros.nodes.guarded.GuardedNode`). :attr:`KinematicsNode.faults` counts it all.
+guard (:class:`~reach_rl_ros.nodes.guarded.GuardedNode`). :attr:`KinematicsNode.faults` counts
+it all.
 
     python -m reach_rl_ros.nodes.kinematics_node --ros-args --params-file config/kinematics.yaml
 """
