@@ -88,7 +88,8 @@ def separate_processes(trials: int, seed: int, domain: int) -> dict[str, Any]:
                 str(ROOT / "config" / f"{name}.yaml"), "--log-level", "error"]
         if name == "learner":
             args += ["-p", f"seed:={seed}", "-p", f"max_trials:={trials}", "-p",
-                     f"weights_file:={work / 'w.npz'}", "-p", "load_on_start:=false"]
+                     f"weights_dir:={work}", "-p", "weights_file:=w.npz", "-p",
+                     "load_on_start:=false"]
         log = (work / f"{name}.log").open("w")
         procs.append(subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT))
     context = Context()

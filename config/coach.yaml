@@ -6,7 +6,11 @@ coach:
     # natural_posture (steps toward the Soechting–Flanders posture for the target) | policy (a
     # weights file saved by an earlier learning run)
     source: "natural_posture"
-    # Weights file of the policy source (the learner node writes one)
+    # Folder of the policy source's weights file; empty: <ROS_HOME or ~/.ros>/reach_rl_ros/<node
+    # namespace>/<node name>, e.g. ~/.ros/reach_rl_ros/coach
+    weights_dir: ""
+    # Weights file of the policy source (the learner node writes one): a plain file name in
+    # weights_dir (no path separators, no '..')
     weights_file: "reach_rl_teacher.npz"
     # Seed of the policy's random choices (where it knows no direction); range [0, 2147483647];
     # read-only at run time

@@ -33,12 +33,21 @@ learner:
     settle_time_s: 0.5
     # A command counts as reached within this (degrees, every parameter); range [1e-06, 90.0]
     reach_tolerance_deg: 0.5
-    # Weights file of the save and load services
+    # Folder of every weights file of this learner (created on the first save); empty: <ROS_HOME or
+    # ~/.ros>/reach_rl_ros/<node namespace>/<node name>, e.g. ~/.ros/reach_rl_ros/learner, so two
+    # learners never share a file by default; read-only at run time
+    weights_dir: ""
+    # Weights file of the save and load services: a plain file name in weights_dir (no path
+    # separators, no '..'); a symlink out of weights_dir is refused
     weights_file: "reach_rl_weights.npz"
     # Load weights_file at startup when it exists (resume)
     load_on_start: true
     # Save weights_file after every trial
     autosave: true
+    # Targets whose weights stay in memory (the current one included; about 640 KiB each with 10000
+    # kernels); the least recently used others are written to weights_dir/evicted and read back when
+    # their target returns; range [1, 100000]
+    max_targets: 64
     # Publish learner/vector_field every this many trials; 0: never; range [0, 1000000]
     vector_field_every: 1
     # range [1, 10000000]; read-only at run time

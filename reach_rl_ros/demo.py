@@ -59,8 +59,8 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
     from reach_rl_ros.nodes.learner_node import LearnerNode
 
     out.mkdir(parents=True, exist_ok=True)
-    weights = out / "weights.npz"
-    overrides = {"seed": seed, "max_trials": trials, "weights_file": str(weights),
+    overrides = {"seed": seed, "max_trials": trials, "weights_dir": str(out.resolve()),
+                 "weights_file": "weights.npz",
                  "load_on_start": False, "max_joint_speed": float(max_joint_speed)}
     if coached_trials:
         overrides.update({"mode": "coached", "coaching.trials": int(coached_trials)})

@@ -90,7 +90,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                                 target, args.teacher_trials)
             weights = scratch / f"teacher_{seed}.npz"
             teacher.agent.save(weights)
-            coach_config = CoachNodeConfig(source="policy", weights_file=str(weights))
+            coach_config = CoachNodeConfig(source="policy", weights_dir=str(scratch),
+                                           weights_file=weights.name)
             last = lessons[-5:]
             teachers.append({"reached_last_5": float(np.mean([r.reached for r in last])),
                              "steps_last_5": float(np.mean([r.steps for r in last]))})

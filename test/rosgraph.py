@@ -14,7 +14,8 @@ Not a test module. A test file makes a fixture of :class:`RosGraph`::
 
 Every graph gets its own ROS domain id (a session counter from 60, or from
 ``REACH_RL_ROS_TEST_DOMAIN``; ids stay <= 101), and discovery is limited to localhost, so
-tests do not hear each other or the network. Node logs go to ``<tmp>/<node>.log``; on exit
+tests do not hear each other or the network. Node logs go to ``<tmp>/<node>.log``, and the
+nodes' ROS home (their default weights folders) is ``<tmp>/ros_home``, never ``~/.ros``; on exit
 each node gets SIGINT and must exit with 0 (unless the test body failed already).
 """
 
@@ -111,7 +112,8 @@ class NodeProcess:
         self.args = args
         env = dict(os.environ)
         env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-                   ROS_LOG_DIR=str(log_dir / "ros_log"), PYTHONUNBUFFERED="1",
+                   ROS_LOG_DIR=str(log_dir / "ros_log"), ROS_HOME=str(log_dir / "ros_home"),
+                   PYTHONUNBUFFERED="1",
                    RCUTILS_LOGGING_BUFFERED_STREAM="0", RCUTILS_COLORIZED_OUTPUT="0")
         with open(self.log_path, "wb") as log:
             self.process = subprocess.Popen(args, cwd=ROOT, env=env, stdin=subprocess.DEVNULL,

@@ -146,7 +146,8 @@ def test_the_coach_loop_answers_new_states_and_repeats_for_a_staying_one() -> No
 def test_a_policy_without_the_target_is_reported_and_sends_nothing(tmp_path: Path) -> None:
     _, path = _trained_agent(tmp_path)
     sent = Sent()
-    loop = sent.loop(CoachNodeConfig(source="policy", weights_file=str(path)))
+    loop = sent.loop(CoachNodeConfig(source="policy", weights_dir=str(path.parent),
+                                     weights_file=path.name))
     loop.set_target(TARGET + 0.2)
     assert loop.on_state(np.radians([15.0, 75.0, 90.0, 0.0]), 0.0) is None
     assert any(level == "warn" and "no policy" in text for level, text in sent.logs)
@@ -183,11 +184,13 @@ def test_a_target_at_the_shoulder_is_reported_and_sends_nothing() -> None:
 
 def test_bad_coach_configs_and_files_are_clear_errors(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="no weights file"):
-        CoachLoop(CoachNodeConfig(source="policy", weights_file=str(tmp_path / "no.npz")))
+        CoachLoop(CoachNodeConfig(source="policy", weights_dir=str(tmp_path),
+                                  weights_file="no.npz"))
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="not a reach_rl_ros weights file"):
-        CoachLoop(CoachNodeConfig(source="policy", weights_file=str(junk)))
+        CoachLoop(CoachNodeConfig(source="policy", weights_dir=str(tmp_path),
+                                  weights_file=junk.name))
     with pytest.raises(ConfigError, match="source"):
         CoachNodeConfig(source="oracle")
     with pytest.raises(ConfigError, match="unit vector"):
@@ -198,7 +201,8 @@ def test_bad_coach_configs_and_files_are_clear_errors(tmp_path: Path) -> None:
         CoachNodeConfig(step_length=0.0)
     loop = CoachLoop(DEFAULT)
     with pytest.raises(ValueError, match="no weights file"):
-        loop.set_config(CoachNodeConfig(source="policy", weights_file=str(tmp_path / "x")))
+        loop.set_config(CoachNodeConfig(source="policy", weights_dir=str(tmp_path),
+                                        weights_file="x"))
     assert loop.config == DEFAULT  # nothing changed
 
 

@@ -100,8 +100,8 @@ def test_the_coach_answers_each_new_state_with_the_teachers_step(graph: RosGraph
     states.publish(bad)
     for text in ("dropped target_pose in frame 'world'", "not finite", "lacks"):
         assert coach.wait_for_log(text, timeout=10.0), (text, coach.log())
-    refused = probe.set_parameters("coach", {"source": "policy",
-                                             "weights_file": str(tmp_path / "none.npz")})[0]
+    refused = probe.set_parameters("coach", {"source": "policy", "weights_dir": str(tmp_path),
+                                             "weights_file": "none.npz"})[0]
     assert not refused.successful and "no weights file" in refused.reason
     refused = probe.set_parameters("coach", {"step_length": -1.0})[0]
     assert not refused.successful
@@ -120,9 +120,11 @@ def test_a_policy_coach_steps_along_a_saved_policy(graph: RosGraph, tmp_path: Pa
     run_trials(agent, make_env(cfg), 3)
     weights = tmp_path / "teacher.npz"
     agent.save(weights)
-    policy = CoachNodeConfig(source="policy", weights_file=str(weights))
+    policy = CoachNodeConfig(source="policy", weights_dir=str(tmp_path),
+                             weights_file=weights.name)
     probe = graph.probe
-    graph.start("coach", params={"source": "policy", "weights_file": str(weights)})
+    graph.start("coach", params={"source": "policy", "weights_dir": str(tmp_path),
+                                 "weights_file": weights.name})
     target, states, commands = _talk_to_coach(probe)
     target.publish(target_pose())
     assert stream_until_answered(probe, states, parameter_states(START), commands)
@@ -130,8 +132,8 @@ def test_a_policy_coach_steps_along_a_saved_policy(graph: RosGraph, tmp_path: Pa
 
 
 def test_a_coach_without_its_policy_file_does_not_start(graph: RosGraph, tmp_path: Path) -> None:
-    coach = graph.start("coach", params={"source": "policy",
-                                         "weights_file": str(tmp_path / "missing.npz")},
+    coach = graph.start("coach", params={"source": "policy", "weights_dir": str(tmp_path),
+                                         "weights_file": "missing.npz"},
                         check_exit=False)
     assert coach.wait(timeout=30.0) == 1
     assert "no weights file" in coach.log(), coach.log()
@@ -144,7 +146,8 @@ def _trials(inbox: Inbox) -> list[dict]:
 def _learn(graph: RosGraph, weights: Path, trials: int, **params: object) -> list[dict]:
     probe = graph.probe
     inbox = probe.subscribe(String, "learner/trial_result")
-    learner = graph.start("learner", params={"weights_file": str(weights), "max_trials": trials,
+    learner = graph.start("learner", params={"weights_dir": str(weights.parent),
+                                             "weights_file": weights.name, "max_trials": trials,
                                              **params})
     # the learner sees the coach (discovery takes a moment; before that it would learn alone)
     assert learner.wait_for_log("coach_command has 1 publisher", timeout=20.0), learner.log()
@@ -195,7 +198,8 @@ def test_the_learner_reports_a_missing_coach_and_learns_alone(graph: RosGraph,
     graph.start("arm_sim")
     graph.start("kinematics")
     inbox = probe.subscribe(String, "learner/trial_result")
-    learner = graph.start("learner", params={"weights_file": str(tmp_path / "w.npz"),
+    learner = graph.start("learner", params={"weights_dir": str(tmp_path),
+                                             "weights_file": "w.npz",
                                              "mode": "coached", "coaching.trials": 2})
     pub = probe.publisher(PoseStamped, "target_pose")
     assert probe.wait_for_subscribers(pub, timeout=20.0)

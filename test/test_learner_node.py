@@ -39,7 +39,8 @@ def target_pose(position=TARGET, frame: str = "base_link") -> PoseStamped:
 def start_graph(graph: RosGraph, weights: Path, **learner: object) -> Inbox:
     graph.start("arm_sim")
     graph.start("kinematics")
-    graph.start("learner", params={"weights_file": str(weights), **learner})
+    graph.start("learner", params={"weights_dir": str(weights.parent),
+                                   "weights_file": weights.name, **learner})
     return graph.probe.subscribe(String, "learner/trial_result")
 
 
@@ -121,15 +122,15 @@ def test_parameters_services_and_restart(graph: RosGraph, tmp_path: Path) -> Non
     assert probe.trigger("learner/save")[0]
     with np.load(weights) as data:
         assert not data["weights"].any()
-    assert probe.set_parameters("learner", {"weights_file": str(tmp_path / "junk.npz")}
+    assert probe.set_parameters("learner", {"weights_file": "junk.npz"}
                                 )[0].successful
     (tmp_path / "junk.npz").write_bytes(b"junk")
     ok, message = probe.trigger("learner/load")
     assert not ok and "nothing lost" in message
-    assert probe.set_parameters("learner", {"weights_file": str(kept)})[0].successful
+    assert probe.set_parameters("learner", {"weights_file": kept.name})[0].successful
     ok, message = probe.trigger("learner/load")
     assert ok, message
-    assert probe.set_parameters("learner", {"weights_file": str(weights),
+    assert probe.set_parameters("learner", {"weights_file": weights.name,
                                             "mode": "idle"})[0].successful
     assert probe.trigger("learner/save")[0]
     with np.load(weights) as data:
@@ -140,7 +141,8 @@ def test_parameters_services_and_restart(graph: RosGraph, tmp_path: Path) -> Non
     done = trials(inbox)[-1]["trial"]
     assert learner.stop() == 0
     graph.nodes.remove(learner)
-    restarted = graph.start("learner", params={"weights_file": str(weights), "seed": 2})
+    restarted = graph.start("learner", params={"weights_dir": str(tmp_path),
+                                               "weights_file": weights.name, "seed": 2})
     assert restarted.wait_for_log("resumed from", timeout=20.0), restarted.log()
     before = len(inbox)
     publish_target(probe)
@@ -153,7 +155,8 @@ def test_parameters_services_and_restart(graph: RosGraph, tmp_path: Path) -> Non
 def test_bad_messages_are_dropped_and_the_node_stays_up(graph: RosGraph,
                                                         tmp_path: Path) -> None:
     probe = graph.probe
-    learner = graph.start("learner", params={"weights_file": str(tmp_path / "w.npz")})
+    learner = graph.start("learner", params={"weights_dir": str(tmp_path),
+                                             "weights_file": "w.npz"})
     commands = probe.subscribe(Float64MultiArray, "arm_parameter_command")
     target = probe.publisher(PoseStamped, "target_pose")
     states = probe.publisher(JointState, "arm_parameter_states")
@@ -181,3 +184,78 @@ def test_bad_messages_are_dropped_and_the_node_stays_up(graph: RosGraph,
     assert probe.trigger("learner/reset")[0]  # still answering
     target.publish(target_pose())
     assert probe.spin_until(lambda: commands.messages, timeout=10.0)  # a good one is taken
+
+
+def _bad_weights(good: Path, bad: Path) -> None:
+    """``good`` with path_limits that are not numbers: a file that once passed the checks and
+    aborted the running trial before it was refused."""
+    import io
+    import zipfile
+
+    with np.load(good, allow_pickle=False) as data:
+        parts = {name: data[name].copy() for name in data.files}
+    meta = json.loads(str(parts["meta"]))
+    meta["path_limits"] = ["x"] * len(meta["targets"])
+    parts["meta"] = np.array(json.dumps(meta))
+    with zipfile.ZipFile(bad, "w") as archive:
+        for name, value in parts.items():
+            buffer = io.BytesIO()
+            np.lib.format.write_array(buffer, value)
+            archive.writestr(f"{name}.npy", buffer.getvalue())
+
+
+def test_a_refused_load_or_name_changes_nothing(graph: RosGraph, tmp_path: Path) -> None:
+    """A bad file mid-trial: refused with its reason, the trial goes on (the node once died
+    on the next measurement); names that are not plain file names are refused."""
+    probe = graph.probe
+    weights = tmp_path / "w.npz"
+    inbox = start_graph(graph, weights, seed=3)
+    commands = probe.subscribe(Float64MultiArray, "arm_parameter_command")
+    publish_target(probe)
+    wait_trials(probe, inbox, 2)
+    _bad_weights(weights, tmp_path / "bad.npz")
+    assert probe.set_parameters("learner", {"weights_file": "bad.npz"})[0].successful
+    sent = len(commands)
+    assert probe.spin_until(lambda: len(commands) >= sent + 2, timeout=20.0)  # mid-trial
+    ok, message = probe.trigger("learner/load")
+    assert not ok and "nothing lost" in message and "meta.path_limits" in message, message
+    done = len(inbox)
+    results = wait_trials(probe, inbox, done + 2)
+    assert [r["trial"] for r in results] == list(range(1, done + 3))
+    for name in ("", "../w.npz", "sub/w.npz", str(tmp_path / "w.npz")):
+        refused = probe.set_parameters("learner", {"weights_file": name})[0]
+        assert not refused.successful and "weights_file" in refused.reason, (name, refused)
+    assert not probe.set_parameters("learner", {"weights_dir": "/tmp"})[0].successful
+    assert probe.trigger("learner/save")[0]  # still bad.npz: a plain name in weights_dir
+    learner = next(node for node in graph.nodes if node.name == "learner")
+    assert learner.running
+
+
+def test_a_learner_killed_mid_trial_resumes_from_its_last_save(graph: RosGraph,
+                                                               tmp_path: Path) -> None:
+    from reach_rl_ros.learners.weights import read_weights
+
+    probe = graph.probe
+    weights = tmp_path / "w.npz"
+    inbox = start_graph(graph, weights, seed=4)
+    commands = probe.subscribe(Float64MultiArray, "arm_parameter_command")
+    publish_target(probe)
+    wait_trials(probe, inbox, 3)
+    sent = len(commands)
+    assert probe.spin_until(lambda: len(commands) >= sent + 4, timeout=20.0)  # mid-trial
+    learner = next(node for node in graph.nodes if node.name == "learner")
+    learner.process.kill()
+    assert learner.process.wait(timeout=10) == -9
+    graph.nodes.remove(learner)
+    probe.spin_for(0.3)  # results on the way
+    finished = len(inbox)
+    data = read_weights(weights)  # whole, whatever the moment
+    saved = data.trials[data.targets.index(data.meta["current_target"])]
+    assert finished - 1 <= saved <= finished, (saved, finished)
+    restarted = graph.start("learner", params={"weights_dir": str(tmp_path),
+                                               "weights_file": weights.name, "seed": 4})
+    assert restarted.wait_for_log(f"{saved} trials", timeout=20.0), restarted.log()
+    inbox.clear()
+    publish_target(probe)
+    after = wait_trials(probe, inbox, 2)
+    assert [r["trial"] for r in after] == [saved + 1, saved + 2], after

@@ -38,6 +38,7 @@ from reach_rl_ros.config.ros_parameters import (
 from reach_rl_ros.config.validation import (
     ConfigError,
     choice,
+    file_name,
     in_range,
     positive_int,
     vector,
@@ -281,10 +282,21 @@ class LearnerNodeConfig:
     reach_tolerance_deg: float = param(
         0.5, "A command counts as reached within this (degrees, every parameter)",
         range=(1e-6, 90.0))
-    weights_file: str = param("reach_rl_weights.npz",
-                              "Weights file of the save and load services")
+    weights_dir: str = param(
+        "", "Folder of every weights file of this learner (created on the first save); empty: "
+        "<ROS_HOME or ~/.ros>/reach_rl_ros/<node namespace>/<node name>, e.g. "
+        "~/.ros/reach_rl_ros/learner, so two learners never share a file by default",
+        read_only=True)
+    weights_file: str = param(
+        "reach_rl_weights.npz", "Weights file of the save and load services: a plain file "
+        "name in weights_dir (no path separators, no '..'); a symlink out of weights_dir is "
+        "refused")
     load_on_start: bool = param(True, "Load weights_file at startup when it exists (resume)")
     autosave: bool = param(True, "Save weights_file after every trial")
+    max_targets: int = param(
+        64, "Targets whose weights stay in memory (the current one included; about 640 KiB "
+        "each with 10000 kernels); the least recently used others are written to "
+        "weights_dir/evicted and read back when their target returns", range=(1, 100_000))
     vector_field_every: int = param(1, "Publish learner/vector_field every this many trials; "
                                     "0: never", range=(0, 1_000_000))
     kernels: KernelConfig = field(
@@ -323,7 +335,10 @@ class LearnerNodeConfig:
         in_range("learner.step_timeout_s", self.step_timeout_s, 0.01, 600.0)
         in_range("learner.settle_time_s", self.settle_time_s, 0.0, 60.0)
         in_range("learner.reach_tolerance_deg", self.reach_tolerance_deg, 1e-6, 90.0)
-        _text("learner.weights_file", self.weights_file)
+        _text("learner.weights_dir", self.weights_dir)
+        file_name("learner.weights_file", self.weights_file)
+        in_range("learner.max_targets", self.max_targets, 1, 100_000)
+        positive_int("learner.max_targets", self.max_targets)
         for name in ("load_on_start", "autosave"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"learner.{name} must be true or false")
@@ -359,8 +374,12 @@ class CoachNodeConfig:
     source: str = param("natural_posture", "natural_posture (steps toward the Soechting–"
                         "Flanders posture for the target) | policy (a weights file saved by an "
                         "earlier learning run)", constraints="one of " + ", ".join(COACH_SOURCES))
-    weights_file: str = param("reach_rl_teacher.npz",
-                              "Weights file of the policy source (the learner node writes one)")
+    weights_dir: str = param(
+        "", "Folder of the policy source's weights file; empty: <ROS_HOME or ~/.ros>/"
+        "reach_rl_ros/<node namespace>/<node name>, e.g. ~/.ros/reach_rl_ros/coach")
+    weights_file: str = param(
+        "reach_rl_teacher.npz", "Weights file of the policy source (the learner node writes "
+        "one): a plain file name in weights_dir (no path separators, no '..')")
     seed: int = param(0, "Seed of the policy's random choices (where it knows no direction)",
                       read_only=True, range=(0, 2**31 - 1))
     base_frame: str = param("base_link", "Frame target_pose must be given in")
@@ -403,7 +422,8 @@ class CoachNodeConfig:
 
     def __post_init__(self) -> None:
         choice("coach.source", self.source, COACH_SOURCES)
-        _text("coach.weights_file", self.weights_file)
+        _text("coach.weights_dir", self.weights_dir)
+        file_name("coach.weights_file", self.weights_file)
         positive_int("coach.seed", self.seed, minimum=0)
         _text("coach.base_frame", self.base_frame)
         if not self.base_frame:

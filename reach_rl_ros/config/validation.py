@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 from typing import Any
 
 import numpy as np
@@ -55,3 +56,31 @@ def vector(name: str, value: Any, length: int) -> tuple[float, ...]:
     for i, v in enumerate(items):
         finite(f"{name}[{i}]", v)
     return items
+
+
+MAX_FILE_NAME_CHARS = 255
+
+
+def plain_name_problem(name: object) -> str | None:
+    """Why ``name`` is not a plain file name (None if it is one): a string, not empty, no path
+    separators, not ``.``, no ``..``, no NUL, at most 255 characters."""
+    if not isinstance(name, str):
+        return f"must be a string, got {name!r}"
+    if not name:
+        return "must not be empty"
+    if "/" in name or "\\" in name or (os.altsep and os.altsep in name):
+        return f"must be a plain file name without path separators, got {name!r}"
+    if name == "." or ".." in name:
+        return f"must be a plain file name without '..', got {name!r}"
+    if "\0" in name:
+        return "must not contain NUL"
+    if len(name) > MAX_FILE_NAME_CHARS:
+        return f"must be at most {MAX_FILE_NAME_CHARS} characters long"
+    return None
+
+
+def file_name(name: str, value: Any) -> None:
+    """A plain file name (inside a folder given elsewhere): see :func:`plain_name_problem`."""
+    problem = plain_name_problem(value)
+    if problem is not None:
+        raise ConfigError(f"{name} {problem}")

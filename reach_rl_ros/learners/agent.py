@@ -28,8 +28,7 @@ target, so a new target starts learning without losing what was learned for the 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -49,26 +48,29 @@ from reach_rl_ros.core.qfield import QField
 from reach_rl_ros.envs.base import Environment
 from reach_rl_ros.learners.batch import TrialStepper
 from reach_rl_ros.learners.records import TrialResult
-from reach_rl_ros.learners.weights import read_weights, write_weights
+from reach_rl_ros.learners.target_memory import TargetMemory, TargetRecord, layout_digest
+from reach_rl_ros.learners.weights import WeightsFile, read_weights, write_weights
 
 LEARNER = np.array([0])
 """The agent's learner id in its batch of one."""
 
 
-@dataclass
-class _TargetMemory:
-    weights: np.ndarray
-    path_limit: int
-    trials: int
-
-
 class ReachingAgent:
-    """A single learner with its own kernel layout, weights and random stream."""
+    """A single learner with its own kernel layout, weights and random stream.
+
+    ``max_targets`` bounds the targets whose weights stay in memory (the current one
+    included); the least recently used others are written to ``weights_dir``/evicted and come
+    back when their target does (:class:`~reach_rl_ros.learners.target_memory.TargetMemory`).
+    Without ``weights_dir`` every target stays in memory. ``warn`` hears of evictions that
+    failed (the target then stays in memory).
+    """
 
     def __init__(self, seed: int | tuple[int, ...], dims: int, kernels: KernelConfig,
                  action: ActionConfig, learning: LearningConfig, reward: RewardConfig,
                  path_limit: PathLimitConfig, low: np.ndarray | None = None,
-                 high: np.ndarray | None = None) -> None:
+                 high: np.ndarray | None = None, *, max_targets: int | None = None,
+                 weights_dir: str | Path | None = None,
+                 warn: Callable[[str], None] | None = None) -> None:
         self.seed = seed
         self.dims = dims
         self.kernels = kernels
@@ -87,7 +89,12 @@ class ReachingAgent:
         self.path_limit = path_limit.initial
         self.trial = 0
         self.target: str = "default"
-        self._memory: dict[str, _TargetMemory] = {}
+        if max_targets is not None and (isinstance(max_targets, bool) or max_targets < 1):
+            raise ValueError(f"max_targets must be at least 1, got {max_targets!r}")
+        self.max_targets = max_targets
+        self.weights_dir = None if weights_dir is None else Path(weights_dir).expanduser()
+        self._warn = warn or (lambda text: None)
+        self._memory = self._new_memory()
         self._trial: TrialStepper | None = None
         self._pending: np.ndarray | None = None
         self._coach: CoachRule | None = None
@@ -238,9 +245,9 @@ class ReachingAgent:
         aborted = self.abort_trial()
         if key == self.target:
             return aborted
-        self._memory[self.target] = _TargetMemory(self.q.learner_weights(0), self.path_limit,
-                                                  self.trial)
-        remembered = self._memory.pop(key, None)
+        self._memory.put(self.target, TargetRecord(self.q.learner_weights(0), self.path_limit,
+                                                   self.trial))
+        remembered = self._memory.pop(key)
         if remembered is None:
             self.q.set_learner_weights(0, np.zeros((self.kernels.count, self.dims, 2)))
             self.path_limit = self.limit_config.initial
@@ -252,7 +259,31 @@ class ReachingAgent:
 
     @property
     def targets(self) -> list[str]:
-        return sorted({self.target, *self._memory})
+        """Every target known, in memory or evicted."""
+        return sorted({self.target, *self._memory.keys()})
+
+    @property
+    def targets_in_memory(self) -> int:
+        """Targets whose weights are in memory now (the current one included)."""
+        return self._memory.in_memory + (self.target not in self._memory)
+
+    def set_max_targets(self, max_targets: int | None) -> None:
+        """A new bound on the targets in memory; extra ones are evicted at once."""
+        if max_targets is not None and (isinstance(max_targets, bool) or max_targets < 1):
+            raise ValueError(f"max_targets must be at least 1, got {max_targets!r}")
+        self.max_targets = max_targets
+        self._memory.capacity = None if max_targets is None else max_targets - 1
+        self._memory.trim()
+
+    def close(self) -> None:
+        """Remove the files of evicted targets (save first to keep them)."""
+        self._memory.clear()
+
+    def _new_memory(self) -> TargetMemory:
+        capacity = None if self.max_targets is None else self.max_targets - 1
+        return TargetMemory((self.kernels.count, self.dims, 2),
+                            layout_digest(self.layout.centers, self.layout.radii), capacity,
+                            self.weights_dir, self._warn)
 
     def reset(self) -> None:
         """Forget everything learned, for every target (the layout and stream stay)."""
@@ -272,50 +303,77 @@ class ReachingAgent:
         self.q.set_learner_weights(0, flip_negative(self.q.learner_weights(0)))
 
     def save(self, path: str | Path) -> None:
-        """Write layout, weights of every target and the trial state to an .npz file
-        (the weights as of the last finished trial: a running trial may still be undone).
+        """Write layout, weights of every target (in memory or evicted) and the trial state
+        to an .npz file (the weights as of the last finished trial: a running trial may still
+        be undone).
 
         The file is written beside the destination and renamed, so a crash while saving
-        never leaves a half-written weights file in place of a good one.
+        never leaves a half-written weights file in place of a good one; the targets are
+        streamed one at a time, so an evicted target is read back only while it is written.
         """
-        memory = dict(self._memory)
-        memory[self.target] = _TargetMemory(self.q.committed_weights(0), self.path_limit,
-                                            self.trial)  # a running trial's changes excluded
-        keys = sorted(memory)
+        current = TargetRecord(self.q.committed_weights(0), self.path_limit,
+                               self.trial)  # a running trial's changes excluded
+        memory = self._memory
+        keys = sorted({self.target, *memory.keys()})
+        counts = {k: (current.path_limit, current.trials) if k == self.target
+                  else memory.counts(k) for k in keys}
+
+        def blocks() -> Iterator[np.ndarray]:
+            for k in keys:  # an evicted target is read back only while it is written
+                yield current.weights if k == self.target else memory.get(k).weights
+
         meta = {
             "dims": self.dims,
             "kernels": dataclasses.asdict(self.kernels),
             "current_target": self.target,
             "targets": keys,
-            "path_limits": [memory[k].path_limit for k in keys],
-            "trials": [memory[k].trials for k in keys],
+            "path_limits": [int(counts[k][0]) for k in keys],
+            "trials": [int(counts[k][1]) for k in keys],
         }
-        write_weights(path, meta, self.layout.centers, self.layout.radii,
-                      np.stack([memory[k].weights for k in keys]))
+        write_weights(path, meta, self.layout.centers, self.layout.radii, blocks(),
+                      count=len(keys))
 
-    def load(self, path: str | Path) -> None:
-        """Read a file written by :meth:`save`. Nothing changes unless it all checks out."""
-        data = read_weights(path)
-        source, meta, weights = data.path, data.meta, data.weights
-        expected = (self.kernels.count, self.dims, 2)
-        keys = data.targets
-        if (meta["dims"] != self.dims or weights.shape != (len(keys), *expected)
-                or data.centers.shape != self.layout.centers.shape):
+    def check_fits(self, data: WeightsFile) -> None:
+        """ValueError unless the (checked) file's kernels are this learner's: dimensions,
+        kernel count, kernel configuration and the layout itself."""
+        source, meta = data.path, data.meta
+        if meta["dims"] != self.dims or meta["kernels"]["count"] != self.kernels.count:
             raise ValueError(f"{source}: weights for {meta['kernels']['count']} kernels in "
                              f"{meta['dims']} dimensions do not fit this learner "
                              f"({self.kernels.count} kernels, {self.dims} dimensions)")
+        if data.kernel_config() != self.kernels:
+            raise ValueError(f"{source}: meta.kernels: its kernel configuration "
+                             f"{meta['kernels']} differs from this learner's "
+                             f"{dataclasses.asdict(self.kernels)} (the layout differs)")
         if not (np.array_equal(data.centers, self.layout.centers)
                 and np.array_equal(data.radii, self.layout.radii)):
-            raise ValueError(f"{source}: its kernel layout differs from this learner's "
-                             "(another seed or kernel configuration)")
+            raise ValueError(f"{source}: centers/radii: its kernel layout differs from this "
+                             "learner's (another seed or kernel configuration)")
+
+    def load(self, path: str | Path) -> None:
+        """Read a file written by :meth:`save`, checked whole first; on any failure
+        (ValueError naming the file and the field, or OSError) nothing changes, a running
+        trial included. On success a running trial is abandoned (undone) and every target of
+        the file replaces what was known."""
+        data = read_weights(path)
+        self.check_fits(data)
+        keys, limits, trials = data.targets, data.path_limits, data.trials
+        current = data.meta["current_target"]
+        memory = self._new_memory()
+        try:
+            for i, k in enumerate(keys):
+                if k != current:
+                    memory.put(k, TargetRecord(data.weights[i].copy(), limits[i], trials[i]))
+        except BaseException:
+            memory.clear()
+            raise
+        chosen = keys.index(current)
+        # from here on nothing can fail: the state is replaced as a whole
         self.abort_trial()
-        memory = {k: _TargetMemory(weights[i].copy(), int(meta["path_limits"][i]),
-                                   int(meta["trials"][i])) for i, k in enumerate(keys)}
-        current = meta["current_target"]
-        chosen = memory.pop(current)
-        self.q.set_learner_weights(0, chosen.weights)
-        self.path_limit, self.trial, self.target = chosen.path_limit, chosen.trials, current
-        self._memory = memory
+        old, self._memory = self._memory, memory
+        old.clear()
+        self.q.set_learner_weights(0, data.weights[chosen].copy())
+        self.path_limit, self.trial, self.target = limits[chosen], trials[chosen], current
 
     # -- helpers -----------------------------------------------------------------------------
     def _require_trial(self) -> TrialStepper:
@@ -380,3 +438,4 @@ def run_trials(agent: ReachingAgent, env: Environment, trials: int,
                 results.append(result)
                 break
     return results
+

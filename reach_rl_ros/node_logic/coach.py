@@ -32,7 +32,12 @@ from reach_rl_ros.core.actions import action_deltas, normalised_steps
 from reach_rl_ros.core.kernels import make_index
 from reach_rl_ros.core.qfield import QField
 from reach_rl_ros.learners.agent import LEARNER
-from reach_rl_ros.learners.weights import read_weights, target_key
+from reach_rl_ros.learners.weights import (
+    read_weights,
+    target_key,
+    weights_dir_for,
+    weights_path,
+)
 from reach_rl_ros.robot.sf_params import AT_SHOULDER_M, directions, natural_posture, points_at
 
 STAMP_PREFIX = "stamp "
@@ -145,8 +150,12 @@ class CoachLoop:
 
     def __init__(self, config: CoachNodeConfig,
                  send_step: Callable[[np.ndarray, Any], None] | None = None,
-                 log: Callable[[str, str], None] | None = None) -> None:
-        """Raises ValueError when the policy source's weights file cannot be used."""
+                 log: Callable[[str, str], None] | None = None, *,
+                 node_name: str = "/coach") -> None:
+        """Raises ValueError when the policy source's weights file cannot be used.
+        ``node_name`` (fully qualified) gives the default weights folder (an empty
+        ``weights_dir``)."""
+        self._node_name = node_name
         self._send_step = send_step or (lambda step, stamp: None)
         self._log = log or (lambda level, text: None)
         self.config = config
@@ -157,10 +166,15 @@ class CoachLoop:
         self._answered_at = -np.inf
         self.commands = 0
 
-    @staticmethod
-    def _teacher(config: CoachNodeConfig) -> NaturalPostureTeacher | PolicyTeacher:
+    def policy_path(self, config: CoachNodeConfig) -> Path:
+        """The policy source's weights file: ``weights_file`` in ``weights_dir`` (ValueError
+        for a symlink out of that folder)."""
+        return weights_path(weights_dir_for(config.weights_dir, self._node_name),
+                            config.weights_file)
+
+    def _teacher(self, config: CoachNodeConfig) -> NaturalPostureTeacher | PolicyTeacher:
         if config.source == "policy":
-            return PolicyTeacher(config.weights_file, config.step_length, config.seed)
+            return PolicyTeacher(self.policy_path(config), config.step_length, config.seed)
         return NaturalPostureTeacher(config)
 
     def set_config(self, config: CoachNodeConfig) -> None:

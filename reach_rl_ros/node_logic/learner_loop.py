@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -37,7 +38,7 @@ import numpy as np
 from reach_rl_ros.config.nodes import LearnerNodeConfig
 from reach_rl_ros.learners.agent import ReachingAgent
 from reach_rl_ros.learners.records import TrialResult
-from reach_rl_ros.learners.weights import target_key
+from reach_rl_ros.learners.weights import target_key, weights_dir_for, weights_path
 from reach_rl_ros.node_logic.coach import CoachLoop
 
 STILL_RAD = 1e-9
@@ -67,17 +68,23 @@ class LearnerLoop:
     def __init__(self, config: LearnerNodeConfig, send_command: Callable[[np.ndarray], None],
                  send_trial: Callable[[TrialResult], None],
                  log: Callable[[str, str], None] | None = None,
-                 mode_changed: Callable[[str], None] | None = None) -> None:
+                 mode_changed: Callable[[str], None] | None = None, *,
+                 node_name: str = "/learner") -> None:
         """``mode_changed`` hears of the loop changing its own mode (leaving coached mode),
-        so that the node's ``mode`` parameter can follow."""
+        so that the node's ``mode`` parameter can follow. ``node_name`` (fully qualified)
+        gives the default weights folder (an empty ``weights_dir``)."""
         self.config = config
         self._send_command = send_command
         self._send_trial = send_trial
         self._log = log or (lambda level, text: None)
         self._mode_changed = mode_changed or (lambda mode: None)
         self.bounds = config.bounds()
+        self.weights_dir = weights_dir_for(config.weights_dir, node_name)
+        """The folder of the weights files (fixed at startup) and of evicted targets."""
         self.agent = ReachingAgent(config.seed, 4, config.kernels, config.action,
-                                   config.learning, config.reward, config.path_limit)
+                                   config.learning, config.reward, config.path_limit,
+                                   max_targets=config.max_targets, weights_dir=self.weights_dir,
+                                   warn=lambda text: self._log("warn", text))
         self.target: np.ndarray | None = None
         self.trials_for_target = 0
         self.coached_for_target = 0
@@ -130,6 +137,8 @@ class LearnerLoop:
         agent = self.agent
         agent.action, agent.learning, agent.reward = config.action, config.learning, config.reward
         agent.limit_config = config.path_limit
+        if config.max_targets != old.max_targets:
+            agent.set_max_targets(config.max_targets)
         if config.start_deg != old.start_deg:
             self.bounds = config.bounds()
         if config.mode != old.mode:
@@ -150,6 +159,27 @@ class LearnerLoop:
         self.trials_for_target = 0
         self.coached_for_target = 0
         self._restart(now)
+
+    # -- weights files -------------------------------------------------------------------------
+    def weights_path(self) -> Path:
+        """``weights_file`` in the weights folder; ValueError for a symlink out of it."""
+        return weights_path(self.weights_dir, self.config.weights_file)
+
+    def save_weights(self) -> Path:
+        """Save every target's weights to :meth:`weights_path` (atomically); ValueError or
+        OSError if it cannot be written (the previous file stays as it was)."""
+        path = self.weights_path()
+        self.agent.save(path)
+        return path
+
+    def load_weights(self, now: float) -> Path:
+        """Replace the learning with :meth:`weights_path`'s and restart the trial. A file that
+        does not check out whole raises ValueError (naming the file and the field) and changes
+        nothing: a running trial goes on as if nothing had happened."""
+        path = self.weights_path()
+        self.agent.load(path)
+        self.weights_loaded(now)
+        return path
 
     def weights_loaded(self, now: float) -> None:
         """The agent's weights were replaced (load service): restart the trial."""

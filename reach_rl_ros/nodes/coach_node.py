@@ -47,12 +47,13 @@ class CoachNode(Node):
         cfg = self.params.config
         self._pub = self.create_publisher(Float64MultiArray, "coach_command", STATE_QOS)
         try:
-            self.loop = CoachLoop(cfg, self._publish, self._log)
+            self.loop = CoachLoop(cfg, self._publish, self._log,
+                                  node_name=self.get_fully_qualified_name())
         except ValueError as exc:
             self.params.fail(f"coach cannot start with source {cfg.source}: {exc}")
         self.create_subscription(JointState, "arm_parameter_states", self._on_states, STATE_QOS)
         self.create_subscription(PoseStamped, "target_pose", self._on_target, 10)
-        what = (f"policy {cfg.weights_file}" if cfg.source == "policy"
+        what = (f"policy {self.loop.policy_path(cfg)}" if cfg.source == "policy"
                 else "the Soechting–Flanders natural posture")
         self.get_logger().info(f"coaching toward {what}; waiting for target_pose in "
                                f"{cfg.base_frame}")
@@ -74,7 +75,7 @@ class CoachNode(Node):
     def _check(self, cfg: CoachNodeConfig) -> None:
         """A new teacher must be makeable (e.g. the policy file exists and fits) before the
         change is accepted; ValueError refuses it with the reason."""
-        CoachLoop(cfg)
+        CoachLoop(cfg, node_name=self.get_fully_qualified_name())
 
     def _on_change(self, cfg: CoachNodeConfig, changed: frozenset[str]) -> None:
         self.loop.set_config(cfg)

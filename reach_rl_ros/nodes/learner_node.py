@@ -7,7 +7,8 @@ command beyond the joint limits: retry at once); publishes
 ``arm_parameter_command``,
 ``~/trial_result`` (one JSON object per trial) and ``~/vector_field`` (arrows along the hand's
 steps of the last trial). Services ``~/reset``, ``~/save``, ``~/load`` (std_srvs/Trigger; the
-file is the ``weights_file`` parameter). Every parameter of
+file is the ``weights_file`` parameter, a plain name in the ``weights_dir`` folder; a load
+that does not check out whole changes nothing, a running trial included). Every parameter of
 :class:`~reach_rl_ros.config.nodes.LearnerNodeConfig` is a ROS parameter; learning rate, noise,
 rewards, mode and the rest change at run time, the kernel layout does not.
 
@@ -22,7 +23,6 @@ import math
 import sys
 from collections import OrderedDict
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -62,13 +62,19 @@ class LearnerNode(Node):
                                                   STATE_QOS)
         self._trial_pub = self.create_publisher(String, "~/trial_result", 10)
         self._field_pub = self.create_publisher(MarkerArray, "~/vector_field", 1)
-        self.loop = LearnerLoop(cfg, self._publish_command, self._publish_trial, self._log,
-                                mode_changed=self._mode_changed)
-        path = Path(cfg.weights_file).expanduser()
+        try:
+            self.loop = LearnerLoop(cfg, self._publish_command, self._publish_trial, self._log,
+                                    mode_changed=self._mode_changed,
+                                    node_name=self.get_fully_qualified_name())
+            path = self.loop.weights_path()
+        except ValueError as exc:
+            self.params.fail(f"cannot use weights_file {cfg.weights_file!r} in weights_dir "
+                             f"{cfg.weights_dir!r}: {exc}")
+        self.get_logger().info(f"weights: {path}")
         if cfg.load_on_start and path.is_file():
             try:
                 self.loop.agent.load(path)
-            except ValueError as exc:
+            except (OSError, ValueError) as exc:
                 self.params.fail(f"cannot resume from {path}: {exc} (move the file away, or "
                                  "set load_on_start:=false to start afresh and overwrite it)")
             self.get_logger().info(f"resumed from {path}: target {self.loop.agent.target}, "
@@ -117,13 +123,14 @@ class LearnerNode(Node):
             self._publish_field()
 
     def _save(self, quiet: bool = False) -> tuple[bool, str]:
-        path = Path(self.loop.config.weights_file).expanduser()
+        name = self.loop.config.weights_file
         try:
-            self.loop.agent.save(path)
-        except OSError as exc:
-            self.get_logger().error(f"could not save the weights to {path}: {exc}",
+            path = self.loop.save_weights()
+        except (OSError, ValueError) as exc:
+            self.get_logger().error(f"could not save the weights to {name} in "
+                                    f"{self.loop.weights_dir}: {exc}",
                                     throttle_duration_sec=WARN_EVERY_S)
-            return False, f"could not save to {path}: {exc}"
+            return False, f"could not save to {name} in {self.loop.weights_dir}: {exc}"
         if not quiet:
             self.get_logger().info(f"saved the weights to {path}")
         return True, f"saved {len(self.loop.agent.targets)} target(s) to {path}"
@@ -157,6 +164,7 @@ class LearnerNode(Node):
         """Save once more on the way out (autosave), so a stop loses nothing learned."""
         if self.loop.config.autosave:
             self._save(quiet=True)
+        self.loop.agent.close()  # the evicted targets' files (all in the file just saved)
         super().destroy_node()
 
     # -- parameters --------------------------------------------------------------------------
@@ -257,14 +265,12 @@ class LearnerNode(Node):
 
     def _on_load(self, request: Trigger.Request, response: Trigger.Response
                  ) -> Trigger.Response:
-        path = Path(self.loop.config.weights_file).expanduser()
         try:
-            self.loop.agent.load(path)
-        except ValueError as exc:
+            path = self.loop.load_weights(self._now())
+        except (OSError, ValueError) as exc:
             response.success, response.message = False, f"nothing loaded, nothing lost: {exc}"
             self.get_logger().warning(response.message)
             return response
-        self.loop.weights_loaded(self._now())
         response.success = True
         response.message = (f"loaded {path}: target {self.loop.agent.target}, "
                             f"{self.loop.agent.trial} trials")
