@@ -247,8 +247,8 @@ def test_a_learner_process_survives_a_burst_of_bad_messages(graph: rosgraph.RosG
                       "lerner:\n  ros__parameters:\n    seed: 1\n")
     probe = graph.probe
     learner = graph.start("learner", params_file=params,
-                          params={"weights_file": str(tmp_path / "w.npz"), "mode": "coached",
-                                  "coaching.coach_timeout_s": 0.05})
+                          params={"weights_dir": str(tmp_path), "weights_file": "w.npz",
+                                  "mode": "coached", "coaching.coach_timeout_s": 0.05})
     commands = probe.subscribe(Float64MultiArray, "arm_parameter_command", STATE_QOS)
     target = probe.publisher(PoseStamped, "target_pose")
     hands = probe.publisher(PoseStamped, "hand_pose", STATE_QOS)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -256,6 +257,13 @@ def test_a_learner_killed_mid_trial_resumes_from_its_last_save(graph: RosGraph,
                                                "weights_file": weights.name, "seed": 4})
     assert restarted.wait_for_log(f"{saved} trials", timeout=20.0), restarted.log()
     inbox.clear()
-    publish_target(probe)
+    # The killed learner's subscription stays matched until its DDS lease runs out, so a
+    # target published once may reach only the dead one: publish until the new one hears it.
+    pub = probe.publisher(PoseStamped, "target_pose")
+    deadline = time.monotonic() + 20.0
+    while "learning for it" not in restarted.log() and time.monotonic() < deadline:
+        pub.publish(target_pose())
+        probe.spin_for(0.5)
+    assert "learning for it" in restarted.log(), restarted.log()
     after = wait_trials(probe, inbox, 2)
     assert [r["trial"] for r in after] == [saved + 1, saved + 2], after

@@ -289,10 +289,10 @@ class ArmKinematicsConfig:
         axes = []
         for name in ("lateral_axis", "forward_axis", "up_axis"):
             items = vector(f"kinematics.{name}", getattr(self, name), 3)
-            each_in_range(f"kinematics.{name}", items, -1.0, 1.0)
             axis = np.asarray(items)
             if not math.isclose(float(np.linalg.norm(axis)), 1.0, abs_tol=1e-6):
                 raise ConfigError(f"kinematics.{name} must be a unit vector, got {axis}")
+            each_in_range(f"kinematics.{name}", items, -1.0, 1.0)
             object.__setattr__(self, name, tuple(float(v) for v in axis))
             axes.append(axis)
         gram = np.array(axes) @ np.array(axes).T

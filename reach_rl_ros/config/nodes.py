@@ -410,10 +410,10 @@ coach that needs no earlier learning); policy: a policy learned earlier (a weigh
 
 def _axis(name: str, value: Any) -> tuple[float, float, float]:
     axis = vector(name, value, 3)
-    each_in_range(name, axis, *UNIT_RANGE)
     norm = math.sqrt(sum(v * v for v in axis))
     if abs(norm - 1.0) > 1e-6:
         raise ConfigError(f"{name} must be a unit vector, got {axis} (norm {norm:.6g})")
+    each_in_range(name, axis, *UNIT_RANGE)
     return axis
 
 
