@@ -92,3 +92,13 @@ def no_callback_error_caught():
     yield
     caught = robust.CAUGHT[before:]
     assert not caught, f"a callback guard caught {len(caught)} exception(s): {caught}"
+
+
+@pytest.fixture
+def graph(tmp_path):
+    """A ROS graph of node processes on a domain of its own (test/rosgraph.py), stopped
+    after the test; imported only by the tests that use it (the core's tests need no ROS)."""
+    from rosgraph import RosGraph
+
+    with RosGraph(tmp_path) as g:
+        yield g

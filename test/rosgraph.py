@@ -1,11 +1,6 @@
 """Test helpers for ROS graphs: nodes in their own processes, and a probe node to talk to them.
 
-Not a test module. A test file makes a fixture of :class:`RosGraph`::
-
-    @pytest.fixture
-    def graph(tmp_path: Path) -> Iterator[RosGraph]:
-        with RosGraph(tmp_path) as g:
-            yield g
+Not a test module. The ``graph`` fixture (test/conftest.py) gives a test a :class:`RosGraph`::
 
     def test_x(graph: RosGraph) -> None:
         sim = graph.start("arm_sim", params={"max_joint_speed": 1.0})

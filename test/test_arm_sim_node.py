@@ -34,11 +34,6 @@ LIMITS = {j.name: (j.lower, j.upper) for j in JOINTS}
 COMMANDS = "forward_position_controller/commands"
 
 
-@pytest.fixture
-def graph(tmp_path: Path) -> Iterator[RosGraph]:
-    with RosGraph(tmp_path) as g:
-        yield g
-
 
 def positions(msg: JointState, names: list[str]) -> np.ndarray:
     index = {n: i for i, n in enumerate(msg.name)}

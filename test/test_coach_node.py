@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -30,11 +29,6 @@ pytestmark = pytest.mark.ros
 TARGET = Armar3Config().target
 START = np.radians(Armar3Config().start_deg)
 
-
-@pytest.fixture
-def graph(tmp_path: Path) -> Iterator[RosGraph]:
-    with RosGraph(tmp_path) as g:
-        yield g
 
 
 def target_pose(position=TARGET, frame: str = "base_link") -> PoseStamped:

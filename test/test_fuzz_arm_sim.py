@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -131,13 +130,6 @@ def test_faults_name_topic_field_and_bound() -> None:
 
 
 # -- over DDS: one burst against the node process --------------------------------------------
-
-@pytest.fixture
-def graph(tmp_path: Path) -> Iterator[Any]:
-    from rosgraph import RosGraph
-
-    with RosGraph(tmp_path) as g:
-        yield g
 
 
 @pytest.mark.ros

@@ -12,7 +12,6 @@ a burst of bad messages to a coach process over DDS, with a second coach of the 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -130,11 +129,6 @@ def test_a_burst_of_thousands_of_bad_messages() -> None:
 
 
 # -- over DDS ---------------------------------------------------------------------------------
-
-@pytest.fixture
-def graph(tmp_path: Path) -> Iterator[rosgraph.RosGraph]:
-    with rosgraph.RosGraph(tmp_path) as g:
-        yield g
 
 
 @pytest.mark.ros

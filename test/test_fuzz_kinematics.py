@@ -11,8 +11,6 @@ from __future__ import annotations
 import math
 import re
 import time
-from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -244,13 +242,6 @@ def test_one_unreachable_command_at_the_largest_iteration_budget_is_bounded_in_t
 
 
 # -- over DDS: one burst against the node process --------------------------------------------
-
-@pytest.fixture
-def graph(tmp_path: Path) -> Iterator[Any]:
-    from rosgraph import RosGraph
-
-    with RosGraph(tmp_path) as g:
-        yield g
 
 
 @pytest.mark.ros

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -226,11 +225,6 @@ def test_a_burst_of_thousands_of_bad_messages(env: Armar3Arm) -> None:
 
 
 # -- over DDS ---------------------------------------------------------------------------------
-
-@pytest.fixture
-def graph(tmp_path: Path) -> Iterator[rosgraph.RosGraph]:
-    with rosgraph.RosGraph(tmp_path) as g:
-        yield g
 
 
 @pytest.mark.ros

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,11 +32,6 @@ TENTH_DEGREE = math.radians(0.1)
 def kin() -> ArmKinematics:
     return ArmKinematics(build_urdf())
 
-
-@pytest.fixture
-def graph(tmp_path: Path) -> Iterator[RosGraph]:
-    with RosGraph(tmp_path) as g:
-        yield g
 
 
 def joint_state(right: np.ndarray, sec: int = 7) -> JointState:

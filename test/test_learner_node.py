@@ -7,7 +7,6 @@ import json
 import math
 import shutil
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -26,11 +25,6 @@ pytestmark = pytest.mark.ros
 TARGET = Armar3Config().target
 OPTIMAL_STEPS = 12.6  # reach-rl task --env armar3 (docs/RESULTS.md)
 
-
-@pytest.fixture
-def graph(tmp_path: Path) -> Iterator[RosGraph]:
-    with RosGraph(tmp_path) as g:
-        yield g
 
 
 def target_pose(position=TARGET, frame: str = "base_link") -> PoseStamped:
