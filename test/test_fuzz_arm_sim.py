@@ -134,12 +134,14 @@ def test_faults_name_topic_field_and_bound() -> None:
 
 @pytest.mark.ros
 def test_a_burst_of_bad_commands_over_dds(graph: Any) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
     sim = graph.start("arm_sim")
     probe = graph.probe
     states = probe.subscribe(JointState, "joint_states", 100)
+    diagnostics = probe.subscribe(DiagnosticArray, "/diagnostics", 100)
     commands = probe.publisher(Float64MultiArray, COMMAND_TOPIC, 100)
     assert probe.wait_for_subscribers(commands, 15.0), sim.describe()
     assert probe.spin_until(lambda: len(states) > 0, 10.0), sim.describe()
@@ -166,3 +168,19 @@ def test_a_burst_of_bad_commands_over_dds(graph: Any) -> None:
     log = sim.log()
     assert "dropped command" in log and "beyond the joint limits" in log
     assert "unexpected" not in log and "Traceback" not in log, sim.describe()
+
+    def reported() -> dict[str, str] | None:
+        """The node's status on /diagnostics once it reports the burst (WARN, drops counted;
+        the subscription's queue of 10 loses most of a burst before the node sees it)."""
+        for array in reversed(diagnostics.messages):
+            for status in array.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if ("arm_sim" in status.name and status.level == DiagnosticStatus.WARN
+                        and int(values["dropped"]) > 0):
+                    return values
+        return None
+
+    assert probe.spin_until(lambda: reported() is not None, 5.0), \
+        [[(s.name, s.level, s.values) for s in a.status] for a in diagnostics.messages[-3:]]
+    values = reported()
+    assert values["errors"] == "0" and values["last_fault"], values

@@ -85,3 +85,20 @@ def test_a_guarded_service_answers_with_the_reason(monkeypatch) -> None:
     ([0.5, 1e155, -2.0], "[0.5, 1e+155, -2]"), (list(range(10)), "[0, 1, 2, 3, 4, 5, 6, 7, …]")])
 def test_numbers_are_printed_readably(value: object, shown: str) -> None:
     assert readable(value) == shown
+
+
+def test_the_status_follows_the_latest_faults(monkeypatch) -> None:
+    monkeypatch.setattr(robust, "CAUGHT", [])
+    clock = Clock()
+    faults = FaultLog(Logger(), clock=clock)
+    assert faults.status() == ("OK", "running")
+    faults.warn("hand_pose.frame", "hand_pose: wrong frame")
+    assert faults.status() == ("WARN", "hand_pose: wrong frame")
+    faults.guard("timer", lambda: 1 / 0)()
+    level, message = faults.status()
+    assert level == "ERROR" and "ZeroDivisionError" in message
+    clock.now = 11.0
+    assert faults.status() == ("OK", "running")  # nothing in the last 10 s
+    values = faults.values()
+    assert values["dropped"] == "1" and values["errors"] == "1"
+    assert values["dropped hand_pose.frame"] == "1"

@@ -62,6 +62,10 @@ class FaultLog:
         self.errors = 0
         """Unexpected exceptions caught by :meth:`guard`."""
         self.last_fault: str | None = None
+        self.last_warning_at = -math.inf
+        """When (``clock()``) the last input was dropped or warned about."""
+        self.last_error_at = -math.inf
+        """When (``clock()``) the guard last caught an unexpected exception."""
 
     @property
     def dropped(self) -> int:
@@ -73,6 +77,7 @@ class FaultLog:
         self.counts[cause] += 1
         self.last_fault = text
         now = self._clock()
+        self.last_warning_at = now
         last = self._last_logged.get(cause)
         if last is not None and now - last < self._every_s:
             return
@@ -93,6 +98,7 @@ class FaultLog:
             except Exception as exc:  # the guard exists to catch everything
                 self.errors += 1
                 self.last_fault = f"{name}: {type(exc).__name__}: {exc}"
+                self.last_error_at = self._clock()
                 CAUGHT.append((name, exc))
                 self._logger.error(f"{name}: unexpected {type(exc).__name__}: {exc}; the input "
                                    f"was dropped and the node keeps running\n"
@@ -105,3 +111,22 @@ class FaultLog:
                 return None
 
         return guarded
+
+    def status(self, recent_s: float = 10.0) -> tuple[str, str]:
+        """The node's health as (level, message), level OK, WARN or ERROR: ERROR after an
+        unexpected exception within ``recent_s``, WARN after a dropped input within it."""
+        now = self._clock()
+        if now - self.last_error_at <= recent_s:
+            return "ERROR", self.last_fault or "unexpected error"
+        if now - self.last_warning_at <= recent_s:
+            return "WARN", self.last_fault or "input dropped"
+        return "OK", "running"
+
+    def values(self, most: int = 10) -> dict[str, str]:
+        """The counters as strings: dropped inputs, unexpected errors, the last fault and the
+        most frequent causes."""
+        out = {"dropped": str(self.dropped), "errors": str(self.errors),
+               "last_fault": self.last_fault or ""}
+        for cause, count in self.counts.most_common(most):
+            out[f"dropped {cause}"] = str(count)
+        return out

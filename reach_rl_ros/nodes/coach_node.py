@@ -41,6 +41,9 @@ NAME = "coach"
 class CoachNode(GuardedNode):
     """A teacher over topics; translations only."""
 
+    def status_values(self) -> dict[str, str]:
+        return {"coach commands": str(self.loop.commands)}
+
     def __init__(self, **node_options: Any) -> None:
         """``node_options`` go to rclpy's Node (e.g. ``context`` for several graphs)."""
         super().__init__(NAME, **node_options)

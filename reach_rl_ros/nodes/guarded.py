@@ -11,6 +11,12 @@ service answers with an empty or ``success = False`` response). Its warnings go 
 Shortly after start (:data:`NAME_CHECK_S`) a one-shot timer looks at the graph and warns
 when another node has the same fully qualified name: both would share parameters and
 services, and tools cannot tell them apart.
+
+About once a second (:data:`DIAGNOSTICS_PERIOD_S`) the node publishes its status on
+``/diagnostics`` (diagnostic_msgs/DiagnosticArray, as rqt_robot_monitor and the diagnostic
+aggregator expect): one status named after the node, level OK / WARN (an input dropped in the
+last 10 s) / ERROR (an unexpected exception in the last 10 s), the last fault, the counters,
+and whatever :meth:`GuardedNode.status_values` adds for the node (trials, IK refusals, ...).
 """
 
 from __future__ import annotations
@@ -19,12 +25,17 @@ import functools
 from collections.abc import Callable
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from reach_rl_ros.node_logic.robust import FaultLog
 
 NAME_CHECK_S = 2.0
 """When (s after start) the graph is checked for another node of the same name."""
+DIAGNOSTICS_PERIOD_S = 1.0
+"""How often the node's status goes to /diagnostics."""
+LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
+          "ERROR": DiagnosticStatus.ERROR}
 
 
 class _NodeLogger:
@@ -50,6 +61,23 @@ class GuardedNode(Node):
         """This node's faults: warnings per cause, counts, the last fault, guard errors."""
         super().__init__(node_name, **node_options)
         self._name_check = self.create_timer(NAME_CHECK_S, self._check_name)
+        self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+
+    def status_values(self) -> dict[str, str]:
+        """A node's own counters for /diagnostics (overridden by nodes that have some)."""
+        return {}
+
+    def _publish_diagnostics(self) -> None:
+        level, message = self.faults.status()
+        values = {**self.faults.values(), **self.status_values()}
+        status = DiagnosticStatus(
+            level=LEVELS[level], name=f"reach_rl_ros: {self.get_fully_qualified_name()}",
+            message=message[:200], hardware_id=self.get_name(),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
 
     def create_subscription(self, msg_type: Any, topic: str, callback: Callable[..., Any],
                             *args: Any, **kwargs: Any) -> Any:

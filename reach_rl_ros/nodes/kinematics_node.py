@@ -70,6 +70,8 @@ class KinematicsNode(GuardedNode):
         self._pose_pub = self.create_publisher(PoseStamped, "hand_pose", STATE_QOS)
         self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STATE_QOS)
         self._refused_pub = self.create_publisher(Float64MultiArray, REFUSED_TOPIC, STATE_QOS)
+        self._commanded = 0
+        self._refusals = 0
         self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS)
         self.create_subscription(Float64MultiArray, "arm_parameter_command", self._on_command,
                                  STATE_QOS)
@@ -121,15 +123,20 @@ class KinematicsNode(GuardedNode):
         o.x, o.y, o.z, o.w = out.quaternion
         self._pose_pub.publish(pose)
 
+    def status_values(self) -> dict[str, str]:
+        return {"joint commands": str(self._commanded), "IK refusals": str(self._refusals)}
+
     # -- parameters -> joints ----------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray) -> None:
         out = self.logic.on_command(msg.data)
         if out is None:
             return
         if out.joints is not None:
+            self._commanded += 1
             self._command_pub.publish(Float64MultiArray(data=out.joints.tolist()))
             return
         assert out.refused is not None
+        self._refusals += 1
         self._refused_pub.publish(Float64MultiArray(data=out.refused.tolist()))
         if self._states is not None:
             self._states_pub.publish(self._states)

@@ -57,6 +57,7 @@ class LearnerNode(GuardedNode):
     def __init__(self, **node_options: Any) -> None:
         """``node_options`` go to rclpy's Node (e.g. ``context`` for several graphs)."""
         super().__init__(NAME, **node_options)
+        self._trials = self._reached = 0  # for /diagnostics
         self.params = ConfigParameters(self, LearnerNodeConfig(), on_change=self._on_change)
         warn_unknown_parameters(self, self.params.specs)
         cfg = self.params.config
@@ -113,7 +114,15 @@ class LearnerNode(GuardedNode):
     def _publish_command(self, radians: np.ndarray) -> None:
         self._command_pub.publish(Float64MultiArray(data=[float(v) for v in radians]))
 
+    def status_values(self) -> dict[str, str]:
+        loop = self.loop
+        return {"mode": loop.config.mode, "trials": str(self._trials),
+                "reached": str(self._reached), "targets": str(len(loop.agent.targets)),
+                "coach missing": str(loop.coach_missing)}
+
     def _publish_trial(self, result: TrialResult) -> None:
+        self._trials += 1
+        self._reached += int(result.reached)
         data = json.loads(result.to_json())
         data["target"] = self.loop.agent.target
         self._trial_pub.publish(String(data=json.dumps(data)))
