@@ -23,7 +23,8 @@ data_files = [
 ]
 for folder, pattern in (('launch', 'launch/*.py'),
                         ('config', 'config/*.yaml'),
-                        ('urdf', 'urdf/*')):
+                        ('urdf', 'urdf/*'),
+                        ('rviz', 'rviz/*.rviz')):
     files = _files(pattern)
     if files:
         data_files.append((os.path.join('share', package_name, folder), files))

@@ -1,7 +1,9 @@
 # arm_sim node parameters at their defaults (reach_rl_ros.config.nodes.ArmSimConfig).
 # Regenerate with
 #   python -m reach_rl_ros.config.params_file arm_sim > config/arm_sim.yaml
-arm_sim:
+# Keyed /** so that it applies under any namespace and node name: give it to the
+# arm_sim node alone (--params-file, or parameters= of a launch file's Node).
+/**:
   ros__parameters:
     # URDF file of the robot; empty: the packaged ARMAR-III model; read-only at run time
     urdf_path: ""

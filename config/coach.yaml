@@ -1,7 +1,9 @@
 # coach node parameters at their defaults (reach_rl_ros.config.nodes.CoachNodeConfig).
 # Regenerate with
 #   python -m reach_rl_ros.config.params_file coach > config/coach.yaml
-coach:
+# Keyed /** so that it applies under any namespace and node name: give it to the
+# coach node alone (--params-file, or parameters= of a launch file's Node).
+/**:
   ros__parameters:
     # natural_posture (steps toward the Soechting–Flanders posture for the target) | policy (a
     # weights file saved by an earlier learning run)

@@ -1,12 +1,17 @@
 # kinematics node parameters at their defaults (reach_rl_ros.config.nodes.KinematicsNodeConfig).
 # Regenerate with
 #   python -m reach_rl_ros.config.params_file kinematics > config/kinematics.yaml
-kinematics:
+# Keyed /** so that it applies under any namespace and node name: give it to the
+# kinematics node alone (--params-file, or parameters= of a launch file's Node).
+/**:
   ros__parameters:
     # URDF file of the robot; empty: the packaged ARMAR-III model; read-only at run time
     urdf_path: ""
     # URDF XML of the robot; wins over urdf_path when set; read-only at run time
     robot_description: ""
+    # Publish the URDF the node runs with on robot_description (transient local, as
+    # robot_state_publisher does; false where robot_state_publisher runs); read-only at run time
+    publish_robot_description: true
     # Yaws on arm_parameter_states are unwrapped to within 180° of this posture's yaws (degrees; the
     # centres of the learner's default bounds; elevations are unused); each value in [-720.0, 720.0]
     yaw_reference_deg: [60.0, 75.0, 90.0, 30.0]

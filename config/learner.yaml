@@ -1,7 +1,9 @@
 # learner node parameters at their defaults (reach_rl_ros.config.nodes.LearnerNodeConfig).
 # Regenerate with
 #   python -m reach_rl_ros.config.params_file learner > config/learner.yaml
-learner:
+# Keyed /** so that it applies under any namespace and node name: give it to the
+# learner node alone (--params-file, or parameters= of a launch file's Node).
+/**:
   ros__parameters:
     # Seed of the kernel layout and the random stream; range [0, 2147483647]; read-only at run time
     seed: 0

@@ -22,10 +22,11 @@ from reach_rl_ros.config.params_file import params_yaml
 
 
 def write_params(out: Path) -> Path:
-    """The nodes' default params files in one (one top-level key per node)."""
+    """The nodes' default params files in one (one top-level key per node, not config/'s
+    ``/**``: the nodes' parameters differ, e.g. the learner's and the coach's weights_file)."""
     path = out / "params.yaml"
-    path.write_text("\n".join(params_yaml(name) for name in ("arm_sim", "kinematics",
-                                                             "learner", "coach")))
+    path.write_text("\n".join(params_yaml(name, section=name)
+                              for name in ("arm_sim", "kinematics", "learner", "coach")))
     return path
 
 

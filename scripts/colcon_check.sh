@@ -94,7 +94,8 @@ else:
             errors.append(f"{exe} is missing or not executable")
 for data in ("config/arm_sim.yaml", "config/kinematics.yaml", "config/learner.yaml",
              "config/coach.yaml",
-             "config/experiment.yaml", "urdf/armar3.urdf", "launch/reach.launch.py"):
+             "config/experiment.yaml", "urdf/armar3.urdf", "launch/reach.launch.py",
+             "rviz/reach.rviz"):
     if not os.path.isfile(os.path.join(share, data)):
         errors.append(f"{share}/{data} is missing")
 site = os.path.join(prefix, "lib", f"python{sys.version_info.major}.{sys.version_info.minor}",

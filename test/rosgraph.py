@@ -92,14 +92,20 @@ class NodeProcess:
 
     def __init__(self, name: str, domain_id: int, log_dir: Path, *,
                  params_file: Path | None = None, params: Mapping[str, Any] | None = None,
-                 module: str | None = None) -> None:
+                 module: str | None = None, namespace: str = "") -> None:
         self.name = name
+        self.namespace = namespace
+        self.fqn = f"{namespace.rstrip('/')}/{name}"
+        """The node's fully qualified name (``/robot1/learner``) when it keeps its name."""
         self.module = module or NODE_MODULES[name]
-        self.log_path = log_dir / f"{name}.log"
+        flat = "_".join(p for p in namespace.split("/") if p)
+        self.log_path = log_dir / (f"{flat}_{name}.log" if flat else f"{name}.log")
         if module is None:
             args = [str(installed_executable(name)), "--ros-args"]
         else:
             args = [sys.executable, "-m", module, "--ros-args"]
+        if namespace:
+            args += ["-r", f"__ns:={namespace}"]
         if params_file is not None:
             args += ["--params-file", str(params_file)]
         for key, value in (params or {}).items():
@@ -291,14 +297,16 @@ class RosGraph:
 
     def start(self, name: str, *, params: Mapping[str, Any] | None = None,
               params_file: Path | None = None, use_config: bool = True,
-              module: str | None = None, check_exit: bool = True) -> NodeProcess:
+              module: str | None = None, check_exit: bool = True,
+              namespace: str = "") -> NodeProcess:
         """Start a node with ``params_file`` (default: ``config/<name>.yaml`` unless not
-        ``use_config``) and ``-p`` overrides. With ``check_exit`` it must exit with 0 when the
-        graph closes (after SIGINT)."""
+        ``use_config``) and ``-p`` overrides, in ``namespace`` (``/robot1``: ``-r __ns:=``, so
+        its relative topics, services and name move there). With ``check_exit`` it must exit
+        with 0 when the graph closes (after SIGINT)."""
         if params_file is None and use_config:
             params_file = CONFIG / f"{name}.yaml"
         node = NodeProcess(name, self.domain_id, self.log_dir, params_file=params_file,
-                           params=params, module=module)
+                           params=params, module=module, namespace=namespace)
         if check_exit:
             self.nodes.append(node)
         else:

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
-from reach_rl_ros.config.nodes import LearnerNodeConfig
+from reach_rl_ros.config.nodes import NODE_CONFIGS, LearnerNodeConfig
 from reach_rl_ros.config.ros_parameters import parameter_specs
 from reach_rl_ros.node_logic import inputs
 from reach_rl_ros.node_logic.inputs import InputError
@@ -116,4 +117,27 @@ def test_a_clean_or_missing_params_file(tmp_path: Path) -> None:
     assert len(missing) == 1 and "cannot read it" in missing[0]
     namespaced = FakeNode(namespace="/left")
     args = ["--ros-args", "--params-file", str(root / "config" / "learner.yaml")]
-    assert warn_unknown_parameters(namespaced, SPECS, args) == []  # /learner is not /left/learner
+    assert warn_unknown_parameters(namespaced, SPECS, args) == []  # /** applies, and is clean
+
+
+@pytest.mark.parametrize("name", sorted(NODE_CONFIGS))
+def test_the_wildcard_params_files_are_checked_as_the_nodes_own(tmp_path: Path,
+                                                                 name: str) -> None:
+    """config/<node>.yaml is keyed /** (any namespace, any node name): clean for its node under
+    a namespace, and a key of another node slipped into it is still reported (the file is that
+    node's own, not one shared by several nodes)."""
+    root = Path(__file__).resolve().parents[1]
+    specs = parameter_specs(NODE_CONFIGS[name]())
+    committed = root / "config" / f"{name}.yaml"
+    assert yaml.safe_load(committed.read_text()).keys() == {"/**"}
+    for namespace in ("", "/robot1", "/a/b"):
+        node = FakeNode(name, namespace)
+        assert warn_unknown_parameters(node, specs,
+                                       ["--ros-args", "--params-file", str(committed)]) == []
+    foreign = "rate_hz" if name != "arm_sim" else "mode"  # arm_sim's / the learner's
+    typo = tmp_path / f"{name}.yaml"
+    typo.write_text(committed.read_text() + f"    {foreign}: 1\n    use_sim_time: true\n")
+    node = FakeNode(name, "/robot2")
+    found = warn_unknown_parameters(node, specs, ["--ros-args", "--params-file", str(typo)])
+    assert len(found) == 1 and f"'{foreign}' in section '/**'" in found[0], found
+    assert f"no parameter of /robot2/{name}" in found[0]

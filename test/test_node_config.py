@@ -75,13 +75,15 @@ def test_defaults_are_valid_and_as_documented() -> None:
 def test_kinematics_parameters_are_the_arm_fields_one_to_one() -> None:
     specs = parameter_specs(KinematicsNodeConfig())
     arm_fields = [f.name for f in dataclasses.fields(ArmKinematicsConfig)]
-    assert [s.name for s in specs] == ["urdf_path", "robot_description", "yaw_reference_deg",
+    assert [s.name for s in specs] == ["urdf_path", "robot_description",
+                                       "publish_robot_description", "yaw_reference_deg",
                                        *arm_fields]
-    assert all(s.path == ("arm", s.name) for s in specs[3:])
+    assert all(s.path == ("arm", s.name) for s in specs[4:])
     kinds = {s.name: s.kind for s in specs}
     assert kinds["joints"] == "str_array" and kinds["lateral_axis"] == "float_array"
     assert kinds["ik_max_iterations"] == "int" and kinds["ik_damping"] == "float"
-    assert {s.name for s in specs if s.read_only} == {"urdf_path", "robot_description", "joints"}
+    assert {s.name for s in specs if s.read_only} == {"urdf_path", "robot_description", "joints",
+                                                      "publish_robot_description"}
     assert all(s.description for s in specs), [s.name for s in specs if not s.description]
     cfg = apply_values(KinematicsNodeConfig(), specs, {"ik_damping": 0.01,
                                                        "held_joints_deg": [1.0, 2.0, 3.0]})

@@ -23,8 +23,8 @@ def test_committed_params_files_are_the_generated_defaults(node: str) -> None:
     assert committed == params_yaml(node), \
         f"regenerate: python -m reach_rl_ros.config.params_file {node} > config/{node}.yaml"
     data = yaml.safe_load(committed)
-    assert list(data) == [node] and list(data[node]) == ["ros__parameters"]
-    values = data[node]["ros__parameters"]
+    assert list(data) == ["/**"] and list(data["/**"]) == ["ros__parameters"]  # any namespace
+    values = data["/**"]["ros__parameters"]
     specs = parameter_specs(NODE_CONFIGS[node]())
     assert list(values) == [s.name for s in specs]
     for spec in specs:
@@ -55,3 +55,13 @@ def test_params_files_name_their_command() -> None:
     for node in NODE_CONFIGS:
         assert (f"#   python -m reach_rl_ros.config.params_file {node} > config/{node}.yaml"
                 in params_yaml(node).splitlines())
+
+
+def test_a_named_section_for_files_joined_in_one() -> None:
+    """The demo joins the four files in one: each keeps its node's name there (their
+    parameters differ, e.g. weights_file), and the /** note is left out."""
+    text = params_yaml("coach", section="coach")
+    data = yaml.safe_load(text)
+    assert list(data) == ["coach"]
+    assert data["coach"] == yaml.safe_load(params_yaml("coach"))["/**"]
+    assert "Keyed /**" not in text

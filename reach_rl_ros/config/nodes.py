@@ -165,6 +165,9 @@ class KinematicsNodeConfig:
                            read_only=True)
     robot_description: str = param(
         "", "URDF XML of the robot; wins over urdf_path when set", read_only=True)
+    publish_robot_description: bool = param(
+        True, "Publish the URDF the node runs with on robot_description (transient local, as "
+        "robot_state_publisher does; false where robot_state_publisher runs)", read_only=True)
     yaw_reference_deg: tuple[float, float, float, float] = param(
         (60.0, 75.0, 90.0, 30.0),
         "Yaws on arm_parameter_states are unwrapped to within 180° of this posture's yaws "
@@ -178,6 +181,9 @@ class KinematicsNodeConfig:
     def __post_init__(self) -> None:
         _text("kinematics.urdf_path", self.urdf_path)
         _text("kinematics.robot_description", self.robot_description)
+        if not isinstance(self.publish_robot_description, bool):
+            raise ConfigError("kinematics.publish_robot_description must be true or false, got "
+                              f"{self.publish_robot_description!r}")
         ref = vector("kinematics.yaw_reference_deg", self.yaw_reference_deg, 4)
         each_in_range("kinematics.yaw_reference_deg", ref, *YAW_REFERENCE_RANGE)
         object.__setattr__(self, "yaw_reference_deg", ref)

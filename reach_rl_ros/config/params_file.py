@@ -3,6 +3,7 @@ commented with its description, range and whether it is read-only.
 
 Regenerate one with ``python -m reach_rl_ros.config.params_file learner > config/learner.yaml``
 (likewise ``arm_sim``, ``kinematics`` and ``coach``); a test checks the committed files.
+Each file's section is ``/**`` (:data:`SECTION`), so it is meant for one node at a time.
 """
 
 from __future__ import annotations
@@ -37,8 +38,15 @@ def _yaml_scalar(value: Any) -> str:
     raise TypeError(f"not a parameter value: {value!r}")
 
 
-def params_yaml(node_name: str) -> str:
-    """The ROS 2 params file of a node with every parameter at its default, commented."""
+SECTION = "/**"
+"""Every params file's one section: rcl's wildcard for any node in any namespace, so that
+``-r __ns:=/robot1`` or a launch file's ``namespace=``/``name=`` need no edited copy."""
+
+
+def params_yaml(node_name: str, section: str = SECTION) -> str:
+    """The ROS 2 params file of a node with every parameter at its default, commented, under
+    ``section`` (default ``/**``; the node's name where several nodes' files are joined in one,
+    as the demo does, since their parameters differ)."""
     if node_name not in NODE_CONFIGS:
         raise ConfigError(f"unknown node {node_name!r}; known: {', '.join(NODE_CONFIGS)}")
     cls = NODE_CONFIGS[node_name]
@@ -46,7 +54,11 @@ def params_yaml(node_name: str) -> str:
              f"(reach_rl_ros.config.nodes.{cls.__name__}).",
              "# Regenerate with",
              f"#   python -m reach_rl_ros.config.params_file {node_name} > config/{node_name}.yaml",
-             f"{node_name}:", "  ros__parameters:"]
+             *(["# Keyed /** so that it applies under any namespace and node name: give it to "
+                "the",
+                f"# {node_name} node alone (--params-file, or parameters= of a launch file's "
+                "Node)."] if section == SECTION else []),
+             section + ":", "  ros__parameters:"]
     for spec in parameter_specs(cls()):
         notes = [spec.description.rstrip(".")] if spec.description else []
         if spec.range is not None:

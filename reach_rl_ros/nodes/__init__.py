@@ -17,7 +17,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from reach_rl_ros.nodes.parameters import ParameterStartupError
@@ -25,6 +25,11 @@ from reach_rl_ros.nodes.parameters import ParameterStartupError
 STATE_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                        reliability=ReliabilityPolicy.RELIABLE)
 """Joint states, arm parameter states and commands: reliable, keep-last 10."""
+DESCRIPTION_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""robot_description: latched as robot_state_publisher's (reliable, transient local, depth 1),
+so a subscriber that comes later still gets it."""
 SPIN_TIMEOUT_S = 0.1
 """Longest wait in one spin step: how quickly a stop request is noticed when idle."""
 EXECUTOR_ENV = "REACH_RL_ROS_EXECUTOR"

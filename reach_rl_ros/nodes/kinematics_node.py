@@ -28,12 +28,12 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 from reach_rl_ros.config.nodes import KinematicsNodeConfig
 from reach_rl_ros.config.validation import ConfigError
 from reach_rl_ros.node_logic.kinematics import KinematicsLogic, quaternion_of
-from reach_rl_ros.nodes import STATE_QOS, header_stamp, run
+from reach_rl_ros.nodes import DESCRIPTION_QOS, STATE_QOS, header_stamp, run
 from reach_rl_ros.nodes.guarded import GuardedNode
 from reach_rl_ros.nodes.parameters import ConfigParameters, warn_unknown_parameters
 from reach_rl_ros.robot.kinematics import ArmKinematics
@@ -65,6 +65,10 @@ class KinematicsNode(GuardedNode):
         except (ConfigError, ValueError) as exc:
             self.params.fail(f"kinematics cannot start: {exc}")
         self.logic = KinematicsLogic(kinematics, np.radians(cfg.yaw_reference_deg), self.faults)
+        if cfg.publish_robot_description:  # the URDF it runs with, latched for RViz & co.
+            self._description_pub = self.create_publisher(String, "robot_description",
+                                                          DESCRIPTION_QOS)
+            self._description_pub.publish(String(data=self._urdf))
         self._states: JointState | None = None
         self._states_pub = self.create_publisher(JointState, "arm_parameter_states", STATE_QOS)
         self._pose_pub = self.create_publisher(PoseStamped, "hand_pose", STATE_QOS)

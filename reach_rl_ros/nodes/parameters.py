@@ -278,6 +278,26 @@ def _package_parameter_names() -> frozenset[str]:
                      for spec in parameter_specs(cls()))
 
 
+OWN_SECTION_SHARE = 0.75
+"""A wildcard section is one node's own when at least this share of its keys are that node's
+parameters (and no other node of the package has as many): config/<node>.yaml is ``/**``."""
+
+
+def _own_section(keys: Sequence[str], own: frozenset[str] | set[str]) -> bool:
+    """Whether a wildcard section reads as this node's own file (every key of it meant for
+    this node) rather than one shared by several nodes (each key meant for some node)."""
+    from reach_rl_ros.config.nodes import NODE_CONFIGS
+
+    mine = [k for k in keys if k not in STANDARD_PARAMETERS and not k.startswith("qos_overrides.")]
+    if not mine:
+        return False
+    count = sum(k in own for k in mine)
+    if count < OWN_SECTION_SHARE * len(mine):
+        return False
+    others = ({spec.name for spec in parameter_specs(cls())} for cls in NODE_CONFIGS.values())
+    return all(names == own or sum(k in names for k in mine) < count for names in others)
+
+
 def _nearest(word: str, known: Iterable[str]) -> str | None:
     near = difflib.get_close_matches(word, sorted(known), n=1, cutoff=0.6)
     return near[0] if near else None
@@ -291,9 +311,10 @@ def warn_unknown_parameters(node: Any, specs: Iterable[ParameterSpec],
     what ``rclpy.init`` parses when a node's ``main`` runs). Two kinds of entry are reported:
 
     * a key in a section that applies to this node (its name, ``/**``, ``/**/name``, ...) that
-      is no parameter of it: named with the nearest parameter name (difflib). In a wildcard
-      section only keys that no node of this package has are reported, since the section is
-      meant for several nodes;
+      is no parameter of it: named with the nearest parameter name (difflib). A wildcard
+      section mostly of this node's parameters (config/<node>.yaml is ``/**``) is taken as
+      this node's own and checked the same way; in any other wildcard section only keys that
+      no node of this package has are reported, since the section is meant for several nodes;
     * a section whose node name matches no node of this package (``lerner:``): named with the
       nearest node name. Only the node nearest to it reports it (every node does when none is
       near), so a launch that gives one file to all nodes says it once.
@@ -338,12 +359,13 @@ def warn_unknown_parameters(node: Any, specs: Iterable[ParameterSpec],
                 continue
             if not _section_pattern(section).fullmatch(fqn):
                 continue
-            wildcard = "*" in section
-            for key in _names(values):
+            keys = list(_names(values))
+            shared = "*" in section and not _own_section(keys, own)
+            for key in keys:
                 if (key in own or key in STANDARD_PARAMETERS or key.startswith("qos_overrides.")
                         or node.has_parameter(key)):
                     continue
-                if wildcard:
+                if shared:
                     if package_names is None:
                         package_names = _package_parameter_names()
                     if key in package_names:
