@@ -1,6 +1,10 @@
 """Evaluate launch/reach.launch.py with the real ``launch`` and ``launch_ros`` (not a test module).
 
-    python test/launch_check.py [name:=value ...]   # prints one JSON object per started node
+    PYTHONPATH=<launch, launch_ros, osrf_pycommon sources> python scripts/launch_check.py [name:=value ...]
+
+prints one JSON object per node that would start. Run by hand where the launch packages are
+importable (a ROS 2 install, or their sources); not part of the suite, which checks the launch
+file statically (test/test_packaging.py).
 
 The package's share folder is faked: an ament prefix in a temporary folder whose
 share/reach_rl_ros links to this checkout's config/, urdf/ and rviz/. Every launch argument is
