@@ -1,6 +1,7 @@
 """Evaluate launch/reach.launch.py with the real ``launch`` and ``launch_ros`` (not a test module).
 
-    PYTHONPATH=<launch, launch_ros, osrf_pycommon sources> python scripts/launch_check.py [name:=value ...]
+    PYTHONPATH=<launch, launch_ros, osrf_pycommon sources> \
+        python scripts/launch_check.py [name:=value ...]
 
 prints one JSON object per node that would start. Run by hand where the launch packages are
 importable (a ROS 2 install, or their sources); not part of the suite, which checks the launch
