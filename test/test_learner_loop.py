@@ -18,6 +18,8 @@ from reach_rl_ros.node_logic.learner_loop import LearnerLoop, drive_in_process
 SMALL = LearnerNodeConfig(seed=3, kernels=KernelConfig(count=2000),
                           path_limit=PathLimitConfig(initial=300))
 TARGET = np.array(Armar3Config().target)
+LEARNS = LearnerNodeConfig(seed=3, kernels=KernelConfig(count=2000))
+"""Reaches the target from its second trial on (so successful learning is kept)."""
 
 
 @pytest.fixture(scope="module")
@@ -314,3 +316,103 @@ def test_coaching_speeds_up_learning_alone_in_process(env: Armar3Arm) -> None:
         alone.append(convergence_trial([r.reached for r in a]))
         coached.append(convergence_trial([r.reached for r in c[5:]]))
     assert max(coached) <= 3 and sum(coached) < sum(alone), (coached, alone)
+
+
+# -- lifecycle: hold and release ---------------------------------------------------------------
+def test_hold_stops_commanding_and_undoes_the_running_trial(env: Armar3Arm) -> None:
+    """Deactivating the node holds the loop: no command while held, the running trial is
+    abandoned with its learning undone, and release starts a trial from the start posture."""
+    loop, _ = drive_in_process(SMALL, env, TARGET, 2)
+    weights = loop.agent.weights().copy()
+    sent: list[np.ndarray] = []
+    loop._send_command = sent.append
+    to_units = env.config.to_units
+
+    def measure(radians: np.ndarray, now: float) -> None:
+        loop.on_measurement(radians, env.hand(to_units(np.degrees(radians))[None])[0], now)
+
+    measure(np.radians(SMALL.start_deg), 100.0)  # at the start (commanded last): a trial
+    assert loop.agent.in_trial and len(sent) == 1
+    for i in range(3):  # steps learned from
+        measure(sent[-1], 100.1 + 0.01 * i)
+    assert loop.agent.in_trial and len(sent) == 4
+    assert not np.array_equal(loop.agent.weights(), weights)
+    loop.hold(101.0)
+    assert not loop.active and not loop.agent.in_trial and len(sent) == 4
+    np.testing.assert_array_equal(loop.agent.weights(), weights)  # its learning undone
+    sent.clear()
+    for t in range(5):
+        measure(np.radians(SMALL.start_deg), 102.0 + t)
+        loop.on_tick(102.5 + t * 10)
+    loop.set_target(TARGET + 0.2, 120.0)  # a new target while held: still no command
+    loop.reset(121.0)
+    assert not sent
+    loop.release(122.0)
+    assert len(sent) == 1
+    np.testing.assert_array_equal(sent[0], np.radians(SMALL.start_deg))
+
+
+# -- the learned field ---------------------------------------------------------------------------
+def test_policy_step_is_pure_and_follows_the_weights(env: Armar3Arm) -> None:
+    """policy_step: eqs. 1-3 from the weights, step_length long where something is learned,
+    zero where nothing is; it draws no random number and leaves weights and stream alone."""
+    from reach_rl_ros.core.actions import action_deltas
+
+    loop, _ = drive_in_process(LEARNS, env, TARGET, 4)
+    agent = loop.agent
+    states = np.array([s.units_from for s in list(loop.observed)[::50]] + [[9999.0] * 4])
+    streams = agent.streams
+    stream = (streams._next.copy(), streams._buffer.copy(),
+              [g.bit_generator.state for g in streams._rngs])
+    weights = agent.weights().copy()
+    steps, learned = agent.policy_step(states)
+    again, _ = agent.policy_step(states)
+    np.testing.assert_array_equal(steps, again)
+    np.testing.assert_array_equal(agent.weights(), weights)
+    np.testing.assert_array_equal(streams._next, stream[0])
+    np.testing.assert_array_equal(streams._buffer, stream[1])
+    assert [g.bit_generator.state for g in streams._rngs] == stream[2]
+    assert learned[:-1].any()
+    lengths = np.linalg.norm(steps, axis=1)
+    np.testing.assert_allclose(lengths[learned], LEARNS.action.step_length)
+    assert not steps[~learned].any()
+    row = int(np.flatnonzero(learned)[0])  # the signs follow Δ = Q(increase) − Q(decrease)
+    active = agent.index.active(np.array([0]), states[row][None])
+    delta = action_deltas(agent.q.q_values_flat(active))[0]
+    np.testing.assert_array_equal(np.sign(steps[row]), np.sign(delta))
+
+
+def test_policy_step_changes_no_later_proposal() -> None:
+    """Asking policy_step between trials leaves the agent's next proposals as without it
+    (binary kernels and gaussian ones, whose firing it does not draw)."""
+    for kernels in (SMALL.kernels, KernelConfig(count=500, activation="gaussian")):
+        cfg = dataclasses.replace(SMALL, kernels=kernels)
+        a, b = (ReachingAgent(cfg.seed, 4, cfg.kernels, cfg.action, cfg.learning, cfg.reward,
+                              cfg.path_limit) for _ in range(2))
+        start = cfg.bounds().to_units(np.asarray(cfg.start_deg))
+        steps, _ = b.policy_step(np.vstack([start, start + 100.0]))
+        assert steps.shape == (2, 4)
+        a.begin_trial(start, 1.0)
+        b.begin_trial(start, 1.0)
+        for _ in range(3):
+            np.testing.assert_array_equal(a.propose(), b.propose())
+            b.policy_step(start[None])
+
+
+def test_policy_field_draws_arrows_from_observed_hands(env: Armar3Arm) -> None:
+    """The field's tails are measured hand positions; each arrow is about one step long in
+    the arm's space (a fit of the nearby observed hand displacements) and arrows exist only
+    where something is learned."""
+    loop, _ = drive_in_process(LEARNS, env, TARGET, 4)
+    field = loop.policy_field()
+    assert 0 < len(field) <= 48
+    hands = np.array([s.hand_from for s in loop.observed])
+    moves = np.array([np.linalg.norm(s.hand_to - s.hand_from) for s in loop.observed])
+    for tail, head in field:
+        assert np.min(np.linalg.norm(hands - tail, axis=1)) == 0.0
+        assert np.linalg.norm(head - tail) < 5 * moves.max()
+    heads = np.array([h - t for t, h in field])
+    assert np.linalg.norm(heads, axis=1).mean() > 0.2 * np.median(moves)
+    assert loop.policy_field(0) == []
+    empty = LearnerLoop(SMALL, lambda r: None, lambda r: None)
+    assert empty.policy_field() == []

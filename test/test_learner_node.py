@@ -13,9 +13,12 @@ import numpy as np
 import pytest
 import rosgraph
 from geometry_msgs.msg import PoseStamped
+from lifecycle_msgs.msg import State, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph import Inbox, Probe, RosGraph
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Bool, Float64, Float64MultiArray, Int32, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from reach_rl_ros.config import Armar3Config
@@ -62,9 +65,14 @@ def test_the_arm_learns_to_reach_over_topics(graph: RosGraph, tmp_path: Path,
     and near the shortest path (a random walk would need hundreds of steps)."""
     inbox = start_graph(graph, tmp_path / "w.npz", seed=seed, max_trials=12)
     fields = graph.probe.subscribe(MarkerArray, "learner/vector_field")
+    metrics = {name: graph.probe.subscribe(kind, f"learner/trial_{name}")
+               for name, kind in (("steps", Int32), ("reached", Bool), ("return", Float64),
+                                  ("path_limit", Int32))}
     publish_target(graph.probe)
     results = wait_trials(graph.probe, inbox, 12)
     assert graph.probe.spin_until(lambda: len(fields) >= 12, timeout=10.0)
+    check_plottable_metrics(graph.probe, metrics, results)
+    check_late_visualisation(graph.probe, results)
     arrows = [m for m in fields.last.markers
               if m.type == Marker.ARROW and m.action == Marker.ADD]
     assert len(arrows) == results[-1]["steps"]  # one per step of the last trial
@@ -75,6 +83,105 @@ def test_the_arm_learns_to_reach_over_topics(graph: RosGraph, tmp_path: Path,
     assert sum(r["reached"] for r in last) >= 2, [(r["steps"], r["reached"]) for r in results]
     assert min(r["steps"] for r in last if r["reached"]) <= 3 * OPTIMAL_STEPS, results
     assert (tmp_path / "w.npz").is_file()  # autosaved
+
+
+def check_plottable_metrics(probe: Probe, metrics: dict[str, Inbox],
+                            results: list[dict]) -> None:
+    """One plain number per trial on each learner/trial_* topic, equal to the JSON's."""
+    assert probe.spin_until(lambda: all(len(i) >= len(results) for i in metrics.values()),
+                            timeout=10.0), {k: len(v) for k, v in metrics.items()}
+    for name, inbox in metrics.items():
+        values = [m.data for m in inbox.messages]
+        if name == "return":
+            np.testing.assert_allclose(values, [r["return"] for r in results])
+        else:
+            assert values == [r[name] for r in results], name
+
+
+def check_late_visualisation(probe: Probe, results: list[dict]) -> None:
+    """A subscriber that comes after everything was published (an RViz started late) still
+    gets the target sphere and the vector field, with the learned policy in it."""
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    target = probe.subscribe(Marker, "learner/target_marker", latched)
+    field = probe.subscribe(MarkerArray, "learner/vector_field", latched)
+    assert probe.spin_until(lambda: len(target) and len(field), timeout=10.0), \
+        (len(target), len(field))
+    sphere = target.last
+    assert sphere.type == Marker.SPHERE and sphere.header.frame_id == "base_link"
+    p = sphere.pose.position
+    np.testing.assert_allclose([p.x, p.y, p.z], TARGET)
+    assert sphere.scale.x > 0
+    markers = field.last.markers
+    assert markers[0].action == Marker.DELETEALL
+    arrows = [m for m in markers if m.type == Marker.ARROW and m.action == Marker.ADD]
+    assert len(arrows) == results[-1]["steps"]
+    policy = [m for m in markers if m.ns == "policy"]
+    if any(r["reached"] for r in results):  # learning kept: the policy is drawn
+        assert len(policy) == 1 and policy[0].type == Marker.LINE_LIST
+        assert policy[0].points and len(policy[0].points) % 2 == 0
+        assert all(m.header.frame_id == "base_link" for m in policy)
+
+
+def _lifecycle(probe: Probe, transition: int) -> bool:
+    client = probe.node.create_client(ChangeState, "learner/change_state")
+    assert probe.spin_until(client.service_is_ready, 20.0), "no learner/change_state"
+    future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
+    assert probe.spin_until(future.done, 10.0)
+    probe.node.destroy_client(client)
+    return bool(future.result().success)
+
+
+def _lifecycle_state(probe: Probe) -> int:
+    client = probe.node.create_client(GetState, "learner/get_state")
+    assert probe.spin_until(client.service_is_ready, 20.0), "no learner/get_state"
+    future = client.call_async(GetState.Request())
+    assert probe.spin_until(future.done, 10.0)
+    probe.node.destroy_client(client)
+    return int(future.result().current_state.id)
+
+
+def test_a_managed_learner_commands_only_while_active(graph: RosGraph, tmp_path: Path
+                                                      ) -> None:
+    """With autostart false the learner waits unconfigured; it commands the arm only once
+    configured and activated through ~/change_state; deactivated it stops commanding and
+    stays up (its services answer); activated again it goes on; cleanup saves."""
+    probe = graph.probe
+    weights = tmp_path / "w.npz"
+    inbox = start_graph(graph, weights, autostart=False, seed=1)
+    commands = probe.subscribe(Float64MultiArray, "arm_parameter_command")
+    assert _lifecycle_state(probe) == State.PRIMARY_STATE_UNCONFIGURED
+    probe.spin_for(1.0)
+    assert probe.node.count_subscribers("target_pose") == 0  # nothing before configure
+    assert not commands.messages
+
+    assert _lifecycle(probe, Transition.TRANSITION_CONFIGURE)
+    assert _lifecycle_state(probe) == State.PRIMARY_STATE_INACTIVE
+    publish_target(probe)  # subscribed now, but inactive: no command
+    probe.spin_for(1.5)
+    assert not commands.messages and not inbox.messages
+
+    assert _lifecycle(probe, Transition.TRANSITION_ACTIVATE)
+    assert probe.spin_until(lambda: len(commands) > 0, timeout=20.0)
+    wait_trials(probe, inbox, 1)
+
+    assert _lifecycle(probe, Transition.TRANSITION_DEACTIVATE)
+    assert _lifecycle_state(probe) == State.PRIMARY_STATE_INACTIVE
+    probe.spin_for(0.5)  # what was in flight
+    sent, done = len(commands), len(inbox)
+    probe.spin_for(2.0)
+    assert (len(commands), len(inbox)) == (sent, done)
+    ok, message = probe.trigger("learner/save")  # alive and answering
+    assert ok, message
+
+    assert _lifecycle(probe, Transition.TRANSITION_ACTIVATE)
+    assert probe.spin_until(lambda: len(commands) > sent, timeout=20.0)
+    assert _lifecycle(probe, Transition.TRANSITION_DEACTIVATE)
+    weights.unlink()
+    assert _lifecycle(probe, Transition.TRANSITION_CLEANUP)
+    assert _lifecycle_state(probe) == State.PRIMARY_STATE_UNCONFIGURED
+    assert weights.is_file()  # cleanup saved (autosave)
+    assert probe.spin_until(lambda: probe.node.count_subscribers("target_pose") == 0, 10.0)
 
 
 def test_parameters_services_and_restart(graph: RosGraph, tmp_path: Path) -> None:
@@ -261,3 +368,43 @@ def test_a_learner_killed_mid_trial_resumes_from_its_last_save(graph: RosGraph,
     assert "learning for it" in restarted.log(), restarted.log()
     after = wait_trials(probe, inbox, 2)
     assert [r["trial"] for r in after] == [saved + 1, saved + 2], after
+
+
+def test_a_weights_file_that_does_not_fit_fails_configure(tmp_path: Path) -> None:
+    """In-process: with autostart the constructor raises the startup error (``run`` exits
+    with 1); without, configure fails, the node stays unconfigured and configures once the
+    file is moved away."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.lifecycle import TransitionCallbackReturn
+    from rclpy.parameter import Parameter
+
+    from reach_rl_ros.nodes.learner_node import LearnerNode
+    from reach_rl_ros.nodes.parameters import ParameterStartupError
+
+    (tmp_path / "w.npz").write_bytes(b"not a weights file")
+    context = Context()
+    rclpy.init(args=["--ros-args", "--disable-external-lib-logs"], context=context,
+               domain_id=rosgraph.next_domain_id())
+    params = [Parameter("weights_dir", value=str(tmp_path)),
+              Parameter("weights_file", value="w.npz")]
+    try:
+        with pytest.raises(ParameterStartupError, match="cannot resume"):
+            LearnerNode(context=context, parameter_overrides=params)
+        node = LearnerNode(context=context, parameter_overrides=[
+            *params, Parameter("autostart", value=False)])
+        try:
+            assert node.loop is None
+            assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+            assert node.loop is None and node.status_values() == {"lifecycle": "unconfigured"}
+            (tmp_path / "w.npz").unlink()
+            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+            assert node.loop is not None and not node.loop.enabled
+            assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+            assert node.loop.enabled and node.status_values()["lifecycle"] == "active"
+            assert node.trigger_shutdown() == TransitionCallbackReturn.SUCCESS
+            assert node.loop is None and (tmp_path / "w.npz").is_file()  # saved on the way
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -41,8 +41,8 @@ from reach_rl_ros.config import (
     RewardConfig,
 )
 from reach_rl_ros.config.coaching import CoachRule
-from reach_rl_ros.core.actions import NormalStreams
-from reach_rl_ros.core.kernels import KernelLayout, learner_streams, make_index
+from reach_rl_ros.core.actions import NormalStreams, action_deltas, normalised_steps
+from reach_rl_ros.core.kernels import GaussianIndex, KernelLayout, learner_streams, make_index
 from reach_rl_ros.core.learning import flip_negative
 from reach_rl_ros.core.qfield import QField
 from reach_rl_ros.envs.base import Environment
@@ -295,6 +295,38 @@ class ReachingAgent:
 
     def weights(self) -> np.ndarray:
         return self.q.learner_weights(0)
+
+    def policy_step(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The learned step at each of ``states`` (n, dims; units): eqs. 1–3 from the current
+        target's weights, with no noise, no smoothing, no retry and no learning.
+
+        Returns the steps (n, dims; units, ``action.step_length`` long) and which rows have
+        one: where Δ is all zero (nothing learned there, or no kernel active) the agent would
+        explore at random, and the row is zero and False. Pure: it draws nothing from the
+        agent's random streams and changes neither its weights nor a running trial. Gaussian
+        kernels use their firing probabilities as weights (the expected activation) instead of
+        a random draw of which kernels fire.
+        """
+        s = np.atleast_2d(np.asarray(states, dtype=float))
+        if s.ndim != 2 or s.shape[1] != self.dims:
+            raise ValueError(f"states must be (n, {self.dims}), got shape {s.shape}")
+        n = s.shape[0]
+        q = np.zeros((n, 2 * self.dims))
+        counts = np.zeros(n, dtype=np.int64)
+        if isinstance(self.index, GaussianIndex):
+            p = self.index.probabilities(np.zeros(n, dtype=np.int64), s)
+            mass = p.sum(axis=1)
+            counts = (mass > 0).astype(np.int64)
+            q = (p @ self.q.weights[: self.kernels.count]) / np.maximum(mass, 1e-300)[:, None]
+        else:
+            for row in range(n):  # one state per call: the index takes a learner once per call
+                active = self.index.active(LEARNER, s[row][None])
+                q[row] = self.q.q_values_flat(active)[0]
+                counts[row] = active.counts[0]
+        steps, explore = normalised_steps(action_deltas(q), self.action.step_length,
+                                          np.ones((n, self.dims)), counts)
+        steps[explore] = 0.0
+        return steps, ~explore
 
     def flip_negative_weights(self) -> None:
         """Leave coaching as the report does (:func:`flip_negative`); a running trial is

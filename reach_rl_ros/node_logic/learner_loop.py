@@ -34,7 +34,7 @@ names and stamps checked, hands paired with states by stamp.
 from __future__ import annotations
 
 import dataclasses
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,6 +54,22 @@ STILL_RAD = 1e-9
 """Two states closer than this (radians, every parameter) mean the arm has not moved."""
 HANDS_KEPT = 64
 """Hand poses kept to pair with parameter states of the same stamp."""
+STEPS_KEPT = 512
+"""Observed steps (posture and hand before and after) kept for :meth:`LearnerLoop.policy_field`."""
+FIELD_ARROWS = 48
+"""Most arrows :meth:`LearnerLoop.policy_field` draws (spread over the steps kept)."""
+FIELD_NEIGHBOURS = 8
+"""Observed steps nearest a posture whose hand displacements map its policy step to metres."""
+
+
+@dataclass(frozen=True)
+class ObservedStep:
+    """One executed step: the posture (units) and hand (m) before and after."""
+
+    units_from: np.ndarray
+    hand_from: np.ndarray
+    units_to: np.ndarray
+    hand_to: np.ndarray
 
 
 @dataclass
@@ -119,6 +135,10 @@ class LearnerLoop:
         self.path: list[np.ndarray] = []
         """Hand positions of the running trial (for the vector-field markers)."""
         self.last_path: list[np.ndarray] = []
+        self.observed: deque[ObservedStep] = deque(maxlen=STEPS_KEPT)
+        """The latest executed steps of every trial (for :meth:`policy_field`)."""
+        self.enabled = True
+        """Whether the loop may command the arm (the node's lifecycle: active or not)."""
 
     # -- inputs ------------------------------------------------------------------------------
     def set_target(self, position: np.ndarray, now: float) -> None:
@@ -179,6 +199,22 @@ class LearnerLoop:
             self._restart(now)
         elif config.max_trials != old.max_trials and self._command is None:
             self._restart(now)
+
+    def hold(self, now: float) -> None:
+        """Stop commanding (the node deactivates): the arm stays at its last setpoint. A
+        running trial is abandoned as for a mode change (its learning undone; a coached
+        trial's kept); :meth:`release` starts trials again."""
+        self.enabled = False
+        aborted = self.agent.abort_trial()
+        if aborted is not None:
+            kept = "kept" if aborted.phase == "coached" else "undone"
+            self._log("info", f"trial {aborted.trial} abandoned ({kept}): commanding stopped")
+        self._restart(now)
+
+    def release(self, now: float) -> None:
+        """Command again (the node activates): a trial starts when there is a target."""
+        self.enabled = True
+        self._restart(now)
 
     def reset(self, now: float) -> None:
         """Forget all learning (every target) and start over."""
@@ -274,7 +310,7 @@ class LearnerLoop:
     def active(self) -> bool:
         """Whether trials run (a target, a mode that moves, trials left)."""
         cfg = self.config
-        return (self.target is not None and cfg.mode != "idle"
+        return (self.enabled and self.target is not None and cfg.mode != "idle"
                 and (cfg.max_trials == 0 or self.trials_for_target < cfg.max_trials))
 
     def _restart(self, now: float) -> None:
@@ -340,8 +376,11 @@ class LearnerLoop:
     def _observe(self, radians: np.ndarray, hand: np.ndarray, now: float) -> None:
         assert self.target is not None
         distance = self._distance(hand)
-        result = self.agent.observe(self._to_units(radians), distance,
-                                    distance <= self.config.target_radius)
+        units = self._to_units(radians)
+        if self._origin is not None and self.path:
+            self.observed.append(ObservedStep(self._to_units(self._origin), self.path[-1],
+                                              units, hand.copy()))
+        result = self.agent.observe(units, distance, distance <= self.config.target_radius)
         self.path.append(hand.copy())
         self._origin = radians
         if result is not None:
@@ -369,6 +408,40 @@ class LearnerLoop:
             self._log("info", f"{self.trials_for_target} trials done for this target "
                               "(max_trials): stopping")
         self._restart(now)
+
+    # -- the learned field ---------------------------------------------------------------------
+    def policy_field(self, arrows: int = FIELD_ARROWS) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The learned step drawn where the hand was: (tail, head) pairs in base_frame (m).
+
+        The learner has no kinematics, so the arrows stand on observed postures: up to
+        ``arrows`` starting postures of the steps kept (:attr:`observed`, spread evenly over
+        them). At each, the policy's step is :meth:`ReachingAgent.policy_step` (eqs. 1–3 from
+        the current weights; no noise, no learning, no random draw); it is mapped into the
+        arm's space by the least-squares linear fit of the hand displacements of the
+        :data:`FIELD_NEIGHBOURS` observed steps starting nearest that posture (units → m).
+        The tail is the hand measured at the posture, the head where that fit says the
+        policy's step would take it. Postures where nothing is learned (the agent would
+        explore at random) get no arrow.
+        """
+        steps = list(self.observed)
+        if not steps or arrows <= 0:
+            return []
+        u0 = np.array([s.units_from for s in steps])
+        du = np.array([s.units_to for s in steps]) - u0
+        dh = np.array([s.hand_to - s.hand_from for s in steps])
+        picks = np.unique(np.linspace(0, len(steps) - 1, min(arrows, len(steps)))
+                          .round().astype(int))
+        policy, learned = self.agent.policy_step(u0[picks])
+        field = []
+        for i, step, ok in zip(picks, policy, learned, strict=True):
+            if not ok:
+                continue
+            near = np.argsort(np.linalg.norm(u0 - u0[i], axis=1), kind="stable")
+            near = near[:FIELD_NEIGHBOURS]
+            fit, *_ = np.linalg.lstsq(du[near], dh[near], rcond=None)  # (dims, 3)
+            tail = steps[i].hand_from
+            field.append((tail.copy(), tail + step @ fit))
+        return field
 
     # -- coaching ------------------------------------------------------------------------------
     def _fresh_coach_step(self) -> np.ndarray | None:

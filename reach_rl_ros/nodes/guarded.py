@@ -17,6 +17,14 @@ About once a second (:data:`DIAGNOSTICS_PERIOD_S`) the node publishes its status
 aggregator expect): one status named after the node, level OK / WARN (an input dropped in the
 last 10 s) / ERROR (an unexpected exception in the last 10 s), the last fault, the counters,
 and whatever :meth:`GuardedNode.status_values` adds for the node (trials, IK refusals, ...).
+
+The guard lives in one place, :class:`GuardMixin`, put in front of an rclpy node class:
+:class:`GuardedNode` over ``rclpy.node.Node`` and :class:`GuardedLifecycleNode` over
+``rclpy.lifecycle.LifecycleNode`` (a managed node: configure, activate, deactivate, cleanup,
+shutdown through ``~/change_state``). rclpy creates a lifecycle node's own services directly,
+not through ``create_service``, and turns an exception in a transition callback into a silent
+ERROR; :meth:`GuardedLifecycleNode.guard_transition` runs a transition's work guarded, so an
+unexpected exception is logged and counted like any other and the transition fails.
 """
 
 from __future__ import annotations
@@ -26,6 +34,7 @@ from collections.abc import Callable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
 
 from reach_rl_ros.node_logic.robust import FaultLog
@@ -53,13 +62,14 @@ class _NodeLogger:
         self._node.get_logger().error(text)
 
 
-class GuardedNode(Node):
-    """An rclpy Node with guarded callbacks, :attr:`faults` and the duplicate-name check."""
+class GuardMixin:
+    """Guarded callbacks, :attr:`faults`, /diagnostics and the duplicate-name check, for the
+    rclpy node class it precedes in the bases (``class X(GuardMixin, Node)``)."""
 
     def __init__(self, node_name: str, **node_options: Any) -> None:
-        self.faults = FaultLog(_NodeLogger(self))
+        self.faults = FaultLog(_NodeLogger(self))  # type: ignore[arg-type]
         """This node's faults: warnings per cause, counts, the last fault, guard errors."""
-        super().__init__(node_name, **node_options)
+        super().__init__(node_name, **node_options)  # type: ignore[call-arg]
         self._name_check = self.create_timer(NAME_CHECK_S, self._check_name)
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
@@ -112,3 +122,22 @@ class GuardedNode(Node):
                              f"{same} nodes named {fqn} are on the graph: they share "
                              f"topics, parameters and services; give each its own name "
                              f"(--ros-args -r __node:=NAME) or namespace")
+
+
+class GuardedNode(GuardMixin, Node):
+    """An rclpy Node with guarded callbacks, :attr:`faults` and the duplicate-name check."""
+
+
+class GuardedLifecycleNode(GuardMixin, LifecycleNode):
+    """A managed (lifecycle) rclpy node with the same guard, faults and /diagnostics."""
+
+    def guard_transition(self, name: str, work: Callable[[], TransitionCallbackReturn | None]
+                         ) -> TransitionCallbackReturn:
+        """Run a transition's ``work`` guarded: its return (None: SUCCESS), or ERROR after
+        an unexpected exception (logged with its traceback and counted in :attr:`faults`)."""
+        def run() -> Any:
+            result = work()
+            return TransitionCallbackReturn.SUCCESS if result is None else result
+
+        result = self.faults.guard(f"lifecycle {name}", run)()
+        return TransitionCallbackReturn.ERROR if result is None else result
