@@ -132,6 +132,15 @@ def _lifecycle(probe: Probe, transition: int) -> bool:
     return bool(future.result().success)
 
 
+def _learner_topics(probe: Probe) -> set[str]:
+    """The topics the learner node subscribes (asked of the graph by node name)."""
+    try:
+        found = probe.node.get_subscriber_names_and_types_by_node("learner", "/")
+    except Exception:  # NodeNameNonExistentError: not discovered yet
+        return set()
+    return {name for name, _ in found}
+
+
 def _lifecycle_state(probe: Probe) -> int:
     client = probe.node.create_client(GetState, "learner/get_state")
     assert probe.spin_until(client.service_is_ready, 20.0), "no learner/get_state"
@@ -152,11 +161,12 @@ def test_a_managed_learner_commands_only_while_active(graph: RosGraph, tmp_path:
     commands = probe.subscribe(Float64MultiArray, "arm_parameter_command")
     assert _lifecycle_state(probe) == State.PRIMARY_STATE_UNCONFIGURED
     probe.spin_for(1.0)
-    assert probe.node.count_subscribers("target_pose") == 0  # nothing before configure
+    assert "/target_pose" not in _learner_topics(probe)  # nothing before configure
     assert not commands.messages
 
     assert _lifecycle(probe, Transition.TRANSITION_CONFIGURE)
     assert _lifecycle_state(probe) == State.PRIMARY_STATE_INACTIVE
+    assert probe.spin_until(lambda: "/target_pose" in _learner_topics(probe), 10.0)
     publish_target(probe)  # subscribed now, but inactive: no command
     probe.spin_for(1.5)
     assert not commands.messages and not inbox.messages
@@ -181,7 +191,7 @@ def test_a_managed_learner_commands_only_while_active(graph: RosGraph, tmp_path:
     assert _lifecycle(probe, Transition.TRANSITION_CLEANUP)
     assert _lifecycle_state(probe) == State.PRIMARY_STATE_UNCONFIGURED
     assert weights.is_file()  # cleanup saved (autosave)
-    assert probe.spin_until(lambda: probe.node.count_subscribers("target_pose") == 0, 10.0)
+    assert probe.spin_until(lambda: "/target_pose" not in _learner_topics(probe), 10.0)
 
 
 def test_parameters_services_and_restart(graph: RosGraph, tmp_path: Path) -> None:
@@ -311,10 +321,13 @@ def test_a_refused_load_or_name_changes_nothing(graph: RosGraph, tmp_path: Path)
     on the next measurement); names that are not plain file names are refused."""
     probe = graph.probe
     weights = tmp_path / "w.npz"
-    inbox = start_graph(graph, weights, seed=3)
+    # autosave off: a trial ending before the load would overwrite bad.npz with good weights
+    # (seen under load: "loaded bad.npz ... 3 trials")
+    inbox = start_graph(graph, weights, seed=3, autosave=False)
     commands = probe.subscribe(Float64MultiArray, "arm_parameter_command")
     publish_target(probe)
     wait_trials(probe, inbox, 2)
+    assert probe.trigger("learner/save")[0]
     _bad_weights(weights, tmp_path / "bad.npz")
     assert probe.set_parameters("learner", {"weights_file": "bad.npz"})[0].successful
     sent = len(commands)
