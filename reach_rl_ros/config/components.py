@@ -42,7 +42,7 @@ DISTANCE_MAX = 100.0
 SUCCESS_FACTOR_MAX = 100.0
 """Eq. 7's growth of the path limit after a success (the paper uses 2.5)."""
 IK_MAX_ITERATIONS = 1000
-"""Largest IK iteration budget: an unreachable request then costs ~25 ms (docs/RELIABILITY.md);
+"""Largest IK iteration budget: an unreachable request then costs 25–40 ms (docs/RELIABILITY.md);
 the default 60 converges from a near seed in a few iterations."""
 ANGLE_DEG_MAX = 360.0
 """Bound of configured postures and held joint angles (degrees, either sign): one turn."""

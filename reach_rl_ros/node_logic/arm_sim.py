@@ -14,16 +14,16 @@ checks, and drops a state that is not, rather than publishing it).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 
+from reach_rl_ros.node_logic.inputs import MAX_ANGLE_RAD, values_problem
 from reach_rl_ros.node_logic.robust import FaultLog, readable
 from reach_rl_ros.robot.joint_motion import JointMotion
 
 COMMAND_TOPIC = "forward_position_controller/commands"
-COMMAND_BOUND = 4 * math.pi
+COMMAND_BOUND = MAX_ANGLE_RAD
 """Largest |value| of a command (rad, or m for a prismatic joint): two turns either way."""
 
 
@@ -50,20 +50,10 @@ class ArmSimLogic:
     def on_command(self, data: Sequence[float], now: float) -> bool:
         """Set the goal from one command message; whether it was taken (clamped or not)."""
         self.step(now)
-        names = self.motion.commanded
-        if len(data) != len(names):
-            self._drop("length", f"data has {len(data)} values")
-            return False
-        values = [float(v) for v in data]
-        bad = [i for i, v in enumerate(values) if not math.isfinite(v)]
-        if bad:
-            self._drop("finite", ", ".join(f"data[{i}] ({names[i]}) = {readable(values[i])}"
-                                           for i in bad) + " not finite")
-            return False
-        far = [i for i, v in enumerate(values) if abs(v) > COMMAND_BOUND]
-        if far:
-            self._drop("range", ", ".join(f"data[{i}] ({names[i]}) = {readable(values[i])}"
-                                          for i in far) + f" beyond ±{readable(COMMAND_BOUND)}")
+        values, problem = values_problem(data, self.motion.commanded, COMMAND_BOUND,
+                                         f"±{readable(COMMAND_BOUND)}")
+        if problem is not None:
+            self._drop(*problem)
             return False
         clamps = self.motion.command(values)
         if clamps:

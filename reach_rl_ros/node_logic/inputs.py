@@ -78,6 +78,25 @@ def numbers(topic: str, field: str, values: Any, size: int, what: str = "",
     return array
 
 
+def values_problem(data: Sequence[float], names: Sequence[str], bound: float,
+                   bound_text: str) -> tuple[list[float], tuple[str, str] | None]:
+    """A command array's values and, if it is not ``len(names)`` finite values within
+    ±``bound``, what is wrong: (kind ``length``/``finite``/``range``, the detail naming each
+    bad index; ``bound_text`` says the bound)."""
+    if len(data) != len(names):
+        return [], ("length", f"data has {len(data)} values")
+    values = [float(v) for v in data]
+    bad = [i for i, v in enumerate(values) if not math.isfinite(v)]
+    if bad:
+        return values, ("finite", ", ".join(f"data[{i}] ({names[i]}) = {readable(values[i])}"
+                                            for i in bad) + " not finite")
+    far = [i for i, v in enumerate(values) if abs(v) > bound]
+    if far:
+        return values, ("range", ", ".join(f"data[{i}] ({names[i]}) = {readable(values[i])}"
+                                           for i in far) + f" beyond {bound_text}")
+    return values, None
+
+
 def position(topic: str, values: Any, workspace_radius_m: float, what: str = "position",
              field: str = "position") -> np.ndarray:
     """A point (base frame, m): 3 finite values within ``workspace_radius_m`` of the origin."""

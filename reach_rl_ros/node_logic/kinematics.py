@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from reach_rl_ros.node_logic.inputs import MAX_ANGLE_RAD, values_problem
 from reach_rl_ros.node_logic.robust import FaultLog, readable
 from reach_rl_ros.robot.joint_motion import InputError, positions_by_name
 from reach_rl_ros.robot.kinematics import ArmKinematics
@@ -37,9 +38,9 @@ from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
 
 STATES_TOPIC = "joint_states"
 COMMAND_TOPIC = "arm_parameter_command"
-PARAMETER_BOUND_RAD = 4 * math.pi
+PARAMETER_BOUND_RAD = MAX_ANGLE_RAD
 """Largest |value| of an arm_parameter_command (radians): two turns either way."""
-JOINT_BOUND_RAD = 4 * math.pi
+JOINT_BOUND_RAD = MAX_ANGLE_RAD
 """Largest |position| of an arm joint on joint_states (radians or metres): a larger one is not
 a posture but a broken sensor or message, and is dropped rather than clamped."""
 MAX_JOINT_NAMES = 1024
@@ -170,22 +171,12 @@ class KinematicsLogic:
     def on_command(self, data: Sequence[float]) -> CommandOutcome | None:
         """The joint command or refusal for one arm_parameter_command; None when it was
         dropped (malformed, or no joint state yet: warned about)."""
-        if len(data) != len(PARAMETER_NAMES):
-            self._drop_command("length", f"data has {len(data)} values")
+        values, problem = values_problem(data, PARAMETER_NAMES, PARAMETER_BOUND_RAD,
+                                         f"±{readable(PARAMETER_BOUND_RAD)} (4π)")
+        if problem is not None:
+            self._drop_command(*problem)
             return None
-        params = np.array([float(v) for v in data])
-        bad = [i for i, v in enumerate(params.tolist()) if not math.isfinite(v)]
-        if bad:
-            self._drop_command("finite", ", ".join(
-                f"data[{i}] ({PARAMETER_NAMES[i]}) = {readable(params[i])}" for i in bad)
-                + " not finite")
-            return None
-        far = [i for i, v in enumerate(params.tolist()) if abs(v) > PARAMETER_BOUND_RAD]
-        if far:
-            self._drop_command("range", ", ".join(
-                f"data[{i}] ({PARAMETER_NAMES[i]}) = {readable(params[i])}" for i in far)
-                + f" beyond ±{readable(PARAMETER_BOUND_RAD)} (4π)")
-            return None
+        params = np.array(values)
         if self.joints is None:
             self.faults.warn(f"{COMMAND_TOPIC}:no_joint_states",
                              f"refused {COMMAND_TOPIC}: no joint_states received yet")
