@@ -64,16 +64,18 @@ class NumpyDH:
     standard-DH matrix per row, one matmul each); returns what ``forward`` returns."""
 
     def __init__(self) -> None:
-        base = np.eye(4)
-        base[:3, 3] = np.add(armar3_urdf.ARMS_CENTER_XYZ, armar3_urdf.SHOULDER_XYZ["right"])
+        shoulder = np.eye(4)  # in simox_base, which is base_link turned about z
+        shoulder[:3, 3] = np.add(armar3_urdf.ARMS_CENTER_XYZ, armar3_urdf.SHOULDER_XYZ["right"])
         yaw, roll = (math.radians(a) for a in armar3_urdf.ARM_BASE_ROTATION_DEG)
-        self.base = base @ _rot_z(yaw) @ _rot_x(roll)
+        self.base = (_rot_z(math.radians(armar3_urdf.SIMOX_YAW_DEG)) @ shoulder
+                     @ _rot_z(yaw) @ _rot_x(roll))
         self.rows = [(math.radians(r.offset_deg), r.d_mm / 1000.0, r.a_mm / 1000.0,
                       math.cos(math.radians(r.alpha_deg)), math.sin(math.radians(r.alpha_deg)))
                      for r in armar3_urdf.DH_ROWS_RIGHT]
         self.tcp = np.eye(4)
         self.tcp[2, 3] = armar3_urdf.TCP_OFFSET_MM / 1000.0
-        self.axes = np.eye(3)  # lateral x, forward y, up z: base_link's own axes
+        cfg = ArmKinematicsConfig.armar3("right")  # lateral, forward, up in base_link
+        self.axes = np.array([cfg.lateral_axis, cfg.forward_axis, cfg.up_axis])
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, ...]:
         """Shoulder, elbow, wrist, TCP position, TCP rotation and the four parameters."""

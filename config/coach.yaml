@@ -41,11 +41,11 @@
     republish_s: 0.2
     # Shoulder centre in base_frame (m), the origin of the natural posture's target direction; each
     # value in [-10.0, 10.0]
-    shoulder_position: [0.232, 0.123, 1.375]
+    shoulder_position: [0.123, -0.232, 1.375]
     # Shoulder frame x (outward) as a unit vector in base_frame; each value in [-1.0, 1.0]
-    lateral_axis: [1.0, 0.0, 0.0]
+    lateral_axis: [0.0, -1.0, 0.0]
     # Shoulder frame y (forward) as a unit vector in base_frame; each value in [-1.0, 1.0]
-    forward_axis: [0.0, 1.0, 0.0]
+    forward_axis: [1.0, 0.0, 0.0]
     # Shoulder frame z (up) as a unit vector in base_frame; each value in [-1.0, 1.0]
     up_axis: [0.0, 0.0, 1.0]
     # Shoulder to elbow (m); range [0.001, 10.0]

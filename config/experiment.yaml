@@ -76,8 +76,8 @@ armar3:
   - 90.0
   - 0.0
   target:
-  - 0.3
   - 0.62
+  - -0.3
   - 1.4
   target_radius: 0.08
   held_joints_deg:

@@ -36,9 +36,9 @@
     # Tool centre point: the hand of hand_pose
     tcp_frame: "right_tcp"
     # Shoulder frame x (outward) as a unit vector in base_frame; each value in [-1.0, 1.0]
-    lateral_axis: [1.0, 0.0, 0.0]
+    lateral_axis: [0.0, -1.0, 0.0]
     # Shoulder frame y (forward) as a unit vector in base_frame; each value in [-1.0, 1.0]
-    forward_axis: [0.0, 1.0, 0.0]
+    forward_axis: [1.0, 0.0, 0.0]
     # Shoulder frame z (up) as a unit vector in base_frame; each value in [-1.0, 1.0]
     up_axis: [0.0, 0.0, 1.0]
     # Forearm roll and the two wrist joints (degrees), held during IK; each value in [-360.0, 360.0]

@@ -16,7 +16,7 @@
     workspace_radius_m: 3.0
     # Shoulder centre in base_frame (m): a target farther than arm_reach_m from it is warned about
     # as unreachable (and still learned for); each value in [-10.0, 10.0]
-    shoulder_position: [0.232, 0.123, 1.375]
+    shoulder_position: [0.123, -0.232, 1.375]
     # Longest shoulder-to-hand distance of the arm (m; the coach's upper_arm_length +
     # forearm_length); 0: no reachability warning; range [0.0, 100.0]
     arm_reach_m: 0.6807

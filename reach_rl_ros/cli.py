@@ -18,6 +18,7 @@ from typing import Any
 from reach_rl_ros.config import (
     ENVIRONMENTS,
     UNITS_PER_TURN,
+    Armar3Config,
     ConfigError,
     ExperimentConfig,
     parse_value,
@@ -103,7 +104,7 @@ def _add_condition_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeats", type=int, default=None)
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--goal", default=None, help="target centre x,y,z (armar3: metres in "
-                   "base_link)")
+                   "base_link, REP 103: x forward, y left, z up)")
     p.add_argument("--start", default=None, help="start posture in degrees: a1,p1,a2,p2 "
                    "(armar3: upper-arm elevation, yaw, forearm elevation, yaw)")
     p.add_argument("--swap", action="store_true",
@@ -496,8 +497,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "ARMAR-III arm (the main job)")
     dm.add_argument("--trials", type=int, default=30)
     dm.add_argument("--seed", type=int, default=0)
-    dm.add_argument("--target", default="0.3,0.62,1.4",
-                    help="target centre x,y,z in base_link (metres)")
+    dm.add_argument("--target", default=",".join(f"{v:g}" for v in Armar3Config().target),
+                    help="target centre x,y,z in base_link (metres; REP 103: x forward, "
+                         "y left, z up)")
     dm.add_argument("--out", default="results/demo", help="output folder")
     dm.add_argument("--timeout", type=float, default=900.0, help="seconds before giving up")
     dm.add_argument("--max-joint-speed", dest="max_joint_speed", type=float, default=0.0,

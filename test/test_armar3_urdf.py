@@ -33,10 +33,13 @@ ROWS = np.array([
 ])
 LOWER_RIGHT = np.radians(ROWS[:, 4])
 UPPER_RIGHT = np.radians(ROWS[:, 5])
-ARMS_CENTER = np.array([0.0, 0.123, 1.375])
+ARMS_CENTER = np.array([0.0, 0.123, 1.375])  # Simox: x right, y forward, z up
 RIGHT_SHOULDER = np.array([0.232, 0.0, 0.0])
 TCP_MM = 130.0
-M = np.diag([-1.0, 1.0, 1.0])
+SIMOX_IN_BASE = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+"""Simox axes in base_link (REP 103: x forward, y left, z up): (x, y, z) ↦ (y, −x, z)."""
+M = np.diag([1.0, -1.0, 1.0])  # the sagittal mirror in base_link (y = 0)
+LINK_M = np.diag([-1.0, 1.0, 1.0])  # the same mirror in the links' own (Simox-derived) axes
 POSTURES = 400
 
 
@@ -63,7 +66,9 @@ def trans(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
 
 def reference_right(q: np.ndarray) -> dict[str, np.ndarray]:
     """Right-arm points (m, in base_link) and the TCP rotation, straight from the DH table."""
-    T = trans(*ARMS_CENTER) @ trans(*RIGHT_SHOULDER)
+    T = np.eye(4)
+    T[:3, :3] = SIMOX_IN_BASE
+    T = T @ trans(*ARMS_CENTER) @ trans(*RIGHT_SHOULDER)
     out = {"shoulder": T[:3, 3].copy()}
     T = T @ rz(np.radians(-90.0)) @ rx(np.radians(90.0))
     for i, (offset, d, a, alpha, _, _) in enumerate(ROWS):
@@ -263,8 +268,8 @@ def test_forward_kinematics_match_the_dh_reference(model):
             np.testing.assert_allclose(got["left"][key], M @ left[key], rtol=0, atol=1e-6)
         np.testing.assert_allclose(got["right"]["tcp_rotation"], right["tcp_rotation"],
                                    rtol=0, atol=1e-9)
-        np.testing.assert_allclose(got["left"]["tcp_rotation"], M @ left["tcp_rotation"] @ M,
-                                   rtol=0, atol=1e-9)
+        np.testing.assert_allclose(got["left"]["tcp_rotation"],
+                                   M @ left["tcp_rotation"] @ LINK_M, rtol=0, atol=1e-9)
 
 
 def test_left_arm_mirrors_the_right_arm(model):
@@ -278,20 +283,43 @@ def test_left_arm_mirrors_the_right_arm(model):
 
 
 def test_zero_posture(model):
-    """Upper arm hangs ~15° abducted, forearm horizontal and forward (values in mm)."""
+    """Upper arm hangs ~15° abducted, forearm horizontal and forward (values in mm, REP 103:
+    x forward, y left, so outward is −y for the right arm)."""
     got = pinocchio_points(model, model.createData(), np.zeros(model.nq))
     expected = {
-        "elbow": [80.2, 20.0, -299.4],
-        "wrist": [87.5, 260.0, -297.5],
-        "tcp": [87.5, 390.0, -297.5],
+        "elbow": [20.0, -80.2, -299.4],
+        "wrist": [260.0, -87.5, -297.5],
+        "tcp": [390.0, -87.5, -297.5],
     }
     for side, mirror in (("right", np.eye(3)), ("left", M)):
         shoulder = got[side]["shoulder"]
-        shoulder_xyz = RIGHT_SHOULDER if side == "right" else M @ RIGHT_SHOULDER
-        np.testing.assert_allclose(shoulder, ARMS_CENTER + shoulder_xyz, atol=1e-12)
+        np.testing.assert_allclose(shoulder, mirror @ [0.123, -0.232, 1.375], atol=1e-12)
         for key, xyz in expected.items():
             offset_mm = (got[side][key] - shoulder) * 1000
             np.testing.assert_allclose(offset_mm, mirror @ xyz, atol=0.05, err_msg=f"{side} {key}")
+
+
+def test_base_link_is_rep103(model):
+    """REP 103: x forward, y left, z up. At the zero posture both hands are in front of the
+    robot, the right one on −y and the left one on +y, at the height of the hanging elbow."""
+    got = pinocchio_points(model, model.createData(), np.zeros(model.nq))
+    right, left = got["right"]["tcp"], got["left"]["tcp"]
+    np.testing.assert_allclose(right, [0.513, -0.3195, 1.0775], atol=5e-5)
+    np.testing.assert_allclose(left, [0.513, 0.3195, 1.0775], atol=5e-5)
+
+
+def test_simox_base_is_base_link_turned_by_minus_90_deg(model):
+    """The Simox numbers sit in simox_base: a point (x, y, z) there is (y, −x, z) in base_link,
+    up to the 2e-16 of Pinocchio's quaternion (the URDF writes the angle to the last bit)."""
+    import pinocchio as pin
+
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, np.zeros(model.nq))
+    pose = data.oMf[model.getFrameId(armar3_urdf.SIMOX_FRAME)]
+    np.testing.assert_allclose(pose.rotation, SIMOX_IN_BASE, rtol=0, atol=3e-16)
+    assert not pose.translation.any()
+    np.testing.assert_allclose(armar3_urdf.simox_base_transform()[:3, :3], SIMOX_IN_BASE,
+                               rtol=0, atol=1e-16)
 
 
 @pytest.mark.parametrize("side", ["right", "left"])
@@ -336,8 +364,8 @@ def test_arms_have_the_same_masses(model):
     for right, left in zip(JOINT_NAMES["right"], JOINT_NAMES["left"]):
         r, lft = model.inertias[model.getJointId(right)], model.inertias[model.getJointId(left)]
         assert r.mass == pytest.approx(lft.mass)
-        np.testing.assert_allclose(lft.lever, M @ r.lever, atol=1e-12)
-        np.testing.assert_allclose(lft.inertia, M @ r.inertia @ M, atol=1e-12)
+        np.testing.assert_allclose(lft.lever, LINK_M @ r.lever, atol=1e-12)
+        np.testing.assert_allclose(lft.inertia, LINK_M @ r.inertia @ LINK_M, atol=1e-12)
 
 
 def test_visuals_load(model):

@@ -32,11 +32,11 @@ def test_experiment_writes_json_and_plot(tmp_path: Path) -> None:
 def test_experiment_on_the_armar3_arm(tmp_path: Path, capsys: pytest.CaptureFixture[str]
                                       ) -> None:
     out = tmp_path / "a.json"
-    assert main(["experiment", "--env", "armar3", "--goal", "0.3,0.62,1.4", *TINY,
+    assert main(["experiment", "--env", "armar3", "--goal", "0.62,-0.3,1.4", *TINY,
                  "--trace", "--out", str(out)]) == 0
     data = json.loads(out.read_text())
     assert data["config"]["env"] == "armar3"
-    assert data["config"]["armar3"]["target"] == [0.3, 0.62, 1.4]
+    assert data["config"]["armar3"]["target"] == [0.62, -0.3, 1.4]
     summary = data["summary"]
     assert 6.0 < summary["optimal_steps"] < 10.0  # 7.9 measured by reach-rl task (step 400)
     assert len(data["runs"]) == 2

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from reach_rl_ros.config import Armar3Config, ConfigError, ExperimentConfig
-from reach_rl_ros.config.nodes import CoachNodeConfig
+from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerNodeConfig
 from reach_rl_ros.core.actions import action_deltas
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import LEARNER, ReachingAgent, run_trials
@@ -74,6 +74,11 @@ def test_the_coach_defaults_match_the_armar3_arm_and_its_posture_touches(tmp_pat
     urdf = tmp_path / "armar3.urdf"
     urdf.write_text(build_urdf())
     kin = ArmKinematics(urdf, Armar3Config().kinematics())
+    np.testing.assert_allclose(DEFAULT.shoulder_position, kin.shoulder, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(LearnerNodeConfig().shoulder_position, kin.shoulder, rtol=0,
+                               atol=1e-12)
+    for axis in ("lateral_axis", "forward_axis", "up_axis"):
+        assert getattr(DEFAULT, axis) == getattr(kin.config, axis), axis
     teacher = NaturalPostureTeacher(DEFAULT)
     rng = np.random.default_rng(0)
     for _ in range(50):
@@ -196,7 +201,7 @@ def test_bad_coach_configs_and_files_are_clear_errors(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="unit vector"):
         CoachNodeConfig(up_axis=(0.0, 0.0, 2.0))
     with pytest.raises(ConfigError, match="orthonormal"):
-        CoachNodeConfig(forward_axis=(1.0, 0.0, 0.0))
+        CoachNodeConfig(forward_axis=(0.0, 1.0, 0.0))  # along lateral_axis (0, −1, 0)
     with pytest.raises(ConfigError, match="step_length"):
         CoachNodeConfig(step_length=0.0)
     loop = CoachLoop(DEFAULT)

@@ -88,7 +88,7 @@ def test_the_coach_answers_each_new_state_with_the_teachers_step(graph: RosGraph
 
     # Bad input is dropped with a reason; bad parameters are refused; the node stays up.
     target.publish(target_pose(frame="world"))
-    target.publish(target_pose(position=(0.3, math.nan, 1.4)))
+    target.publish(target_pose(position=(0.62, math.nan, 1.4)))
     bad = JointState()
     bad.name, bad.position = ["upper_arm_elevation"], [0.1]
     states.publish(bad)

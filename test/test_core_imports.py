@@ -50,7 +50,7 @@ small = coaching.CoachingConfig(teacher_trials=2, coached_trials=1, free_trials=
 row = coaching.run_repeat(arena, small, 0, ("no_recurrence",))
 assert len(row["variants"]["no_recurrence"]["free"]) == 2
 loop = coach.CoachLoop(node_config.CoachNodeConfig())
-loop.set_target(np.array([0.3, 0.62, 1.4]))
+loop.set_target(np.array([0.62, -0.3, 1.4]))
 assert loop.on_state(np.radians([15.0, 75.0, 90.0, 0.0]), 0.0) is not None
 print("core ok")
 """

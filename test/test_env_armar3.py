@@ -58,7 +58,7 @@ def test_start_is_the_configured_posture_near_the_zero_pose(env: Armar3Arm) -> N
     hand = env.hand(env.start[None])[0]
     shoulder = env.kinematics.shoulder
     assert hand[2] < shoulder[2] - 0.25  # the arm hangs: hand well below the shoulder
-    assert hand[1] > shoulder[1] + 0.3  # forearm forward
+    assert hand[0] > shoulder[0] + 0.3  # forearm forward (REP 103: +x)
 
 
 def test_feasible_rejects_postures_beyond_the_joint_limits(env: Armar3Arm) -> None:
@@ -162,7 +162,7 @@ def test_learning_on_armar3_is_seeded_and_independent_of_the_batch() -> None:
 
 def test_left_arm_mirrors_the_right() -> None:
     right = Armar3Arm(CONFIG)
-    mirror = np.array([-1.0, 1.0, 1.0])
+    mirror = np.array([1.0, -1.0, 1.0])  # through the sagittal plane y = 0 (REP 103)
     left = Armar3Arm(dataclasses.replace(CONFIG, side="left",
                                          target=tuple(np.array(CONFIG.target) * mirror)))
     state = units(right, 40.0, 45.0, 60.0, -10.0)

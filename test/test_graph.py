@@ -23,7 +23,7 @@ LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """What RViz's RobotModel and robot_state_publisher's own users subscribe robot_description
 with."""
-TARGETS = {"/robot1": (0.3, 0.62, 1.4), "/robot2": (0.2, 0.6, 1.2)}
+TARGETS = {"/robot1": (0.62, -0.3, 1.4), "/robot2": (0.6, -0.2, 1.2)}
 """One reachable target each (the second 0.51 m from the shoulder, within the 0.68 m reach)."""
 ABSOLUTE = {"/diagnostics", "/rosout", "/parameter_events"}
 """The graph's absolute topics: /diagnostics by design, the other two every node has."""

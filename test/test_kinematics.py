@@ -181,8 +181,9 @@ def dh_right(q: np.ndarray) -> dict[str, np.ndarray]:
         T[0, 3], T[2, 3] = x, z
         return T
 
-    T = np.eye(4)
-    T[:3, 3] = np.add(armar3_urdf.ARMS_CENTER_XYZ, armar3_urdf.SHOULDER_XYZ["right"])
+    shoulder = np.eye(4)  # in simox_base (x right, y forward, z up) ...
+    shoulder[:3, 3] = np.add(armar3_urdf.ARMS_CENTER_XYZ, armar3_urdf.SHOULDER_XYZ["right"])
+    T = rot(2, math.radians(armar3_urdf.SIMOX_YAW_DEG)) @ shoulder  # ... turned into REP 103
     out = {"shoulder": T[:3, 3].copy()}
     yaw, roll = (math.radians(a) for a in armar3_urdf.ARM_BASE_ROTATION_DEG)
     T = T @ rot(2, yaw) @ rot(0, roll)

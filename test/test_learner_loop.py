@@ -68,7 +68,7 @@ def test_a_trial_starts_at_the_start_posture() -> None:
 def _in_trial(rec: Recorder) -> np.ndarray:
     start = np.radians(SMALL.start_deg)
     rec.loop.set_target(TARGET, 0.0)
-    rec.loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.0)
+    rec.loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.0)
     assert rec.loop.agent.in_trial
     return start
 
@@ -77,7 +77,7 @@ def test_an_unmoved_arm_means_a_retry_and_a_refusal_retries_at_once() -> None:
     rec = Recorder()
     start = _in_trial(rec)
     first = rec.commands[-1]
-    rec.loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.01)  # stale: keep waiting
+    rec.loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.01)  # stale: keep waiting
     assert rec.commands[-1] is first
     rec.loop.on_tick(SMALL.settle_time_s + 0.02)  # stopped where it was: retry
     retry = rec.commands[-1]
@@ -94,7 +94,7 @@ def test_a_reached_command_is_observed_and_the_next_one_sent() -> None:
     _in_trial(rec)
     first = rec.commands[-1]
     steps_before = rec.loop.agent.steps
-    rec.loop.on_measurement(first + 1e-6, np.array([0.3, 0.52, 1.12]), 0.01)
+    rec.loop.on_measurement(first + 1e-6, np.array([0.52, -0.3, 1.12]), 0.01)
     assert rec.loop.agent.steps == steps_before + 1
     assert len(rec.commands) == 3 and not np.array_equal(rec.commands[-1], first)
 
@@ -202,11 +202,11 @@ def test_the_release_is_announced_and_flips_negative_weights() -> None:
     coach = _coach()
     start = np.radians(SMALL.start_deg)
     loop.set_target(TARGET, 0.0)
-    loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.0)
+    loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.0)
     assert not loop.agent.in_trial and len(commands) == 1  # waiting for the coach
     loop.on_coach_command(coach.step_radians(start), 0.001)
     assert loop.agent.coached and len(commands) == 2
-    loop.on_measurement(commands[-1], np.array([0.3, 0.52, 1.12]), 0.01)
+    loop.on_measurement(commands[-1], np.array([0.52, -0.3, 1.12]), 0.01)
     assert len(commands) == 2  # the next step waits for the coach's answer to this state
     loop.on_coach_command(coach.step_radians(commands[-1]), 0.011)
     loop.on_measurement(commands[-1], TARGET, 0.02)  # touched: the coached trial ends
@@ -222,7 +222,7 @@ def test_an_old_coach_command_is_not_used_for_a_new_state() -> None:
     start = np.radians(SMALL.start_deg)
     loop.set_target(TARGET, 0.0)
     loop.on_coach_command(coach.step_radians(start), 0.0)
-    loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.001)  # arrived after the command
+    loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.001)  # arrived after the command
     assert not loop.agent.in_trial
     loop.on_coach_command(coach.step_radians(start), 0.002)
     assert loop.agent.coached
@@ -236,8 +236,8 @@ def test_stamps_tell_which_state_a_coach_command_answers() -> None:
     coach = _coach()
     start = np.radians(SMALL.start_deg)
     loop.set_target(TARGET, 0.0)
-    loop.on_measurement(start + 0.1, np.array([0.3, 0.5, 1.1]), 0.0, stamp=(1, 0))
-    loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.01, stamp=(2, 0))  # at the start
+    loop.on_measurement(start + 0.1, np.array([0.5, -0.3, 1.1]), 0.0, stamp=(1, 0))
+    loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.01, stamp=(2, 0))  # at the start
     assert not loop.agent.in_trial
     loop.on_coach_command(coach.step_radians(start + 0.1), 0.02, stamp=(1, 0))  # late, old
     assert not loop.agent.in_trial
@@ -245,7 +245,7 @@ def test_stamps_tell_which_state_a_coach_command_answers() -> None:
     assert loop.agent.coached
     step = len(commands)
     loop.on_coach_command(coach.step_radians(commands[-1]), 0.04, stamp=(3, 0))  # overtook
-    loop.on_measurement(commands[-1], np.array([0.3, 0.52, 1.12]), 0.05, stamp=(3, 0))
+    loop.on_measurement(commands[-1], np.array([0.52, -0.3, 1.12]), 0.05, stamp=(3, 0))
     assert len(commands) == step + 1  # the next step went out at once
 
 
@@ -258,7 +258,7 @@ def test_a_missing_coach_is_reported_and_the_learner_learns_alone(env: Armar3Arm
     rec.loop._log = lambda level, text: logs.append((level, text))
     start = np.radians(SMALL.start_deg)
     rec.loop.set_target(TARGET, 0.0)
-    rec.loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.0)
+    rec.loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.0)
     rec.loop.on_tick(0.2)
     assert not rec.loop.agent.in_trial  # still waiting
     rec.loop.on_tick(0.6)
@@ -272,9 +272,9 @@ def _one_coached_step() -> Recorder:
     coach = _coach()
     start = np.radians(SMALL.start_deg)
     rec.loop.set_target(TARGET, 0.0)
-    rec.loop.on_measurement(start, np.array([0.3, 0.5, 1.1]), 0.0)
+    rec.loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.0)
     rec.loop.on_coach_command(coach.step_radians(start), 0.001)
-    rec.loop.on_measurement(rec.commands[-1], np.array([0.3, 0.52, 1.12]), 0.01)
+    rec.loop.on_measurement(rec.commands[-1], np.array([0.52, -0.3, 1.12]), 0.01)
     assert rec.loop.agent.coached
     return rec
 

@@ -276,7 +276,7 @@ def test_bad_messages_are_dropped_and_the_node_stays_up(graph: RosGraph,
     assert probe.wait_for_subscribers(target, timeout=20.0)
     assert probe.wait_for_subscribers(states) and probe.wait_for_subscribers(hands)
     target.publish(target_pose(frame="world"))
-    target.publish(target_pose(position=(0.3, math.nan, 1.4)))
+    target.publish(target_pose(position=(0.62, math.nan, 1.4)))
     bad = JointState()
     bad.name = ["upper_arm_elevation", "upper_arm_yaw"]
     bad.position = [0.1, 0.2]

@@ -245,6 +245,12 @@ ENVIRONMENTS = ("paper-arm", "armar3", "arena2d")
 ENGINES = ("auto", "numpy", "compiled")
 
 
+REP103_FORWARD = (1.0, 0.0, 0.0)
+REP103_UP = (0.0, 0.0, 1.0)
+REP103_OUTWARD = {"right": (0.0, -1.0, 0.0), "left": (0.0, 1.0, 0.0)}
+"""Each arm's lateral (outward) direction in a REP 103 base frame: x forward, y left, z up."""
+
+
 def armar3_joint_names(side: str) -> tuple[str, ...]:
     """The seven arm joints of urdf/armar3.urdf: 3 shoulder, 2 elbow, 2 wrist."""
     return tuple(f"{side}_{part}_joint" for part in (
@@ -258,7 +264,8 @@ class ArmKinematicsConfig:
     The first four ``joints`` (three shoulder joints and elbow flexion) are solved for the
     four Soechting–Flanders parameters; the last three (forearm roll and two wrist joints)
     are held at ``held_joints_deg``. Every other joint of the model is locked at zero. The
-    parameters live in a shoulder-centred frame given by three axes in the base frame.
+    parameters live in a shoulder-centred frame given by three axes in the base frame; the
+    defaults are the right arm's in REP 103 (x forward, y left, z up: outward is −y).
     """
 
     joints: tuple[str, ...] = armar3_joint_names("right")
@@ -267,9 +274,9 @@ class ArmKinematicsConfig:
     elbow_frame: str = "right_elbow"
     wrist_frame: str = "right_wrist_center"
     tcp_frame: str = "right_tcp"
-    lateral_axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
-    forward_axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
-    up_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    lateral_axis: tuple[float, float, float] = REP103_OUTWARD["right"]
+    forward_axis: tuple[float, float, float] = REP103_FORWARD
+    up_axis: tuple[float, float, float] = REP103_UP
     held_joints_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
     ik_tolerance_m: float = 1e-9
     """The damped least-squares iteration stops when elbow and wrist are this close."""
@@ -312,12 +319,12 @@ class ArmKinematicsConfig:
     def armar3(cls, side: str = "right",
                held_joints_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
                ) -> ArmKinematicsConfig:
-        """One arm of urdf/armar3.urdf; the left arm mirrors the right (lateral is −x)."""
+        """One arm of urdf/armar3.urdf; the left arm mirrors the right (lateral is +y)."""
         choice("side", side, ARMAR3_SIDES)
         return cls(joints=armar3_joint_names(side), shoulder_frame=f"{side}_shoulder",
                    elbow_frame=f"{side}_elbow", wrist_frame=f"{side}_wrist_center",
                    tcp_frame=f"{side}_tcp",
-                   lateral_axis=(1.0, 0.0, 0.0) if side == "right" else (-1.0, 0.0, 0.0),
+                   lateral_axis=REP103_OUTWARD[side],
                    held_joints_deg=held_joints_deg)
 
 
@@ -338,8 +345,9 @@ class Armar3Config:
     high_deg: tuple[float, float, float, float] = (120.0, 180.0, 180.0, 180.0)
     start_deg: tuple[float, float, float, float] = (15.0, 75.0, 90.0, 0.0)
     """Arm hanging, forearm forward: near the robot's zero pose."""
-    target: tuple[float, float, float] = (0.30, 0.62, 1.40)
-    """Target centre in base_link (metres): about half a metre ahead of the right shoulder."""
+    target: tuple[float, float, float] = (0.62, -0.30, 1.40)
+    """Target centre in base_link (metres, REP 103): about half a metre ahead of the right
+    shoulder, a little outward of it."""
     target_radius: float = 0.08
     held_joints_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Forearm roll and the two wrist joints (they do not move the wrist centre)."""

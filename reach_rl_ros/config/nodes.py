@@ -22,6 +22,9 @@ from reach_rl_ros.config.components import (
     DISTANCE_MAX,
     IK_MAX_ITERATIONS,
     KERNEL_UNITS_MAX,
+    REP103_FORWARD,
+    REP103_OUTWARD,
+    REP103_UP,
     REWARD_MAX,
     SUCCESS_FACTOR_MAX,
     UNITS_PER_TURN,
@@ -207,8 +210,9 @@ WORKSPACE_RADIUS_M = 3.0
 """Default bound on positions taken from messages (m from the base origin): the packaged
 ARMAR-III hand stays within 2 m of base_link."""
 WORKSPACE_RANGE = (0.01, 1000.0)
-SHOULDER_POSITION = (0.232, 0.123, 1.375)
-"""The packaged ARMAR-III right shoulder centre in base_link (m)."""
+SHOULDER_POSITION = (0.123, -0.232, 1.375)
+"""The packaged ARMAR-III right shoulder centre in base_link (m; REP 103: 0.123 m forward,
+0.232 m to the right)."""
 UPPER_ARM_M, FOREARM_M = 0.3106, 0.3701
 ARM_REACH_M = round(UPPER_ARM_M + FOREARM_M, 4)
 """Its longest shoulder-to-hand distance (m): the largest over the learner's parameter box."""
@@ -467,13 +471,13 @@ class CoachNodeConfig:
         SHOULDER_POSITION, "Shoulder centre in base_frame (m), the origin of the natural "
         "posture's target direction", constraints="3 values", range=POSITION_RANGE_M)
     lateral_axis: tuple[float, float, float] = param(
-        (1.0, 0.0, 0.0), "Shoulder frame x (outward) as a unit vector in base_frame",
+        REP103_OUTWARD["right"], "Shoulder frame x (outward) as a unit vector in base_frame",
         constraints="3 values", range=UNIT_RANGE)
     forward_axis: tuple[float, float, float] = param(
-        (0.0, 1.0, 0.0), "Shoulder frame y (forward) as a unit vector in base_frame",
+        REP103_FORWARD, "Shoulder frame y (forward) as a unit vector in base_frame",
         constraints="3 values", range=UNIT_RANGE)
     up_axis: tuple[float, float, float] = param(
-        (0.0, 0.0, 1.0), "Shoulder frame z (up) as a unit vector in base_frame",
+        REP103_UP, "Shoulder frame z (up) as a unit vector in base_frame",
         constraints="3 values", range=UNIT_RANGE)
     upper_arm_length: float = param(UPPER_ARM_M, "Shoulder to elbow (m)", range=(1e-3, 10.0))
     forearm_length: float = param(FOREARM_M, "Elbow to hand (m), along the forearm",

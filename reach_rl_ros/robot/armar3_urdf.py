@@ -7,16 +7,21 @@ Kept as a script so that ``urdf/armar3.urdf`` can be regenerated and checked byt
 
 Kinematics follow KIT's Simox model ArmarIII-RightArm (standard DH: joint i contributes
 RotZ(q_i + offset_i)·TransZ(d_i)·TransX(a_i)·RotX(alpha_i), after the arm base
-RotZ(−90°)·RotX(90°) at the shoulder point, and the TCP is TransZ(130 mm) after row 7). Frames
-use Simox's convention, x right, y forward, z up (not ROS REP-103's x forward): ``base_link`` is
-the platform, ``arms_center`` is 1.375 m above it and 0.123 m forward, each shoulder point
+RotZ(−90°)·RotX(90°) at the shoulder point, and the TCP is TransZ(130 mm) after row 7).
+
+``base_link`` follows ROS REP 103: x forward, y left, z up, so the right arm is on −y. The
+Simox numbers keep their own frame, ``simox_base`` (x right, y forward, z up), a fixed child of
+``base_link`` turned by RotZ(−90°) about their common origin: a point (x, y, z) in
+``simox_base`` is (y, −x, z) in ``base_link``. Below it nothing is converted: ``simox_base``
+is the platform, ``arms_center`` is 1.375 m above it and 0.123 m forward, each shoulder point
 0.232 m to its side. The torso has no joints.
 
-The left arm is the exact mirror image of the right one through the sagittal plane x = 0: with
-M = diag(−1, 1, 1) every fixed transform (R, p) becomes (M R M, M p) while all joint axes stay
-(0, 0, 1), so q_left = −q_right gives mirrored postures and the left limits are the negated,
-swapped right ones. Simox's own left arm uses a different DH table (offset 75°, d −7.5 mm);
-it is deliberately not copied, so that left/right symmetry holds exactly.
+The left arm is the exact mirror image of the right one through the sagittal plane (Simox
+x = 0, REP 103 y = 0): with M = diag(−1, 1, 1) in ``simox_base`` every fixed transform (R, p)
+becomes (M R M, M p) while all joint axes stay (0, 0, 1), so q_left = −q_right gives mirrored
+postures and the left limits are the negated, swapped right ones. Simox's own left arm uses a
+different DH table (offset 75°, d −7.5 mm); it is deliberately not copied, so that left/right
+symmetry holds exactly.
 
 Masses, inertias (solid cylinders along the segments), effort and velocity limits are plausible
 placeholders, not data from the robot; the visuals are simple primitives.
@@ -65,12 +70,17 @@ TCP_OFFSET_MM = 130.0
 """TCP = TransZ(130 mm) after row 7."""
 
 ARMS_CENTER_XYZ = (0.0, 0.123, 1.375)
-"""Simox "Center of Arms" in ``base_link`` (m, identity rotation)."""
+"""Simox "Center of Arms" in ``simox_base`` (m, identity rotation)."""
 
 SHOULDER_XYZ = {"right": (0.232, 0.0, 0.0), "left": (-0.232, 0.0, 0.0)}
 """Shoulder points in ``arms_center`` (m, identity rotation)."""
 
 BASE_FRAME = "base_link"
+"""The root: REP 103 axes (x forward, y left, z up); targets and hand poses are given in it."""
+SIMOX_FRAME = "simox_base"
+"""The frame of the Simox numbers (x right, y forward, z up), at ``base_link``'s origin."""
+SIMOX_YAW_DEG = -90.0
+"""``base_link`` → ``simox_base`` is RotZ(−90°): Simox's x (right) is REP 103's −y."""
 SIDES = ("right", "left")
 
 _STEMS = ("shoulder_1", "shoulder_2", "upperarm", "elbow", "underarm", "wrist_1", "wrist_2")
@@ -108,6 +118,7 @@ _TORSO_MASS = 15.0
 _TORSO_BOX = (0.30, 0.22, 0.55)  # m, hanging below the arms centre
 _MIRROR = np.diag([-1.0, 1.0, 1.0])
 _DIGITS = 12  # enough that rpy round-off stays far below 1e-9 rad
+_ALL_DIGITS = 17  # a double to the last bit
 
 
 # --- homogeneous transforms -------------------------------------------------------------------
@@ -227,6 +238,9 @@ class _Joint:
     child: str
     origin: np.ndarray
     limit: tuple[float, float, float, float] | None = None  # lower, upper, effort, velocity
+    exact: bool = False
+    """Write the origin to the last bit (the REP 103 turn): Pinocchio's matrix then is a signed
+    permutation up to 2e-16, where 12 digits would turn every point by another 5e-12 rad."""
 
 
 def _cylinder_inertia(mass: float, radius: float, length: float, R: np.ndarray) -> np.ndarray:
@@ -317,7 +331,7 @@ def _left_arm() -> list[tuple[_Joint, _Link]]:
 
 
 def _torso() -> list[tuple[_Joint, _Link]]:
-    """Fixed ``base_link`` → ``arms_center``; the torso mass sits on the child (a root link
+    """Fixed ``simox_base`` → ``arms_center``; the torso mass sits on the child (a root link
     with inertia draws a KDL warning in robot_state_publisher)."""
     box = np.array(_TORSO_BOX)
     centre = np.array([0.0, 0.0, 0.05 - box[2] / 2.0])
@@ -329,16 +343,22 @@ def _torso() -> list[tuple[_Joint, _Link]]:
         _Inertial(_TORSO_MASS, centre, inertia),
         (_Visual(_transform(p=centre), f'<box size="{size}"/>', "armar_grey"),),
     )
-    return [(_Joint("arms_center_joint", BASE_FRAME, "arms_center",
+    return [(_Joint("arms_center_joint", SIMOX_FRAME, "arms_center",
                     _transform(p=ARMS_CENTER_XYZ)), torso)]
 
 
-def _base_link() -> _Link:
-    """The platform: a wheel base disc and a column up to the torso."""
+def simox_base_transform() -> np.ndarray:
+    """``base_link`` → ``simox_base`` as a 4x4 matrix: the only turn between REP 103 and Simox."""
+    return _transform(_rot_z(math.radians(SIMOX_YAW_DEG)))
+
+
+def _simox_base() -> list[tuple[_Joint, _Link]]:
+    """Fixed ``base_link`` → ``simox_base``, which carries the platform: a wheel base disc and a
+    column up to the torso."""
     column_top = ARMS_CENTER_XYZ[2] + 0.05 - _TORSO_BOX[2]
     column_height = column_top - 0.3
-    return _Link(
-        BASE_FRAME,
+    platform = _Link(
+        SIMOX_FRAME,
         visuals=(
             _Visual(_transform(p=(0.0, 0.0, 0.15)), '<cylinder radius="0.35" length="0.3"/>',
                     "armar_grey"),
@@ -346,25 +366,28 @@ def _base_link() -> _Link:
                     f'<box size="0.2 0.2 {_fmt(column_height)}"/>', "armar_grey"),
         ),
     )
+    return [(_Joint("simox_base_joint", BASE_FRAME, SIMOX_FRAME, simox_base_transform(),
+                    exact=True), platform)]
 
 
 # --- XML -------------------------------------------------------------------------------------
 
 
-def _fmt(x: float) -> str:
+def _fmt(x: float, digits: int = _DIGITS) -> str:
     """Fixed, platform-independent float text; round-off dust and −0 become 0."""
     x = float(x)
     if abs(x) < 1e-12:
         x = 0.0
-    return f"{x:.{_DIGITS}g}"
+    return f"{x:.{digits}g}"
 
 
-def _vec(values: Sequence[float]) -> str:
-    return " ".join(_fmt(v) for v in values)
+def _vec(values: Sequence[float], digits: int = _DIGITS) -> str:
+    return " ".join(_fmt(v, digits) for v in values)
 
 
-def _origin(T: np.ndarray) -> str:
-    return f'<origin xyz="{_vec(T[:3, 3])}" rpy="{_vec(matrix_to_rpy(T[:3, :3]))}"/>'
+def _origin(T: np.ndarray, digits: int = _DIGITS) -> str:
+    rpy = matrix_to_rpy(T[:3, :3])
+    return f'<origin xyz="{_vec(T[:3, 3], digits)}" rpy="{_vec(rpy, digits)}"/>'
 
 
 _INERTIA_KEYS = (("ixx", (0, 0)), ("ixy", (0, 1)), ("ixz", (0, 2)), ("iyy", (1, 1)),
@@ -404,7 +427,7 @@ def _joint_xml(joint: _Joint) -> list[str]:
         f'  <joint name="{joint.name}" type="{kind}">',
         f'    <parent link="{joint.parent}"/>',
         f'    <child link="{joint.child}"/>',
-        f"    {_origin(joint.origin)}",
+        f"    {_origin(joint.origin, _ALL_DIGITS if joint.exact else _DIGITS)}",
     ]
     if joint.limit is not None:
         lower, upper, effort, velocity = joint.limit
@@ -427,15 +450,17 @@ def build_urdf() -> str:
         '<?xml version="1.0"?>',
         "<!-- Generated by reach_rl_ros/robot/armar3_urdf.py; do not edit. Regenerate with",
         "     python -m reach_rl_ros.robot.armar3_urdf urdf/armar3.urdf",
-        "     Kinematics: Simox ArmarIII-RightArm DH rows; left arm = exact mirror (x -> -x).",
+        "     base_link: REP 103 (x forward, y left, z up). simox_base: base_link turned by",
+        "     -90 deg about z, Simox's frame (x right, y forward, z up), which the numbers are in.",
+        "     Kinematics: Simox ArmarIII-RightArm DH rows; left arm = mirror (Simox x -> -x).",
         "     Masses, inertias, effort and velocity limits are placeholders, not robot data."
         " -->",
         '<robot name="armar3_upper_body">',
     ]
     for name, rgba in _MATERIALS:
         lines.append(f'  <material name="{name}"><color rgba="{rgba}"/></material>')
-    lines += _link_xml(_base_link())
-    for joint, link in [*_torso(), *_right_arm(), *_left_arm()]:
+    lines += _link_xml(_Link(BASE_FRAME))
+    for joint, link in [*_simox_base(), *_torso(), *_right_arm(), *_left_arm()]:
         lines += _joint_xml(joint)
         lines += _link_xml(link)
     lines.append("</robot>")
