@@ -182,8 +182,8 @@ def plot_hand_paths(result: dict[str, Any], out: str, trials: list[int] | None =
     sphere = env.target[:, None, None] + env.radius * np.array(
         [np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
     ax.plot_wireframe(*sphere, color="tab:red", lw=0.4, alpha=0.5)
-    ax.set_xlabel("x (m, right)")
-    ax.set_ylabel("y (m, forward)")
+    ax.set_xlabel("x (m, forward)")
+    ax.set_ylabel("y (m, left)")
     ax.set_zlabel("z (m, up)")
     ax.set_box_aspect((1, 1, 1))
     centre = (env.target + kin.shoulder) / 2
@@ -191,7 +191,8 @@ def plot_hand_paths(result: dict[str, Any], out: str, trials: list[int] | None =
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] - half, centre[1] + half)
     ax.set_zlim(centre[2] - half, centre[2] + half)
-    ax.view_init(elev=18, azim=-60)
+    ax.locator_params(axis="y", nbins=6)  # negative tick labels are wide
+    ax.view_init(elev=18, azim=-150)  # from the front right, as before the REP 103 frame
     ax.set_title("ARMAR-III right arm: hand paths while learning (solid arm: start, "
                  "dashed: end of the last trial)", fontsize=9)
     ax.legend(fontsize=8, loc="upper left")
