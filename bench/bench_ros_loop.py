@@ -15,6 +15,12 @@ compared.
 
     python bench/bench_ros_loop.py                 # 12 trials, prints a table, writes JSON
     python bench/bench_ros_loop.py --trials 3      # quick
+    python bench/bench_ros_loop.py --real-time-factor 10   # fast simulation (sim time)
+
+The arm moves at its URDF velocity limits and the kinematics node streams each IK result in
+steps within them, so in wall time (``--real-time-factor 0``, the default) a learning step
+takes as long as the motion; with ``--real-time-factor F`` arm_sim publishes /clock F times
+faster than wall time and every node runs with use_sim_time (as ``reach-rl demo`` does).
     REACH_RL_ROS_EXECUTOR=single python bench/bench_ros_loop.py   # the Python executor
 
 The nodes (both DDS ways) spin the executor of :func:`reach_rl_ros.nodes.make_executor`; the
@@ -73,7 +79,8 @@ def _rates(rows: list[dict[str, Any]], seconds: float) -> dict[str, Any]:
             "steps_per_trial": [r["steps"] for r in rows]}
 
 
-def separate_processes(trials: int, seed: int, domain: int) -> dict[str, Any]:
+def separate_processes(trials: int, seed: int, domain: int,
+                       real_time_factor: float = 0.0) -> dict[str, Any]:
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from rclpy.context import Context
@@ -86,6 +93,11 @@ def separate_processes(trials: int, seed: int, domain: int) -> dict[str, Any]:
     for name, module in MODULES.items():
         args = [sys.executable, "-m", module, "--ros-args", "--params-file",
                 str(ROOT / "config" / f"{name}.yaml"), "--log-level", "error"]
+        if real_time_factor > 0:
+            args += ["-p", "use_sim_time:=true"]
+            if name == "arm_sim":
+                args += ["-p", "publish_clock:=true", "-p",
+                         f"real_time_factor:={float(real_time_factor)!r}"]
         if name == "learner":
             args += ["-p", f"seed:={seed}", "-p", f"max_trials:={trials}", "-p",
                      f"weights_dir:={work}", "-p", "weights_file:=w.npz", "-p",
@@ -130,12 +142,12 @@ def separate_processes(trials: int, seed: int, domain: int) -> dict[str, Any]:
     return _rates(results_dicts(rows), seconds)
 
 
-def one_process(trials: int, seed: int) -> dict[str, Any]:
+def one_process(trials: int, seed: int, real_time_factor: float = 0.0) -> dict[str, Any]:
     from reach_rl_ros.demo import run_demo
 
     out = Path(tempfile.mkdtemp(prefix="bench_demo_"))
     summary = run_demo(out, trials, seed, Armar3Config().target, timeout_s=60.0 * trials,
-                       quiet=True)
+                       quiet=True, real_time_factor=real_time_factor)
     rows = json.loads((out / "trials.json").read_text())["trials"]
     return _rates(results_dicts(rows), summary["seconds"])
 
@@ -146,6 +158,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--domain", type=int, default=91, help="ROS_DOMAIN_ID for the run")
     parser.add_argument("--out", default=str(ROOT / "bench" / "ros_loop.json"))
+    parser.add_argument("--real-time-factor", dest="real_time_factor", type=float,
+                        default=0.0, help="fast simulation: sim seconds per wall second "
+                        "(arm_sim publishes /clock, use_sim_time everywhere); 0: wall time")
     args = parser.parse_args(argv)
     if args.trials < 1:
         parser.error("--trials must be at least 1")
@@ -155,16 +170,20 @@ def main(argv: list[str] | None = None) -> int:
 
     executor = executor_kind()  # the node processes inherit the environment that decides it
     rows = {"in_process": in_process(args.trials, args.seed),
-            "dds_separate_processes": separate_processes(args.trials, args.seed, args.domain),
-            "dds_one_process": one_process(args.trials, args.seed)}
+            "dds_separate_processes": separate_processes(args.trials, args.seed, args.domain,
+                                                         args.real_time_factor),
+            "dds_one_process": one_process(args.trials, args.seed, args.real_time_factor)}
     base = rows["in_process"]["commands_per_second"]
+    clock = (f"fast simulation {args.real_time_factor:g}x" if args.real_time_factor > 0
+             else "wall time")
     print(f"learner loop, ARMAR-III arm, seed {args.seed}, {args.trials} trials "
-          f"(commands = steps + retries), nodes on the {executor} executor")
+          f"(commands = steps + retries), nodes on the {executor} executor, {clock}")
     print(f"{'way':28s} {'commands':>9s} {'seconds':>8s} {'commands/s':>11s} "
           f"{'in-process / this':>18s}")
     for name, row in rows.items():
         ratio = base / row["commands_per_second"]
         row["overhead_vs_in_process"] = ratio
+        row["seconds_per_trial"] = row["seconds"] / max(1, row["trials"])
         print(f"{name:28s} {row['commands']:9d} {row['seconds']:8.1f} "
               f"{row['commands_per_second']:11.0f} {ratio:17.2f}×")
     dds = rows["dds_separate_processes"]["commands_per_second"]
@@ -172,6 +191,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{'met' if dds >= GOAL else 'NOT met'} ({dds:.0f})")
     data = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
             "trials": args.trials, "seed": args.seed, "executor": executor,
+            "real_time_factor": args.real_time_factor,
             "goal_steps_per_second": GOAL,
             "results": rows}
     Path(args.out).write_text(json.dumps(data, indent=1))

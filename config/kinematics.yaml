@@ -15,6 +15,15 @@
     # Yaws on arm_parameter_states are unwrapped to within 180° of this posture's yaws (degrees; the
     # centres of the learner's default bounds; elevations are unused); each value in [-720.0, 720.0]
     yaw_reference_deg: [60.0, 75.0, 90.0, 30.0]
+    # Commands move no joint faster than its URDF velocity limit times this; range [0.001, 1.0]
+    velocity_scale: 1.0
+    # forward_position: commands per second on the way to an IK result (node clock: sim time under
+    # use_sim_time); range [1.0, 1000.0]
+    command_rate_hz: 100.0
+    # forward_position: a stream of position steps on forward_position_controller/commands;
+    # joint_trajectory: one trajectory_msgs/JointTrajectory per IK result on
+    # joint_trajectory_controller/joint_trajectory (time_from_start from the same limits)
+    command_interface: "forward_position"
     # The arm's 7 joints (3 shoulder, 2 elbow, 2 wrist); also the order of
     # forward_position_controller/commands; read-only at run time
     joints:

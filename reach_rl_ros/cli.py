@@ -338,6 +338,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                           f"{args.coached_trials}")
     summary = run_demo(out, args.trials, args.seed, target, args.timeout,
                        max_joint_speed=args.max_joint_speed, quiet=args.quiet,
+                       real_time_factor=args.real_time_factor,
                        coached_trials=args.coached_trials)
     print(f"{summary['trials_done']} trials in {summary['seconds']:.0f} s "
           f"({summary['arm_commands_per_second']:.0f} arm commands/s); last 10 trials: "
@@ -503,7 +504,11 @@ def build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--out", default="results/demo", help="output folder")
     dm.add_argument("--timeout", type=float, default=900.0, help="seconds before giving up")
     dm.add_argument("--max-joint-speed", dest="max_joint_speed", type=float, default=0.0,
-                    help="arm_sim's joint speed limit (rad/s; 0: instant)")
+                    help="arm_sim's joint speed cap below the URDF velocity limits (rad/s; "
+                         "0: the URDF limits)")
+    dm.add_argument("--real-time-factor", dest="real_time_factor", type=float, default=10.0,
+                    help="fast simulation: arm_sim publishes /clock this many times faster "
+                         "than wall time, every node uses sim time (0: wall time)")
     dm.add_argument("--quiet", action="store_true", help="no line per trial")
     dm.add_argument("--coached-trials", dest="coached_trials", type=int, default=0,
                     help="start the coach node too: the first N trials follow its "

@@ -4,8 +4,12 @@ arm_sim, kinematics and learner (and with ``coached_trials`` the coach, its natu
 teacher leading the first trials) run as nodes of one executor (talking over DDS as they
 would in separate processes), with the packaged defaults written to ``<out>/params.yaml`` and
 passed as a params file. A small demo node publishes the target and prints every trial;
-the learner saves its weights after each trial. At the end ``<out>/trials.json`` holds the
-trial results and ``<out>/learning_curve.png`` the steps per trial beside the shortest path.
+the learner saves its weights after each trial. By default the graph runs in fast
+simulation: arm_sim publishes /clock at ``real_time_factor`` × wall time and every node has
+``use_sim_time``, so the arm moves no faster than its URDF velocity limits (in sim time) and
+learning stays fast; ``real_time_factor=0`` runs in wall time. At the end
+``<out>/trials.json`` holds the trial results and ``<out>/learning_curve.png`` the steps
+per trial beside the shortest path.
 """
 
 from __future__ import annotations
@@ -19,6 +23,9 @@ from typing import Any
 import numpy as np
 
 from reach_rl_ros.config.params_file import params_yaml
+
+DEMO_REAL_TIME_FACTOR = 10.0
+"""Sim seconds per wall second of the demo's fast simulation."""
 
 
 def write_params(out: Path) -> Path:
@@ -42,7 +49,8 @@ def ros_value(value: Any) -> str:
 
 def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout_s: float,
              max_joint_speed: float = 0.0, quiet: bool = False,
-             quiet_kinematics: bool = True, coached_trials: int = 0) -> dict[str, Any]:
+             quiet_kinematics: bool = True, coached_trials: int = 0,
+             real_time_factor: float = DEMO_REAL_TIME_FACTOR) -> dict[str, Any]:
     """Run the graph until ``trials`` trials are done (or ``timeout_s``); returns the summary.
 
     With ``coached_trials`` the coach node runs too and the learner starts in coached mode
@@ -63,6 +71,9 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
     overrides = {"seed": seed, "max_trials": trials, "weights_dir": str(out.resolve()),
                  "weights_file": "weights.npz",
                  "load_on_start": False, "max_joint_speed": float(max_joint_speed)}
+    if real_time_factor > 0:
+        overrides.update({"use_sim_time": True, "publish_clock": True,
+                          "real_time_factor": float(real_time_factor)})
     if coached_trials:
         overrides.update({"mode": "coached", "coaching.trials": int(coached_trials)})
     args = ["--ros-args", "--params-file", str(write_params(out))]

@@ -12,6 +12,11 @@ Every graph gets its own ROS domain id (a session counter from 60, or from
 tests do not hear each other or the network. Node logs go to ``<tmp>/<node>.log``, and the
 nodes' ROS home (their default weights folders) is ``<tmp>/ros_home``, never ``~/.ros``; on exit
 each node gets SIGINT and must exit with 0 (unless the test body failed already).
+
+``graph.fast_simulation()`` before starting nodes runs the graph in sim time: arm_sim
+publishes /clock at :data:`FAST_REAL_TIME_FACTOR` × wall time and every node gets
+``use_sim_time:=true``, so the arm moves at its URDF velocity limits (in sim time) and the
+learning still runs fast.
 """
 
 from __future__ import annotations
@@ -39,6 +44,8 @@ from rclpy.qos import QoSProfile
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
 MAX_DOMAIN_ID = 101
+FAST_REAL_TIME_FACTOR = 10.0
+"""Sim seconds per wall second of :meth:`RosGraph.fast_simulation`."""
 _domains = itertools.count(int(os.environ.get("REACH_RL_ROS_TEST_DOMAIN", "60")))
 NODE_MODULES = {"arm_sim": "reach_rl_ros.nodes.arm_sim",
                 "kinematics": "reach_rl_ros.nodes.kinematics_node",
@@ -282,6 +289,21 @@ class RosGraph:
         self.nodes: list[NodeProcess] = []
         self._stack = ExitStack()
         self.probe: Probe
+        self.real_time_factor: float | None = None
+        """Set by :meth:`fast_simulation`: nodes started after it run in sim time."""
+
+    def fast_simulation(self, real_time_factor: float = FAST_REAL_TIME_FACTOR) -> None:
+        """Start the following nodes in sim time: arm_sim publishes /clock at
+        ``real_time_factor``, every node has use_sim_time (explicit params still win)."""
+        self.real_time_factor = real_time_factor
+
+    def sim_params(self, name: str) -> dict[str, Any]:
+        if self.real_time_factor is None:
+            return {}
+        extra: dict[str, Any] = {"use_sim_time": True}
+        if name == "arm_sim":
+            extra.update(publish_clock=True, real_time_factor=self.real_time_factor)
+        return extra
 
     def __enter__(self) -> RosGraph:
         self.probe = Probe(self.domain_id)
@@ -305,6 +327,7 @@ class RosGraph:
         with 0 when the graph closes (after SIGINT)."""
         if params_file is None and use_config:
             params_file = CONFIG / f"{name}.yaml"
+        params = {**self.sim_params(name), **(params or {})}
         node = NodeProcess(name, self.domain_id, self.log_dir, params_file=params_file,
                            params=params, module=module, namespace=namespace)
         if check_exit:

@@ -45,7 +45,9 @@ def stamp(msg: JointState) -> float:
 
 
 def test_states_commands_clamping_and_bad_commands(graph: RosGraph) -> None:
-    sim = graph.start("arm_sim")
+    # states, clamping and dropping, not motion: commands are reached at once (the motion at
+    # the URDF velocity limits is test_parameters_at_startup_and_run_time's)
+    sim = graph.start("arm_sim", params={"instant_motion_simulation_only": True})
     probe = graph.probe
     states = probe.subscribe(JointState, "joint_states")
     assert probe.spin_until(lambda: len(states) > 0, 15.0), sim.describe()

@@ -162,6 +162,7 @@ def test_coached_trials_over_topics_speed_up_learning_alone(graph: RosGraph, tmp
     coached trials, then alone: the learner converges (3 reached in a row) sooner than the
     same seed learning alone from the start. In-process (test_learner_loop) seeds 0 and 1
     converge at free trial 1 and 1 after coaching, at 7 and 4 alone."""
+    graph.fast_simulation()  # the arm at its URDF velocity limits, in sim time
     graph.start("arm_sim")
     graph.start("kinematics")
     graph.start("coach")
@@ -189,6 +190,7 @@ def test_the_learner_reports_a_missing_coach_and_learns_alone(graph: RosGraph,
     """No coach: the coached learner says so and learns alone; once a coach runs, trials
     are coached; after coaching.trials of them mode is learn again (the parameter too)."""
     probe = graph.probe
+    graph.fast_simulation()  # the arm at its URDF velocity limits, in sim time
     graph.start("arm_sim")
     graph.start("kinematics")
     inbox = probe.subscribe(String, "learner/trial_result")

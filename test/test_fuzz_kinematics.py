@@ -296,6 +296,11 @@ def test_a_burst_of_bad_messages_over_dds(graph: Any) -> None:
     target = KIN.parameters(OTHER)
     command_pub.publish(Float64MultiArray(data=target.tolist()))
     assert probe.spin_until(lambda: len(commands) > sent, 5.0), node.describe()
+    # the node sends the way there in steps: the last one (after a pause) is the IK result
+    previous = -1
+    while len(commands) != previous:
+        previous = len(commands)
+        probe.spin_for(0.3)
     q = np.array(commands.last.data)
     check_joints(q)
     assert np.abs(KIN.parameters(q) - target).max() < TENTH_DEGREE

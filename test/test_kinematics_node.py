@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
 import math
+import time
 
 import numpy as np
 import pytest
@@ -13,6 +15,7 @@ from std_msgs.msg import Float64MultiArray
 
 from reach_rl_ros.config import armar3_joint_names
 from reach_rl_ros.robot.armar3_urdf import build_urdf
+from reach_rl_ros.robot.joint_motion import parse_urdf_joints
 from reach_rl_ros.robot.kinematics import ArmKinematics
 from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
 
@@ -54,6 +57,32 @@ def wait_new(probe: Probe, inbox: Inbox, count: int, timeout: float = 2.0) -> bo
     return probe.spin_until(lambda: len(inbox) > count, timeout)
 
 
+def wait_stream_done(probe: Probe, inbox: Inbox, quiet: float = 0.3,
+                     timeout: float = 10.0) -> bool:
+    """Wait until a stream of commands has begun and then paused for ``quiet`` s (the IK
+    result is reached: the node sends it in steps within the velocity limits)."""
+    deadline = time.monotonic() + timeout
+    seen, since = -1, time.monotonic()
+    while time.monotonic() < deadline:
+        if len(inbox) != seen:
+            seen, since = len(inbox), time.monotonic()
+        elif seen > 0 and time.monotonic() - since >= quiet:
+            return True
+        probe.spin_for(0.02)
+    return False
+
+
+def assert_within_velocity_limits(inbox: Inbox, kin: ArmKinematics) -> None:
+    """No step between consecutive commands is larger than a joint's URDF velocity limit over
+    two command periods (the most one step may use: node_logic.command_stream)."""
+    velocity = {j.name: j.velocity for j in parse_urdf_joints(build_urdf())}
+    limits = np.array([velocity[n] for n in kin.joint_names])
+    data = [np.array(m.data) for m in inbox.messages]
+    steps = [np.abs(b - a) for a, b in itertools.pairwise(data)]
+    assert all(np.all(step <= limits * 0.02 + 1e-9) for step in steps), max(
+        float(np.max(step)) for step in steps)
+
+
 def test_forward_inverse_and_bad_input(graph: RosGraph, kin: ArmKinematics) -> None:
     node = graph.start("kinematics")
     probe = graph.probe
@@ -91,6 +120,9 @@ def test_forward_inverse_and_bad_input(graph: RosGraph, kin: ArmKinematics) -> N
     target = kin.parameters(OTHER)
     command_pub.publish(Float64MultiArray(data=target.tolist()))
     assert wait_new(probe, commands, 0), node.describe()
+    assert wait_stream_done(probe, commands), node.describe()
+    assert_within_velocity_limits(commands, kin)
+    assert len(commands) > 5  # in steps, not one jump
     q = np.array(commands.last.data)
     assert q.shape == (7,)
     assert np.all(q >= kin.lower) and np.all(q <= kin.upper)
@@ -150,6 +182,7 @@ def test_forward_inverse_and_bad_input(graph: RosGraph, kin: ArmKinematics) -> N
 
 
 def test_kinematics_drives_arm_sim(graph: RosGraph, kin: ArmKinematics) -> None:
+    graph.fast_simulation()  # the arm moves at its URDF limits, in sim time
     sim = graph.start("arm_sim")
     node = graph.start("kinematics")
     probe = graph.probe

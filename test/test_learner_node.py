@@ -35,6 +35,7 @@ def target_pose(position=TARGET, frame: str = "base_link") -> PoseStamped:
 
 
 def start_graph(graph: RosGraph, weights: Path, **learner: object) -> Inbox:
+    graph.fast_simulation()  # the arm at its URDF velocity limits, in sim time
     graph.start("arm_sim")
     graph.start("kinematics")
     graph.start("learner", params={"weights_dir": str(weights.parent),

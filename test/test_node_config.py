@@ -77,8 +77,9 @@ def test_kinematics_parameters_are_the_arm_fields_one_to_one() -> None:
     arm_fields = [f.name for f in dataclasses.fields(ArmKinematicsConfig)]
     assert [s.name for s in specs] == ["urdf_path", "robot_description",
                                        "publish_robot_description", "yaw_reference_deg",
-                                       *arm_fields]
-    assert all(s.path == ("arm", s.name) for s in specs[4:])
+                                       "velocity_scale", "command_rate_hz",
+                                       "command_interface", *arm_fields]
+    assert all(s.path == ("arm", s.name) for s in specs[7:])
     kinds = {s.name: s.kind for s in specs}
     assert kinds["joints"] == "str_array" and kinds["lateral_axis"] == "float_array"
     assert kinds["ik_max_iterations"] == "int" and kinds["ik_damping"] == "float"

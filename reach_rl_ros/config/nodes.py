@@ -58,6 +58,11 @@ from reach_rl_ros.config.validation import (
 )
 
 RATE_RANGE = (1.0, 1000.0)
+CLOCK_RATE_RANGE = (1.0, 10000.0)
+REAL_TIME_FACTOR_RANGE = (0.01, 1000.0)
+VELOCITY_SCALE_RANGE = (0.001, 1.0)
+"""velocity_scale: a fraction of the URDF velocity limits, in (0, 1] (0.1 % at least)."""
+COMMAND_INTERFACES = ("forward_position", "joint_trajectory")
 SPEED_RANGE = (0.0, 100.0)
 ANGLE_DEG_RANGE = (-ANGLE_DEG_MAX, ANGLE_DEG_MAX)
 """Each value of a configured posture or parameter bound (degrees): one turn either way."""
@@ -101,8 +106,20 @@ class ArmSimConfig:
         "(like forward_position_controller's joints parameter)", read_only=True)
     rate_hz: float = param(100.0, "joint_states publishing rate (Hz)", range=RATE_RANGE)
     max_joint_speed: float = param(
-        0.0, "Top joint speed (rad/s) on the way to a command; 0: commands are reached at once",
-        range=SPEED_RANGE)
+        0.0, "Top joint speed (rad/s) on the way to a command, below the URDF velocity "
+        "limits; 0: the URDF velocity limits alone", range=SPEED_RANGE)
+    instant_motion_simulation_only: bool = param(
+        False, "Simulation only, never for a real arm: commands are reached at once, ignoring "
+        "the URDF velocity limits and max_joint_speed")
+    publish_clock: bool = param(
+        False, "Publish /clock (rosgraph_msgs/Clock; sim time starting at the wall time of "
+        "start) and run the motion in it; give every node use_sim_time:=true", read_only=True)
+    real_time_factor: float = param(
+        1.0, "With publish_clock: sim seconds per wall second (e.g. 10: ten times faster)",
+        range=REAL_TIME_FACTOR_RANGE)
+    clock_rate_hz: float = param(
+        1000.0, "With publish_clock: /clock messages per wall second (each advances sim time "
+        "by real_time_factor / clock_rate_hz)", range=CLOCK_RATE_RANGE)
     publish_on_command: bool = param(
         True, "Publish joint_states right after a command, so a listener need not wait for the "
         "timer")
@@ -116,6 +133,12 @@ class ArmSimConfig:
         object.__setattr__(self, "joints", _names("arm_sim.joints", self.joints))
         in_range("arm_sim.rate_hz", self.rate_hz, *RATE_RANGE)
         in_range("arm_sim.max_joint_speed", self.max_joint_speed, *SPEED_RANGE)
+        for name in ("instant_motion_simulation_only", "publish_clock"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"arm_sim.{name} must be true or false, got "
+                                  f"{getattr(self, name)!r}")
+        in_range("arm_sim.real_time_factor", self.real_time_factor, *REAL_TIME_FACTOR_RANGE)
+        in_range("arm_sim.clock_rate_hz", self.clock_rate_hz, *CLOCK_RATE_RANGE)
         if not isinstance(self.publish_on_command, bool):
             raise ConfigError(f"arm_sim.publish_on_command must be true or false, got "
                               f"{self.publish_on_command!r}")
@@ -176,6 +199,18 @@ class KinematicsNodeConfig:
         "Yaws on arm_parameter_states are unwrapped to within 180° of this posture's yaws "
         "(degrees; the centres of the learner's default bounds; elevations are unused)",
         constraints="4 values", range=YAW_REFERENCE_RANGE)
+    velocity_scale: float = param(
+        1.0, "Commands move no joint faster than its URDF velocity limit times this",
+        range=VELOCITY_SCALE_RANGE)
+    command_rate_hz: float = param(
+        100.0, "forward_position: commands per second on the way to an IK result (node "
+        "clock: sim time under use_sim_time)", range=RATE_RANGE)
+    command_interface: str = param(
+        "forward_position", "forward_position: a stream of position steps on "
+        "forward_position_controller/commands; joint_trajectory: one trajectory_msgs/"
+        "JointTrajectory per IK result on joint_trajectory_controller/joint_trajectory "
+        "(time_from_start from the same limits)",
+        constraints="one of " + ", ".join(COMMAND_INTERFACES))
     arm: ArmKinematicsConfig = field(
         default_factory=ArmKinematicsConfig,
         metadata={PREFIX: "", DESCRIPTIONS: KINEMATICS_DESCRIPTIONS, RANGES: KINEMATICS_RANGES,
@@ -187,6 +222,9 @@ class KinematicsNodeConfig:
         if not isinstance(self.publish_robot_description, bool):
             raise ConfigError("kinematics.publish_robot_description must be true or false, got "
                               f"{self.publish_robot_description!r}")
+        in_range("kinematics.velocity_scale", self.velocity_scale, *VELOCITY_SCALE_RANGE)
+        in_range("kinematics.command_rate_hz", self.command_rate_hz, *RATE_RANGE)
+        choice("kinematics.command_interface", self.command_interface, COMMAND_INTERFACES)
         ref = vector("kinematics.yaw_reference_deg", self.yaw_reference_deg, 4)
         each_in_range("kinematics.yaw_reference_deg", ref, *YAW_REFERENCE_RANGE)
         object.__setattr__(self, "yaw_reference_deg", ref)

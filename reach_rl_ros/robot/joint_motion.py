@@ -33,12 +33,14 @@ class InputError(ValueError):
 
 @dataclass(frozen=True)
 class UrdfJoint:
-    """One movable joint of a URDF: name, type and position limits (±inf if unbounded)."""
+    """One movable joint of a URDF: name, type, position limits (±inf if unbounded) and the
+    velocity limit (rad/s or m/s; inf when the URDF gives none)."""
 
     name: str
     type: str
     lower: float
     upper: float
+    velocity: float = math.inf
 
 
 def parse_urdf_joints(urdf_xml: str) -> tuple[UrdfJoint, ...]:
@@ -61,6 +63,14 @@ def parse_urdf_joints(urdf_xml: str) -> tuple[UrdfJoint, ...]:
         if kind not in MOVABLE_TYPES or element.find("mimic") is not None:
             continue
         limit = element.find("limit")
+        velocity = math.inf
+        if limit is not None and limit.get("velocity") is not None:
+            try:
+                velocity = float(limit.get("velocity", ""))
+            except ValueError as exc:
+                raise ValueError(f"joint {name}: velocity limit is not a number: {exc}") from exc
+            if not velocity > 0.0:  # 0 or negative (or NaN): no motion allowed is no model
+                raise ValueError(f"joint {name}: velocity limit {velocity} is not > 0")
         if kind == "continuous":
             lower, upper = -math.inf, math.inf
         elif limit is None:
@@ -73,7 +83,7 @@ def parse_urdf_joints(urdf_xml: str) -> tuple[UrdfJoint, ...]:
                 raise ValueError(f"joint {name}: limits are not numbers: {exc}") from exc
             if not (math.isfinite(lower) and math.isfinite(upper) and lower <= upper):
                 raise ValueError(f"joint {name}: limits [{lower}, {upper}] are not a range")
-        joints.append(UrdfJoint(name, kind, lower, upper))
+        joints.append(UrdfJoint(name, kind, lower, upper, velocity))
     names = [j.name for j in joints]
     repeated = sorted({n for n in names if names.count(n) > 1})
     if repeated:
@@ -109,13 +119,16 @@ class JointMotion:
     """Positions of all movable joints, a goal set by commands, and a top joint speed.
 
     A command names only the ``commanded`` joints (in that order, like a forward position
-    controller's ``joints``); the others keep their positions. With ``max_speed`` 0 the goal
-    is reached at once; otherwise all joints move on a straight line in joint space and
-    arrive together, the fastest at ``max_speed`` (rad/s or m/s).
+    controller's ``joints``); the others keep their positions. All joints move on a straight
+    line in joint space and arrive together, none faster than its speed limit: ``max_speed``
+    (rad/s or m/s; 0: none) and, with ``speed_limits`` (one per joint, e.g. the URDF
+    velocity limits of :func:`urdf_speed_limits`; inf: none), its own. Without any finite
+    limit the goal is reached at once.
     """
 
     def __init__(self, joints: Sequence[UrdfJoint], commanded: Sequence[str],
-                 initial: Sequence[float] | None = None, max_speed: float = 0.0) -> None:
+                 initial: Sequence[float] | None = None, max_speed: float = 0.0,
+                 speed_limits: Sequence[float] | None = None) -> None:
         self.joints = tuple(joints)
         self.names: tuple[str, ...] = tuple(j.name for j in self.joints)
         if not self.names:
@@ -139,6 +152,25 @@ class JointMotion:
         self.velocities = np.zeros(len(self.names))
         self._max_speed = 0.0
         self.max_speed = max_speed
+        self.speed_limits = np.full(len(self.names), math.inf)
+        if speed_limits is not None:
+            limits = np.asarray(speed_limits, dtype=float)
+            if limits.shape != (len(self.names),) or np.isnan(limits).any() or \
+                    not np.all(limits > 0.0):
+                raise ValueError(f"speed_limits: expected {len(self.names)} values > 0 "
+                                 f"(inf: none), got {speed_limits!r}")
+            self.speed_limits = limits
+
+    def joint_speeds(self) -> np.ndarray:
+        """Each joint's top speed now: its own limit, capped by ``max_speed`` when set."""
+        if self._max_speed == 0.0:
+            return self.speed_limits
+        return np.minimum(self.speed_limits, self._max_speed)
+
+    @property
+    def instant(self) -> bool:
+        """Whether goals are reached at once (no finite speed limit at all)."""
+        return not np.isfinite(self.joint_speeds()).any()
 
     @property
     def max_speed(self) -> float:
@@ -181,7 +213,7 @@ class JointMotion:
         q = self._checked(values, self.commanded, "command")
         clamps = self._clamps(q, self._index)
         self.goal[self._index] = np.clip(q, self.lower[self._index], self.upper[self._index])
-        if self._max_speed == 0.0:
+        if self.instant:
             self.positions[:] = self.goal
             self.velocities[:] = 0.0
         return clamps
@@ -195,16 +227,16 @@ class JointMotion:
         if largest == 0.0:
             self.velocities[:] = 0.0
             return False
-        if self._max_speed == 0.0:
+        if self.instant:
             self.positions[:] = self.goal
             self.velocities[:] = 0.0
             return True
         if dt == 0.0:
             return False
-        reach = self._max_speed * dt
-        step = delta if largest <= reach else delta * (reach / largest)
+        fraction = min(1.0, straight_line_fraction(delta, self.joint_speeds() * dt))
+        step = delta if fraction >= 1.0 else delta * fraction
         self.positions += step
-        if largest <= reach:
+        if fraction >= 1.0:
             self.positions[:] = self.goal  # exactly, without rounding residue
         self.velocities[:] = step / dt
         return True
@@ -212,6 +244,25 @@ class JointMotion:
     @property
     def at_goal(self) -> bool:
         return bool(np.array_equal(self.positions, self.goal))
+
+
+def straight_line_fraction(delta: np.ndarray, reach: np.ndarray) -> float:
+    """The largest fraction of ``delta`` (per joint) that moves no joint farther than its
+    ``reach`` (inf: unbounded); >= 1 when the whole of it does. Joints that do not move do
+    not count."""
+    moving = delta != 0.0
+    if not moving.any():
+        return math.inf
+    with np.errstate(over="ignore"):  # a tiny delta: an inf ratio, i.e. unbounded
+        ratios = reach[moving] / np.abs(delta[moving])
+    return float(ratios.min())
+
+
+def urdf_speed_limits(joints: Sequence[UrdfJoint], cap: float = 0.0) -> np.ndarray:
+    """The URDF velocity limits of ``joints`` (inf where none), each capped by ``cap`` when
+    it is > 0."""
+    limits = np.array([j.velocity for j in joints], dtype=float)
+    return np.minimum(limits, cap) if cap > 0.0 else limits
 
 
 def positions_by_name(names: Sequence[str], positions: Sequence[float],
