@@ -35,15 +35,20 @@
     target_resolution: 0.01
     # Trials per target, then the learner stops; 0: no limit; range [0, 1000000]
     max_trials: 0
-    # Longest wait for the arm after a command (s); then the latest state counts; range [0.01,
-    # 600.0]
+    # Longest wait for a state that changes, after a command or the arm's last motion (s); then the
+    # latest state counts (an arm that never moved: a retry). A slow arm in motion does not time
+    # out; range [0.01, 600.0]
     step_timeout_s: 2.0
-    # A state that has not changed for this long after a command counts as the arm having stopped
-    # short (s); the kinematics node's refusal echo is faster, this is for arms that stall; range
-    # [0.0, 60.0]
+    # An arm that moved and then stood still for this long (s, in its states' stamps) stopped short
+    # of the command; the kinematics node's refusal echo is faster, this is for arms that stall;
+    # range [0.0, 60.0]
     settle_time_s: 0.5
-    # A command counts as reached within this (degrees, every parameter); range [1e-06, 90.0]
+    # A command counts as reached within this (degrees, every parameter), once the arm is at rest
+    # there; range [1e-06, 90.0]
     reach_tolerance_deg: 0.5
+    # Two successive states closer than this (degrees, every parameter) mean the arm is at rest;
+    # above the encoders' noise on a real arm; range [0.0, 10.0]
+    still_tolerance_deg: 0.01
     # Folder of every weights file of this learner (created on the first save); empty: <ROS_HOME or
     # ~/.ros>/reach_rl_ros/<node namespace>/<node name>, e.g. ~/.ros/reach_rl_ros/learner, so two
     # learners never share a file by default; read-only at run time

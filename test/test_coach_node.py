@@ -148,7 +148,7 @@ def _learn(graph: RosGraph, weights: Path, trials: int, **params: object) -> lis
     pub = probe.publisher(PoseStamped, "target_pose")
     assert probe.wait_for_subscribers(pub, timeout=20.0, count=2)  # learner and coach
     pub.publish(target_pose())
-    assert probe.spin_until(lambda: len(inbox) >= trials, timeout=180.0), (
+    assert probe.spin_until(lambda: len(inbox) >= trials, timeout=360.0), (  # a hang guard
         len(inbox), learner.log()[-3000:])
     assert learner.stop() == 0
     graph.nodes.remove(learner)

@@ -11,6 +11,7 @@ import pytest
 
 from reach_rl_ros.node_logic.command_stream import (
     MAX_TICKS_PER_STEP,
+    ArrivalWatch,
     CommandStream,
     checked_limits,
     trajectory_time,
@@ -111,3 +112,19 @@ def test_trajectory_time_is_decided_by_the_slowest_joint() -> None:
     assert trajectory_time(start, goal, LIMITS) == pytest.approx(0.5)  # 1 rad at 2 rad/s
     assert trajectory_time(start, goal, LIMITS * 0.5) == pytest.approx(1.0)
     assert trajectory_time(goal, goal, LIMITS) == 0.0
+
+
+def test_arrival_is_told_once_when_the_stream_is_done_and_the_arm_at_the_goal() -> None:
+    watch = ArrivalWatch(np.radians(0.01))
+    command, goal = np.array([0.1, 0.2, 0.3, 0.4]), np.full(7, 0.5)
+    assert watch.arrived(goal, streaming=False) is None  # nothing commanded yet
+    watch.watch(command, goal)
+    assert watch.arrived(goal, streaming=True) is None  # a setpoint still to send
+    assert watch.arrived(goal + np.radians(0.02), streaming=False) is None  # not there
+    np.testing.assert_array_equal(watch.arrived(goal + np.radians(0.005), streaming=False),
+                                  command)
+    assert watch.arrived(goal, streaming=False) is None  # told once
+    watch.watch(command, goal)
+    watch.watch(command + 1.0, goal + 0.1)  # a newer command replaces the older one
+    assert watch.arrived(goal, streaming=False) is None
+    np.testing.assert_array_equal(watch.arrived(goal + 0.1, streaming=False), command + 1.0)

@@ -53,6 +53,7 @@ events = st.one_of(
     st.tuples(st.just("states"), joint_names, arrays, stamps),
     st.tuples(st.just("coach"), arrays, st.one_of(st.none(), stamps)),
     st.tuples(st.just("refused"), arrays),
+    st.tuples(st.just("reached"), arrays),
     st.tuples(st.just("tick"), st.floats(0.0, 3.0)),
     st.tuples(st.just("arm"), st.floats(0.0, 1.0)),
     st.tuples(st.just("mode"), st.sampled_from(["learn", "exploit", "coached", "idle"])),
@@ -93,7 +94,7 @@ class Harness:
         except InputError as exc:
             assert str(exc) and exc.cause.split(".")[0] in (
                 "target_pose", "hand_pose", "arm_parameter_states", "coach_command",
-                "arm_parameter_command_refused"), exc.cause
+                "arm_parameter_command_refused", "arm_parameter_command_reached"), exc.cause
             self.dropped += 1
 
     def stamp(self) -> tuple[int, int]:
@@ -118,6 +119,9 @@ class Harness:
             here = self.env.config.to_units(np.degrees(self.state))
             if inside and self.env.feasible(units[None], here[None])[0]:
                 self.state = wanted
+                self.now += 0.001
+                self.measure()
+                self.call(self.topics.reached, list(wanted), self.now)  # the arrival echo
         self.now += 0.001
         self.measure()
 
@@ -134,6 +138,8 @@ class Harness:
             self.call(self.topics.coach_command, args[0], args[1], self.now)
         elif kind == "refused":
             self.call(self.topics.refused, args[0], self.now)
+        elif kind == "reached":
+            self.call(self.topics.reached, args[0], self.now)
         elif kind == "tick":
             self.now += args[0]
             self.loop.on_tick(self.now)

@@ -187,6 +187,7 @@ def test_kinematics_drives_arm_sim(graph: RosGraph, kin: ArmKinematics) -> None:
     node = graph.start("kinematics")
     probe = graph.probe
     params = probe.subscribe(JointState, "arm_parameter_states")
+    reached = probe.subscribe(Float64MultiArray, "arm_parameter_command_reached")
     command_pub = probe.publisher(Float64MultiArray, "arm_parameter_command")
     assert probe.spin_until(lambda: len(params) > 0, 15.0), node.describe() + sim.describe()
     assert np.allclose(params.last.position, kin.forward(np.zeros(7), REFERENCE).parameters,
@@ -194,6 +195,12 @@ def test_kinematics_drives_arm_sim(graph: RosGraph, kin: ArmKinematics) -> None:
     assert probe.wait_for_subscribers(command_pub)
     target = kin.forward(OTHER, reference=REFERENCE).parameters
     command_pub.publish(Float64MultiArray(data=target.tolist()))
+    assert probe.spin_until(lambda: len(reached) > 0, 10.0), node.describe() + sim.describe()
+    # the echo is the command itself, and comes only once the arm is at its goal
+    assert list(reached.last.data) == target.tolist()
+    assert np.abs(np.array(params.last.position) - target).max() < TENTH_DEGREE
     assert probe.spin_until(
-        lambda: np.abs(np.array(params.last.position) - target).max() < TENTH_DEGREE, 3.0), \
+        lambda: np.abs(np.array(params.last.position) - target).max() < 1e-6, 3.0), \
         node.describe() + sim.describe()
+    probe.spin_for(0.3)
+    assert len(reached) == 1  # once per command

@@ -27,6 +27,17 @@ def env() -> Armar3Arm:
     return Armar3Arm(Armar3Config())
 
 
+def at_rest(loop: LearnerLoop, radians: np.ndarray, hand: np.ndarray, now: float,
+            stamp: tuple[int, int] | None = None) -> None:
+    """An arm done moving, as the kinematics node reports it: a state; if it is at the awaited
+    command, that command's arrival echo; and the next state."""
+    loop.on_measurement(radians, hand, now, stamp)
+    awaited = loop.awaited
+    if awaited is not None and np.max(np.abs(radians - awaited)) <= 1e-5:
+        loop.on_reached(awaited, now)
+    loop.on_measurement(radians, hand, now, stamp)
+
+
 class Recorder:
     def __init__(self, config: LearnerNodeConfig = SMALL) -> None:
         self.commands: list[np.ndarray] = []
@@ -53,22 +64,22 @@ def test_a_trial_starts_at_the_start_posture() -> None:
     rec = Recorder()
     loop = rec.loop
     start = np.radians(SMALL.start_deg)
-    loop.on_measurement(np.zeros(4), np.zeros(3), 0.0)
+    at_rest(loop, np.zeros(4), np.zeros(3), 0.0)
     assert not rec.commands  # no target yet
     loop.set_target(TARGET, 0.0)
     np.testing.assert_array_equal(rec.commands[-1], start)
-    loop.on_measurement(np.zeros(4), np.zeros(3), 0.1)  # not there yet
+    at_rest(loop, np.zeros(4), np.zeros(3), 0.1)  # not there yet
     assert len(rec.commands) == 1 and not loop.agent.in_trial
     loop.on_tick(SMALL.step_timeout_s + 0.2)  # the start was not reached in time: again
     assert len(rec.commands) == 2
-    loop.on_measurement(start, np.zeros(3), 2.5)
+    at_rest(loop, start, np.zeros(3), 2.5)
     assert loop.agent.in_trial and len(rec.commands) == 3  # the first step
 
 
 def _in_trial(rec: Recorder) -> np.ndarray:
     start = np.radians(SMALL.start_deg)
     rec.loop.set_target(TARGET, 0.0)
-    rec.loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.0)
+    at_rest(rec.loop, start, np.array([0.5, -0.3, 1.1]), 0.0)
     assert rec.loop.agent.in_trial
     return start
 
@@ -77,16 +88,82 @@ def test_an_unmoved_arm_means_a_retry_and_a_refusal_retries_at_once() -> None:
     rec = Recorder()
     start = _in_trial(rec)
     first = rec.commands[-1]
-    rec.loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.01)  # stale: keep waiting
+    at_rest(rec.loop, start, np.array([0.5, -0.3, 1.1]), 0.01)  # stale: keep waiting
     assert rec.commands[-1] is first
-    rec.loop.on_tick(SMALL.settle_time_s + 0.02)  # stopped where it was: retry
+    at_rest(rec.loop, start, np.array([0.5, -0.3, 1.1]), SMALL.settle_time_s + 0.02)
+    assert rec.commands[-1] is first  # still, but it never moved: it may not have started
+    rec.loop.on_tick(SMALL.step_timeout_s + 0.01)  # no motion at all: it cannot go there
     retry = rec.commands[-1]
     assert retry is not first and not np.array_equal(retry, first)
-    rec.loop.on_refused(first, 0.6)  # an old refusal: ignored
+    rec.loop.on_refused(first, 2.1)  # an old refusal: ignored
     assert rec.commands[-1] is retry
-    rec.loop.on_refused(retry, 0.6)  # the refusal of the command we wait for: retry now
+    rec.loop.on_refused(retry, 2.1)  # the refusal of the command we wait for: retry now
     assert rec.commands[-1] is not retry
     assert not rec.trials
+
+
+def _stamp(seconds: float) -> tuple[int, int]:
+    return int(seconds), round((seconds % 1) * 1e9)
+
+
+def test_an_arm_that_stopped_short_settles_by_its_own_stamps() -> None:
+    """Stillness counts in the states' stamps and only once the arm has moved: a pipeline
+    that stalls (no states for a while, however long by the node's clock) ends no step."""
+    rec = Recorder()
+    start = _in_trial(rec)
+    first = rec.commands[-1]
+    hand = np.array([0.5, -0.3, 1.1])
+    short = start + 0.5 * (first - start)  # on the way, then stuck there
+    rec.loop.on_measurement(short, hand, 0.05, _stamp(0.05))
+    rec.loop.on_tick(SMALL.step_timeout_s - 0.01)  # no state since: a stalled pipeline
+    assert rec.commands[-1] is first and rec.loop.agent.steps == 0
+    late = SMALL.step_timeout_s - 0.005  # a burst of late states, stamped close together
+    rec.loop.on_measurement(short, hand, late, _stamp(0.06))
+    rec.loop.on_measurement(short, hand, late, _stamp(0.05 + SMALL.settle_time_s - 0.01))
+    assert rec.commands[-1] is first and rec.loop.agent.steps == 0
+    rec.loop.on_measurement(short, hand, late, _stamp(0.05 + SMALL.settle_time_s))
+    assert rec.loop.agent.steps == 1  # still for settle_time_s of the arm's time: observed
+    assert rec.commands[-1] is not first
+
+
+def test_a_command_counts_as_reached_once_the_arm_has_arrived_there() -> None:
+    """Within reach_tolerance_deg but still moving: the step is the whole movement, so the
+    learner waits for the kinematics node's arrival echo (or, without one, for the arm to
+    stand still for settle_time_s)."""
+    rec = Recorder()
+    start = _in_trial(rec)
+    first = rec.commands[-1]
+    hand = np.array([0.5, -0.3, 1.1])
+    close = np.radians(SMALL.reach_tolerance_deg) * 0.5 * np.sign(start - first)
+    rec.loop.on_measurement(first + close, hand, 0.01, _stamp(0.01))
+    assert rec.loop.agent.steps == 0  # inside the tolerance, on the way
+    rec.loop.on_measurement(first + close / 2, hand, 0.02, _stamp(0.02))
+    rec.loop.on_measurement(first + close / 2, hand, 0.03, _stamp(0.03))
+    assert rec.loop.agent.steps == 0  # a pause at a setpoint of the stream is no arrival
+    rec.loop.on_reached(rec.commands[0], 0.03)  # an echo of another command: ignored
+    rec.loop.on_reached(first, 0.03)  # the kinematics node: the arm is at the goal
+    assert rec.loop.agent.steps == 0  # the state that shows it is still to come
+    rec.loop.on_measurement(first, hand, 0.04, _stamp(0.04))
+    assert rec.loop.agent.steps == 1
+    second = rec.commands[-1]
+    rec.loop.on_measurement(second + close, hand, 0.05, _stamp(0.05))  # no echo comes
+    rec.loop.on_measurement(second + close, hand, 0.06, _stamp(0.05 + SMALL.settle_time_s))
+    assert rec.loop.agent.steps == 2  # at rest for settle_time_s within the tolerance
+
+
+def test_a_slow_arm_in_motion_does_not_time_out() -> None:
+    rec = Recorder()
+    start = _in_trial(rec)
+    first = rec.commands[-1]
+    hand = np.array([0.5, -0.3, 1.1])
+    now = 0.0
+    for fraction in np.linspace(0.05, 0.5, 10):  # 10 step timeouts of slow, steady motion
+        now += SMALL.step_timeout_s * 0.99
+        rec.loop.on_measurement(start + fraction * (first - start), hand, now, _stamp(now))
+        rec.loop.on_tick(now)
+    assert rec.commands[-1] is first and rec.loop.agent.steps == 0
+    rec.loop.on_tick(now + SMALL.step_timeout_s)  # then no state for a step timeout
+    assert rec.loop.agent.steps == 1
 
 
 def test_a_reached_command_is_observed_and_the_next_one_sent() -> None:
@@ -94,7 +171,7 @@ def test_a_reached_command_is_observed_and_the_next_one_sent() -> None:
     _in_trial(rec)
     first = rec.commands[-1]
     steps_before = rec.loop.agent.steps
-    rec.loop.on_measurement(first + 1e-6, np.array([0.52, -0.3, 1.12]), 0.01)
+    at_rest(rec.loop, first + 1e-6, np.array([0.52, -0.3, 1.12]), 0.01)
     assert rec.loop.agent.steps == steps_before + 1
     assert len(rec.commands) == 3 and not np.array_equal(rec.commands[-1], first)
 
@@ -102,7 +179,7 @@ def test_a_reached_command_is_observed_and_the_next_one_sent() -> None:
 def test_touching_ends_the_trial_and_max_trials_stops() -> None:
     rec = Recorder(dataclasses.replace(SMALL, max_trials=1))
     _in_trial(rec)
-    rec.loop.on_measurement(rec.commands[-1], TARGET + 0.01, 0.01)  # the hand in the sphere
+    at_rest(rec.loop, rec.commands[-1], TARGET + 0.01, 0.01)  # the hand in the sphere
     assert len(rec.trials) == 1 and rec.trials[0].reached and rec.trials[0].steps == 1
     assert not rec.loop.active
     count = len(rec.commands)
@@ -144,16 +221,16 @@ def test_bad_inputs_are_errors() -> None:
     with pytest.raises(ValueError, match="target"):
         loop.set_target(np.array([0.3, np.nan, 1.0]), 0.0)
     with pytest.raises(ValueError, match="measurement"):
-        loop.on_measurement(np.array([0.1, 0.2, 0.3]), np.zeros(3), 0.0)
+        at_rest(loop, np.array([0.1, 0.2, 0.3]), np.zeros(3), 0.0)
     with pytest.raises(ValueError, match="measurement"):
-        loop.on_measurement(np.zeros(4), np.array([np.inf, 0, 0]), 0.0)
+        at_rest(loop, np.zeros(4), np.array([np.inf, 0, 0]), 0.0)
 
 
 def test_exploit_mode_steps_without_learning() -> None:
     def approach(rec: Recorder) -> None:
         for i in range(5):  # the hand comes closer every step (reward D > 0), never touching
             hand = TARGET + np.array([0.3 - 0.02 * i, 0.0, 0.0])
-            rec.loop.on_measurement(rec.commands[-1], hand, 0.01 * (i + 1))
+            at_rest(rec.loop, rec.commands[-1], hand, 0.01 * (i + 1))
 
     exploit = Recorder(dataclasses.replace(SMALL, mode="exploit"))
     _in_trial(exploit)
@@ -202,14 +279,14 @@ def test_the_release_is_announced_and_flips_negative_weights() -> None:
     coach = _coach()
     start = np.radians(SMALL.start_deg)
     loop.set_target(TARGET, 0.0)
-    loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.0)
+    at_rest(loop, start, np.array([0.5, -0.3, 1.1]), 0.0)
     assert not loop.agent.in_trial and len(commands) == 1  # waiting for the coach
     loop.on_coach_command(coach.step_radians(start), 0.001)
     assert loop.agent.coached and len(commands) == 2
-    loop.on_measurement(commands[-1], np.array([0.52, -0.3, 1.12]), 0.01)
+    at_rest(loop, commands[-1], np.array([0.52, -0.3, 1.12]), 0.01)
     assert len(commands) == 2  # the next step waits for the coach's answer to this state
     loop.on_coach_command(coach.step_radians(commands[-1]), 0.011)
-    loop.on_measurement(commands[-1], TARGET, 0.02)  # touched: the coached trial ends
+    at_rest(loop, commands[-1], TARGET, 0.02)  # touched: the coached trial ends
     assert len(at_release) == 1 and (at_release[0] < 0).any()  # learned from punishment
     assert modes == ["learn"] and loop.config.mode == "learn"
     np.testing.assert_array_equal(loop.agent.weights(), flip_negative(at_release[0]))
@@ -222,7 +299,7 @@ def test_an_old_coach_command_is_not_used_for_a_new_state() -> None:
     start = np.radians(SMALL.start_deg)
     loop.set_target(TARGET, 0.0)
     loop.on_coach_command(coach.step_radians(start), 0.0)
-    loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.001)  # arrived after the command
+    at_rest(loop, start, np.array([0.5, -0.3, 1.1]), 0.001)  # arrived after the command
     assert not loop.agent.in_trial
     loop.on_coach_command(coach.step_radians(start), 0.002)
     assert loop.agent.coached
@@ -236,8 +313,8 @@ def test_stamps_tell_which_state_a_coach_command_answers() -> None:
     coach = _coach()
     start = np.radians(SMALL.start_deg)
     loop.set_target(TARGET, 0.0)
-    loop.on_measurement(start + 0.1, np.array([0.5, -0.3, 1.1]), 0.0, stamp=(1, 0))
-    loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.01, stamp=(2, 0))  # at the start
+    at_rest(loop, start + 0.1, np.array([0.5, -0.3, 1.1]), 0.0, stamp=(1, 0))
+    at_rest(loop, start, np.array([0.5, -0.3, 1.1]), 0.01, stamp=(2, 0))  # at the start
     assert not loop.agent.in_trial
     loop.on_coach_command(coach.step_radians(start + 0.1), 0.02, stamp=(1, 0))  # late, old
     assert not loop.agent.in_trial
@@ -245,7 +322,7 @@ def test_stamps_tell_which_state_a_coach_command_answers() -> None:
     assert loop.agent.coached
     step = len(commands)
     loop.on_coach_command(coach.step_radians(commands[-1]), 0.04, stamp=(3, 0))  # overtook
-    loop.on_measurement(commands[-1], np.array([0.52, -0.3, 1.12]), 0.05, stamp=(3, 0))
+    at_rest(loop, commands[-1], np.array([0.52, -0.3, 1.12]), 0.05, stamp=(3, 0))
     assert len(commands) == step + 1  # the next step went out at once
 
 
@@ -258,7 +335,7 @@ def test_a_missing_coach_is_reported_and_the_learner_learns_alone(env: Armar3Arm
     rec.loop._log = lambda level, text: logs.append((level, text))
     start = np.radians(SMALL.start_deg)
     rec.loop.set_target(TARGET, 0.0)
-    rec.loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.0)
+    at_rest(rec.loop, start, np.array([0.5, -0.3, 1.1]), 0.0)
     rec.loop.on_tick(0.2)
     assert not rec.loop.agent.in_trial  # still waiting
     rec.loop.on_tick(0.6)
@@ -272,9 +349,9 @@ def _one_coached_step() -> Recorder:
     coach = _coach()
     start = np.radians(SMALL.start_deg)
     rec.loop.set_target(TARGET, 0.0)
-    rec.loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), 0.0)
+    at_rest(rec.loop, start, np.array([0.5, -0.3, 1.1]), 0.0)
     rec.loop.on_coach_command(coach.step_radians(start), 0.001)
-    rec.loop.on_measurement(rec.commands[-1], np.array([0.52, -0.3, 1.12]), 0.01)
+    at_rest(rec.loop, rec.commands[-1], np.array([0.52, -0.3, 1.12]), 0.01)
     assert rec.loop.agent.coached
     return rec
 
@@ -329,7 +406,7 @@ def test_hold_stops_commanding_and_undoes_the_running_trial(env: Armar3Arm) -> N
     to_units = env.config.to_units
 
     def measure(radians: np.ndarray, now: float) -> None:
-        loop.on_measurement(radians, env.hand(to_units(np.degrees(radians))[None])[0], now)
+        at_rest(loop, radians, env.hand(to_units(np.degrees(radians))[None])[0], now)
 
     measure(np.radians(SMALL.start_deg), 100.0)  # at the start (commanded last): a trial
     assert loop.agent.in_trial and len(sent) == 1

@@ -78,8 +78,9 @@ def test_kinematics_parameters_are_the_arm_fields_one_to_one() -> None:
     assert [s.name for s in specs] == ["urdf_path", "robot_description",
                                        "publish_robot_description", "yaw_reference_deg",
                                        "velocity_scale", "command_rate_hz",
-                                       "command_interface", *arm_fields]
-    assert all(s.path == ("arm", s.name) for s in specs[7:])
+                                       "command_interface", "arrival_tolerance_deg",
+                                       *arm_fields]
+    assert all(s.path == ("arm", s.name) for s in specs[8:])
     kinds = {s.name: s.kind for s in specs}
     assert kinds["joints"] == "str_array" and kinds["lateral_axis"] == "float_array"
     assert kinds["ik_max_iterations"] == "int" and kinds["ik_damping"] == "float"

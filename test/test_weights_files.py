@@ -319,13 +319,16 @@ def test_a_refused_load_leaves_the_running_trial_as_it_was(good: Path, tmp_path:
     start = np.radians(np.asarray(config.start_deg))
     loop.on_measurement(start, np.array([0.2, -0.3, 1.0]), 0.0)
     loop.set_target(np.array([0.5, -0.3, 1.1]), 0.0)
+    loop.on_reached(commands[-1], 0.01)  # the start command's arrival echo
     loop.on_measurement(start, np.array([0.2, -0.3, 1.0]), 0.01)  # at the start: a trial
     assert loop.agent.in_trial and len(commands) == 2
     before = _state(loop.agent)
     with pytest.raises(ValueError, match=r"meta\.path_limits"):
         loop.load_weights(0.02)
     assert _state(loop.agent) == before and len(commands) == 2
-    loop.on_measurement(commands[-1], np.array([0.21, -0.3, 1.0]), 0.03)  # reached: observed
+    loop.on_measurement(commands[-1], np.array([0.21, -0.3, 1.0]), 0.03)  # there,
+    loop.on_reached(commands[-1], 0.03)  # the arrival echo,
+    loop.on_measurement(commands[-1], np.array([0.21, -0.3, 1.0]), 0.04)  # observed
     assert loop.agent.steps == 1 and len(commands) == 3
 
 

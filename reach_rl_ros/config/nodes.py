@@ -211,6 +211,10 @@ class KinematicsNodeConfig:
         "JointTrajectory per IK result on joint_trajectory_controller/joint_trajectory "
         "(time_from_start from the same limits)",
         constraints="one of " + ", ".join(COMMAND_INTERFACES))
+    arrival_tolerance_deg: float = param(
+        0.01, "The arm has arrived at a command's goal when, the whole stream sent, every "
+        "joint is within this of it (degrees); then the command is echoed on "
+        "arm_parameter_command_reached", range=(1e-6, 10.0))
     arm: ArmKinematicsConfig = field(
         default_factory=ArmKinematicsConfig,
         metadata={PREFIX: "", DESCRIPTIONS: KINEMATICS_DESCRIPTIONS, RANGES: KINEMATICS_RANGES,
@@ -225,6 +229,7 @@ class KinematicsNodeConfig:
         in_range("kinematics.velocity_scale", self.velocity_scale, *VELOCITY_SCALE_RANGE)
         in_range("kinematics.command_rate_hz", self.command_rate_hz, *RATE_RANGE)
         choice("kinematics.command_interface", self.command_interface, COMMAND_INTERFACES)
+        in_range("kinematics.arrival_tolerance_deg", self.arrival_tolerance_deg, 1e-6, 10.0)
         ref = vector("kinematics.yaw_reference_deg", self.yaw_reference_deg, 4)
         each_in_range("kinematics.yaw_reference_deg", ref, *YAW_REFERENCE_RANGE)
         object.__setattr__(self, "yaw_reference_deg", ref)
@@ -369,15 +374,19 @@ class LearnerNodeConfig:
     max_trials: int = param(0, "Trials per target, then the learner stops; 0: no limit",
                             range=COUNT_RANGE)
     step_timeout_s: float = param(
-        2.0, "Longest wait for the arm after a command (s); then the latest state counts",
-        range=(0.01, 600.0))
+        2.0, "Longest wait for a state that changes, after a command or the arm's last motion "
+        "(s); then the latest state counts (an arm that never moved: a retry). A slow arm in "
+        "motion does not time out", range=(0.01, 600.0))
     settle_time_s: float = param(
-        0.5, "A state that has not changed for this long after a command counts as the arm "
-        "having stopped short (s); the kinematics node's refusal echo is faster, this is for "
-        "arms that stall", range=(0.0, 60.0))
+        0.5, "An arm that moved and then stood still for this long (s, in its states' stamps) "
+        "stopped short of the command; the kinematics node's refusal echo is faster, this is "
+        "for arms that stall", range=(0.0, 60.0))
     reach_tolerance_deg: float = param(
-        0.5, "A command counts as reached within this (degrees, every parameter)",
-        range=(1e-6, 90.0))
+        0.5, "A command counts as reached within this (degrees, every parameter), once the arm "
+        "is at rest there", range=(1e-6, 90.0))
+    still_tolerance_deg: float = param(
+        0.01, "Two successive states closer than this (degrees, every parameter) mean the arm "
+        "is at rest; above the encoders' noise on a real arm", range=(0.0, 10.0))
     weights_dir: str = param(
         "", "Folder of every weights file of this learner (created on the first save); empty: "
         "<ROS_HOME or ~/.ros>/reach_rl_ros/<node namespace>/<node name>, e.g. "
@@ -436,6 +445,7 @@ class LearnerNodeConfig:
         in_range("learner.step_timeout_s", self.step_timeout_s, 0.01, 600.0)
         in_range("learner.settle_time_s", self.settle_time_s, 0.0, 60.0)
         in_range("learner.reach_tolerance_deg", self.reach_tolerance_deg, 1e-6, 90.0)
+        in_range("learner.still_tolerance_deg", self.still_tolerance_deg, 0.0, 10.0)
         _text("learner.weights_dir", self.weights_dir)
         file_name("learner.weights_file", self.weights_file)
         in_range("learner.max_targets", self.max_targets, 1, 100_000)

@@ -16,6 +16,11 @@ timing afresh.
 
 :func:`trajectory_time` is the same limit for a controller that interpolates itself
 (joint_trajectory_controller): the ``time_from_start`` of one trajectory point.
+
+:class:`ArrivalWatch` tells when the arm has arrived at a command's goal: the whole stream sent
+and the measured joints within a tolerance of the goal. The kinematics node echoes that
+command then, so the learner learns from the whole movement, not from a state on the way
+(a streamed arm pauses at every setpoint, so "the arm stopped" is no sign of arrival).
 """
 
 from __future__ import annotations
@@ -123,3 +128,28 @@ class CommandStream:
         self.last_time = self.last_command_time = now
         self.sent += 1
         return command.copy()
+
+
+class ArrivalWatch:
+    """The command whose goal the arm is heading for, until it arrives there (once)."""
+
+    def __init__(self, tolerance_rad: float) -> None:
+        self.tolerance_rad = float(tolerance_rad)
+        self.command: np.ndarray | None = None
+        """The arm-parameter command being executed (None: none, or it arrived)."""
+        self.goal: np.ndarray | None = None
+
+    def watch(self, command: np.ndarray, goal: np.ndarray) -> None:
+        """A new command (its arm parameters) and its goal (joints): forget the old one."""
+        self.command = np.array(command, dtype=float)
+        self.goal = np.array(goal, dtype=float)
+
+    def arrived(self, measured: np.ndarray | None, streaming: bool) -> np.ndarray | None:
+        """The command, once, when nothing of its stream is left to send (``streaming``
+        False) and ``measured`` lies within the tolerance of its goal; else None."""
+        if self.command is None or self.goal is None or measured is None or streaming:
+            return None
+        if np.max(np.abs(np.asarray(measured, dtype=float) - self.goal)) > self.tolerance_rad:
+            return None
+        command, self.command, self.goal = self.command, None, None
+        return command

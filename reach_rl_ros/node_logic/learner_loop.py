@@ -8,9 +8,18 @@ through callbacks.
 
 A trial: command the start posture and wait until the arm is there; then, per step, propose a
 posture (:class:`~reach_rl_ros.learners.agent.ReachingAgent`), command it, and wait for a state that
-reflects it — the arm within ``reach_tolerance_deg`` of the command, or stopped for
-``settle_time_s``, or ``step_timeout_s`` passed. An arm that stopped without moving could not
-go there (the kinematics node refuses postures beyond the joint limits), so the agent retries
+reflects it — the arm within ``reach_tolerance_deg`` of the command and done moving: the
+first state after the kinematics node's ``arm_parameter_command_reached`` echo of that
+command (:meth:`LearnerLoop.on_reached`), or, without an echo, still for ``settle_time_s``
+(two states within ``still_tolerance_deg`` count as still); so the step learned from is the
+whole movement, as with an arm that jumps, not a pause at a setpoint on the way; or the arm
+moved and then stood still for ``settle_time_s`` (it stopped short); or no state changed for
+``step_timeout_s`` (after the command or the last motion). Stillness is measured in the
+states' own stamps and only by states that arrived, so a late or stalled pipeline (a loaded
+machine, fast simulation) delays a step rather than ending it early; and an arm that has not
+started moving yet (the inverse kinematics, the way to the controller) is never taken for one
+that stopped. An arm that did not move at all could not go there (the kinematics node refuses
+postures beyond the joint limits, and its refusal echo retries at once), so the agent retries
 in a random direction, as the paper does at its constraints; otherwise the posture reached is
 the executed step the agent learns from.
 
@@ -50,8 +59,6 @@ from reach_rl_ros.node_logic import inputs
 from reach_rl_ros.node_logic.coach import CoachLoop
 from reach_rl_ros.node_logic.robust import readable
 
-STILL_RAD = 1e-9
-"""Two states closer than this (radians, every parameter) mean the arm has not moved."""
 HANDS_KEPT = 64
 """Hand poses kept to pair with parameter states of the same stamp."""
 STEPS_KEPT = 512
@@ -75,8 +82,40 @@ class ObservedStep:
 @dataclass
 class _Command:
     radians: np.ndarray
-    sent_at: float
     to_start: bool
+
+
+@dataclass
+class _Motion:
+    """What the states since the latest command showed: whether the arm moved from where it
+    was, and for how long (in the states' own time) it has stood still since."""
+
+    start: np.ndarray | None
+    """The parameters of the latest state when the command went out (None: no state yet)."""
+    changed_at: float
+    """Node time of the command or of the latest state that differed from the one before."""
+    moved: bool = False
+    echoed: bool = False
+    """The kinematics node said the arm arrived at this command's goal."""
+    arrived: bool = False
+    """A state came after that echo: the arm is at its goal."""
+    still_since: float | None = None
+    """State time of the first state of the current still run."""
+    still_for: float = 0.0
+
+    def observe(self, radians: np.ndarray, state_time: float, now: float, changed: bool,
+                still_rad: float) -> None:
+        if self.start is None:
+            self.start = radians
+        self.arrived = self.echoed
+        if changed:
+            self.changed_at = now
+        if not self.moved and np.max(np.abs(radians - self.start)) > still_rad:
+            self.moved = True
+        if changed or self.still_since is None:
+            self.still_since, self.still_for = state_time, 0.0
+        else:
+            self.still_for = state_time - self.still_since
 
 
 @dataclass
@@ -120,7 +159,7 @@ class LearnerLoop:
         self.coached_for_target = 0
         self._command: _Command | None = None
         self._latest: tuple[np.ndarray, np.ndarray, float] | None = None
-        self._still_since: float | None = None
+        self._motion = _Motion(None, 0.0)
         self._state_seen_at = -np.inf  # when the latest state's value first arrived
         self._state_seen_stamp: Any = None  # and the stamp it arrived with
         self._coach_step: np.ndarray | None = None
@@ -259,12 +298,12 @@ class LearnerLoop:
         h = inputs.position("hand_pose", hand, self.config.workspace_radius_m,
                             what="measurement hand")
         stamp = inputs.stamp("arm_parameter_states", stamp, now)
-        if self._latest is not None and np.max(np.abs(r - self._latest[0])) <= STILL_RAD:
-            if self._still_since is None:
-                self._still_since = now
-        else:
-            self._still_since = now
+        still_rad = np.radians(self.config.still_tolerance_deg)
+        changed = self._latest is None or np.max(np.abs(r - self._latest[0])) > still_rad
+        if changed:
             self._state_seen_at, self._state_seen_stamp = now, stamp
+        state_time = now if stamp is None else stamp[0] + stamp[1] * 1e-9
+        self._motion.observe(r, state_time, now, changed, still_rad)
         self._latest = (r, h, now)
         self._decide(now)
 
@@ -291,6 +330,16 @@ class LearnerLoop:
             return
         self._send(self._to_radians(self.agent.retry()), now, to_start=False)
 
+    def on_reached(self, radians: np.ndarray, now: float) -> None:
+        """The kinematics node's echo: the arm is at the goal of this command. If it is the
+        one we wait for, the next state is the step's end. InputError for anything but 4
+        finite radians within ±4π."""
+        reached = inputs.angles("arm_parameter_command_reached", radians,
+                                what="a reached command", field="data")
+        command = self._command
+        if command is not None and np.array_equal(reached, command.radians):
+            self._motion.echoed = True
+
     def on_tick(self, now: float) -> None:
         """Clock tick: settling and timeouts are decided here too."""
         if self._awaiting is not None:
@@ -298,12 +347,18 @@ class LearnerLoop:
             return
         if self._command is None:
             return
-        if self._command.to_start and now - self._command.sent_at > self.config.step_timeout_s:
+        if (self._command.to_start
+                and now - self._motion.changed_at > self.config.step_timeout_s):
             self._warn("arm_parameter_states.start",
                        "the arm has not reached the start posture: commanding it again")
             self._command_start(now)
             return
         self._decide(now)
+
+    @property
+    def awaited(self) -> np.ndarray | None:
+        """The command (radians) the loop waits for the arm to carry out, if any."""
+        return None if self._command is None else self._command.radians.copy()
 
     # -- the trial ---------------------------------------------------------------------------
     @property
@@ -325,8 +380,8 @@ class LearnerLoop:
         self._send(start, now, to_start=True)
 
     def _send(self, radians: np.ndarray, now: float, to_start: bool) -> None:
-        self._command = _Command(radians, now, to_start)
-        self._still_since = None if self._latest is None else now
+        self._command = _Command(radians, to_start)
+        self._motion = _Motion(None if self._latest is None else self._latest[0], now)
         self._send_command(radians.copy())
 
     def _decide(self, now: float) -> None:
@@ -339,11 +394,14 @@ class LearnerLoop:
         radians, hand, _ = latest
         cfg = self.config
         tolerance = np.radians(cfg.reach_tolerance_deg)
-        reached = bool(np.max(np.abs(radians - command.radians)) <= tolerance)
-        waited = now - command.sent_at
-        settled = (self._still_since is not None and now - self._still_since >= cfg.settle_time_s
-                   and waited >= cfg.settle_time_s)
-        if not (reached or settled or waited >= cfg.step_timeout_s):
+        motion = self._motion
+        still = motion.still_for >= cfg.settle_time_s
+        settled = motion.moved and still
+        # at the start posture, an arm that was there already is as good as one that came
+        reached = ((motion.arrived or settled or (command.to_start and still))
+                   and bool(np.max(np.abs(radians - command.radians)) <= tolerance))
+        timed_out = now - motion.changed_at >= cfg.step_timeout_s
+        if not (reached or settled or timed_out):
             return
         if command.to_start:
             if not reached:
@@ -573,6 +631,9 @@ class LearnerTopics:
     def refused(self, data: Sequence[float], now: float) -> None:
         self.loop.on_refused(data, now)
 
+    def reached(self, data: Sequence[float], now: float) -> None:
+        self.loop.on_reached(data, now)
+
 
 def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
                      trials: int, dt: float = 0.001, coach: CoachLoop | None = None,
@@ -582,7 +643,8 @@ def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
 
     ``env`` is an :class:`~reach_rl_ros.envs.armar3.Armar3Arm` (or anything with its
     ``feasible``/``hand`` and a ``config`` with ``to_units``/``to_degrees``): a command the
-    joint limits cannot reach leaves the arm where it is. ``coach`` (a
+    joint limits cannot reach leaves the arm where it is and is refused, as the kinematics
+    node does. ``coach`` (a
     :class:`~.coach.CoachLoop`, its output unused) sees every state right after
     the learner and answers it at once, as the coach node would a moment later. Returns the
     loop and its trials.
@@ -621,7 +683,14 @@ def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
         inside = np.all((units >= 0.0) & (units <= 10000.0))
         if inside and env.feasible(units[None], to_units(np.degrees(state))[None])[0]:  # type: ignore[attr-defined]
             state = wanted
+        else:  # the kinematics node's refusal echo, then its latest state again
+            loop.on_refused(wanted, now)
         measure(state)
+        awaited = loop.awaited
+        if (awaited is not None and np.array_equal(awaited, wanted)
+                and np.array_equal(state, wanted)):
+            loop.on_reached(wanted, now)  # the kinematics node's arrival echo, then a state
+            measure(state)
         if not commands:  # the arm stopped without reaching: let time pass
             now += loop.config.settle_time_s + dt
             measure(state)

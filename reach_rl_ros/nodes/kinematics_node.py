@@ -14,7 +14,11 @@ joint_trajectory`` it is one trajectory_msgs/JointTrajectory on
 ``joint_trajectory_controller/joint_trajectory`` instead, its ``time_from_start`` from the
 same limits. An unreachable one commands nothing, is logged with the reason, is
 echoed on ``arm_parameter_command_refused``, and the current arm_parameter_states are
-republished at once, so that a waiting learner knows at once that the arm will not move.
+republished at once, so that a waiting learner knows at once that the arm will not move. A
+command whose goal the arm has reached (the whole stream sent, every joint within
+``arrival_tolerance_deg``) is echoed once on ``arm_parameter_command_reached``, after the
+states of that joint state, so a learner takes the whole movement as the step
+(:class:`~reach_rl_ros.node_logic.command_stream.ArrivalWatch`).
 
 Inputs are checked before they reach Pinocchio (:mod:`reach_rl_ros.node_logic.kinematics`):
 malformed or out-of-range ones are dropped with a warning naming topic, field and bound, arm
@@ -40,7 +44,12 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from reach_rl_ros.config.nodes import KinematicsNodeConfig
 from reach_rl_ros.config.validation import ConfigError
-from reach_rl_ros.node_logic.command_stream import CommandStream, checked_limits, trajectory_time
+from reach_rl_ros.node_logic.command_stream import (
+    ArrivalWatch,
+    CommandStream,
+    checked_limits,
+    trajectory_time,
+)
 from reach_rl_ros.node_logic.kinematics import KinematicsLogic, quaternion_of
 from reach_rl_ros.nodes import DESCRIPTION_QOS, STATE_QOS, header_stamp, run
 from reach_rl_ros.nodes.guarded import GuardedNode
@@ -56,8 +65,10 @@ TRAJECTORY_TOPIC = "joint_trajectory_controller/joint_trajectory"
 NANOSECONDS = 1_000_000_000
 REFUSED_TOPIC = "arm_parameter_command_refused"
 """Echo of every refused arm_parameter_command, so a learner can retry at once."""
-__all__ = ["COMMAND_TOPIC", "NAME", "REFUSED_TOPIC", "TRAJECTORY_TOPIC", "KinematicsNode", "main",
-           "quaternion_of"]
+REACHED_TOPIC = "arm_parameter_command_reached"
+"""Echo of an arm_parameter_command once the arm is at its goal."""
+__all__ = ["COMMAND_TOPIC", "NAME", "REACHED_TOPIC", "REFUSED_TOPIC", "TRAJECTORY_TOPIC",
+           "KinematicsNode", "main", "quaternion_of"]
 
 
 class KinematicsNode(GuardedNode):
@@ -86,6 +97,7 @@ class KinematicsNode(GuardedNode):
                                                           DESCRIPTION_QOS)
             self._description_pub.publish(String(data=self._urdf))
         self.stream = CommandStream(limits, cfg.velocity_scale, cfg.command_rate_hz)
+        self.arrival = ArrivalWatch(np.radians(cfg.arrival_tolerance_deg))
         self._states: JointState | None = None
         self._states_pub = self.create_publisher(JointState, "arm_parameter_states", STATE_QOS)
         self._pose_pub = self.create_publisher(PoseStamped, "hand_pose", STATE_QOS)
@@ -95,6 +107,7 @@ class KinematicsNode(GuardedNode):
         self._command_timer = self.create_timer(1.0 / cfg.command_rate_hz,
                                                 self._on_command_timer)
         self._refused_pub = self.create_publisher(Float64MultiArray, REFUSED_TOPIC, STATE_QOS)
+        self._reached_pub = self.create_publisher(Float64MultiArray, REACHED_TOPIC, STATE_QOS)
         self._commanded = 0
         self._refusals = 0
         self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS)
@@ -124,6 +137,7 @@ class KinematicsNode(GuardedNode):
 
     def _on_change(self, cfg: KinematicsNodeConfig, changed: frozenset[str]) -> None:
         self.stream.velocity_scale = cfg.velocity_scale
+        self.arrival.tolerance_rad = float(np.radians(cfg.arrival_tolerance_deg))
         if "command_interface" in changed:
             self.stream.goal = None  # the other interface takes over from the next command
         if "command_rate_hz" in changed:
@@ -158,6 +172,11 @@ class KinematicsNode(GuardedNode):
         o = pose.pose.orientation
         o.x, o.y, o.z, o.w = out.quaternion
         self._pose_pub.publish(pose)
+        streaming = (self.params.config.command_interface == "forward_position"
+                     and self.stream.active)
+        arrived = self.arrival.arrived(self.logic.joints, streaming)
+        if arrived is not None:
+            self._reached_pub.publish(Float64MultiArray(data=arrived.tolist()))
 
     def status_values(self) -> dict[str, str]:
         return {"joint commands": str(self._commanded), "IK refusals": str(self._refusals)}
@@ -169,6 +188,7 @@ class KinematicsNode(GuardedNode):
             return
         if out.joints is not None:
             self._commanded += 1
+            self.arrival.watch(np.asarray(msg.data, dtype=float), out.joints)
             if self.params.config.command_interface == "joint_trajectory":
                 self._publish_trajectory(out.joints)
             else:

@@ -2,8 +2,9 @@
 
 Subscribes ``arm_parameter_states`` (the four parameters, looked up by name) with
 ``hand_pose`` (paired by stamp), ``target_pose``, ``coach_command`` (the coach's step, used in
-``coached`` mode) and ``arm_parameter_command_refused`` (the kinematics node's echo of a
-command beyond the joint limits: retry at once); publishes
+``coached`` mode), ``arm_parameter_command_refused`` (the kinematics node's echo of a
+command beyond the joint limits: retry at once) and ``arm_parameter_command_reached`` (its
+echo of a command whose goal the arm has reached: the next state ends the step); publishes
 ``arm_parameter_command``,
 ``~/trial_result`` (one JSON object per trial) and, for rqt_plot and PlotJuggler, one plain
 number per trial on each of ``~/trial_steps`` (std_msgs/Int32), ``~/trial_reached``
@@ -161,6 +162,8 @@ class LearnerNode(GuardedLifecycleNode):
             PoseStamped, "target_pose", self._on_target, 10)))
         keep((self.destroy_subscription, self.create_subscription(
             Float64MultiArray, "arm_parameter_command_refused", self._on_refused, STATE_QOS)))
+        keep((self.destroy_subscription, self.create_subscription(
+            Float64MultiArray, "arm_parameter_command_reached", self._on_reached, STATE_QOS)))
         self._coach_sub = self.create_subscription(Float64MultiArray, "coach_command",
                                                    self._on_coach, STATE_QOS)
         keep((self.destroy_subscription, self._coach_sub))
@@ -370,6 +373,9 @@ class LearnerNode(GuardedLifecycleNode):
 
     def _on_refused(self, msg: Float64MultiArray) -> None:
         self._take(self.topics.refused, msg.data, self._now())
+
+    def _on_reached(self, msg: Float64MultiArray) -> None:
+        self._take(self.topics.reached, msg.data, self._now())
 
     def _on_tick(self) -> None:
         assert self.loop is not None
