@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -16,6 +17,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph import RosGraph, next_domain_id
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -138,6 +140,41 @@ def test_parameters_at_startup_and_run_time(graph: RosGraph) -> None:
     for (t0, q0), (t1, q1) in itertools.pairwise(trace):
         assert abs(q1 - q0) <= 1.0 * (t1 - t0) * 1.5 + 2e-3  # stamps jitter a little
 
+    assert sim.running
+
+
+def test_fast_simulation_publishes_clock_and_moves_within_the_limits_in_sim_time(
+        graph: RosGraph) -> None:
+    """publish_clock: /clock runs real_time_factor times faster than wall time, joint_states
+    are stamped in it, and the arm moves no faster than the URDF limits in that time."""
+    sim = graph.start("arm_sim", params={"publish_clock": True, "real_time_factor": 5.0,
+                                         "use_sim_time": True})
+    probe = graph.probe
+    clock = probe.subscribe(Clock, "/clock")
+    states = probe.subscribe(JointState, "joint_states")
+    assert probe.spin_until(lambda: len(clock) > 0 and len(states) > 0, 15.0), sim.describe()
+    wall0, sim0 = time.monotonic(), clock.last.clock.sec + 1e-9 * clock.last.clock.nanosec
+    probe.spin_for(1.0)
+    wall = time.monotonic() - wall0
+    ratio = (clock.last.clock.sec + 1e-9 * clock.last.clock.nanosec - sim0) / wall
+    assert 3.5 <= ratio <= 6.0, f"sim time ran {ratio:.2f} x wall time, asked for 5"
+    velocity = {j.name: j.velocity for j in JOINTS}
+    start = positions(states.last, RIGHT)
+    goal = np.clip(start + np.array([0.6, -0.6, 0.6, -0.9, 0.0, 0.0, 0.0]),
+                   [LIMITS[n][0] for n in RIGHT], [LIMITS[n][1] for n in RIGHT])
+    commands = probe.publisher(Float64MultiArray, COMMANDS)
+    assert probe.wait_for_subscribers(commands)
+    states.clear()
+    commands.publish(Float64MultiArray(data=goal.tolist()))
+    assert probe.spin_until(
+        lambda: len(states) and np.allclose(positions(states.last, RIGHT), goal, atol=1e-12),
+        5.0), sim.describe()
+    trace = [(stamp(m), positions(m, RIGHT)) for m in states.messages]
+    limits = np.array([velocity[n] for n in RIGHT])
+    for (t0, q0), (t1, q1) in itertools.pairwise(trace):
+        assert np.all(np.abs(q1 - q0) <= limits * (t1 - t0) * (1 + 1e-6) + 1e-9), (t1 - t0)
+    slowest = float(np.max(np.abs(goal - start) / limits))
+    assert trace[-1][0] - trace[0][0] >= 0.9 * slowest  # in sim time, the URDF's pace
     assert sim.running
 
 

@@ -12,6 +12,7 @@ from geometry_msgs.msg import PoseStamped
 from rosgraph import Inbox, Probe, RosGraph
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
 
 from reach_rl_ros.config import armar3_joint_names
 from reach_rl_ros.robot.armar3_urdf import build_urdf
@@ -204,3 +205,43 @@ def test_kinematics_drives_arm_sim(graph: RosGraph, kin: ArmKinematics) -> None:
         node.describe() + sim.describe()
     probe.spin_for(0.3)
     assert len(reached) == 1  # once per command
+
+
+def test_the_joint_trajectory_interface_times_each_goal_by_the_limits(
+        graph: RosGraph, kin: ArmKinematics) -> None:
+    """command_interface joint_trajectory: one JointTrajectory per IK result, one point at the
+    goal with zero velocities and time_from_start = the slowest joint at its URDF limit ×
+    velocity_scale from the measured posture; nothing on the position controller."""
+    node = graph.start("kinematics", params={"command_interface": "joint_trajectory",
+                                             "velocity_scale": 0.5})
+    probe = graph.probe
+    trajectories = probe.subscribe(JointTrajectory, "joint_trajectory_controller/joint_trajectory")
+    commands = probe.subscribe(Float64MultiArray, COMMANDS)
+    reached = probe.subscribe(Float64MultiArray, "arm_parameter_command_reached")
+    joints_pub = probe.publisher(JointState, "joint_states")
+    command_pub = probe.publisher(Float64MultiArray, "arm_parameter_command")
+    assert probe.wait_for_subscribers(joints_pub, 15.0), node.describe()
+    assert probe.wait_for_subscribers(command_pub)
+    joints_pub.publish(joint_state(POSTURE))
+    assert probe.wait_for_publishers("arm_parameter_states")
+    probe.spin_for(0.3)
+    target = kin.parameters(OTHER)
+    command_pub.publish(Float64MultiArray(data=target.tolist()))
+    assert wait_new(probe, trajectories, 0, timeout=5.0), node.describe()
+    msg = trajectories.last
+    assert list(msg.joint_names) == list(kin.joint_names) and len(msg.points) == 1
+    point = msg.points[0]
+    goal = np.array(point.positions)
+    assert np.all(goal >= kin.lower) and np.all(goal <= kin.upper)
+    assert np.allclose(kin.forward(goal, reference=REFERENCE).parameters, target, atol=1e-6)
+    assert list(point.velocities) == [0.0] * 7
+    velocity = {j.name: j.velocity for j in parse_urdf_joints(build_urdf())}
+    speeds = 0.5 * np.array([velocity[n] for n in kin.joint_names])
+    expected = float(np.max(np.abs(goal - POSTURE) / speeds))
+    seconds = point.time_from_start.sec + 1e-9 * point.time_from_start.nanosec
+    assert expected > 0.05 and seconds == pytest.approx(expected, abs=1e-8)
+    assert len(commands) == 0  # no position stream beside the trajectory
+    assert len(reached) == 0  # the arm has not moved yet
+    joints_pub.publish(joint_state(goal, sec=8))  # the controller got it there
+    assert wait_new(probe, reached, 0), node.describe()
+    assert list(reached.last.data) == target.tolist()
