@@ -52,6 +52,9 @@ from reach_rl_ros.node_logic.learner_loop import drive_in_process
 ROOT = Path(__file__).resolve().parents[1]
 GOAL = 200.0
 """Steps per second through DDS asked for by the product side."""
+TRIAL_TIMEOUT_S = 600.0
+"""Longest wall time a trial may take through DDS (a first trial is a 1000-step random walk,
+at the URDF's pace about five minutes in wall time)."""
 MODULES = {"arm_sim": "reach_rl_ros.nodes.arm_sim",
            "kinematics": "reach_rl_ros.nodes.kinematics_node",
            "learner": "reach_rl_ros.nodes.learner_node"}
@@ -125,7 +128,7 @@ def separate_processes(trials: int, seed: int, domain: int,
         time.sleep(1.0)  # let the arm's first states reach the learner
         started = time.perf_counter()
         pub.publish(msg)
-        deadline = time.monotonic() + 60.0 * trials
+        deadline = time.monotonic() + TRIAL_TIMEOUT_S * trials
         while len(rows) < trials and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
         seconds = time.perf_counter() - started
@@ -146,7 +149,7 @@ def one_process(trials: int, seed: int, real_time_factor: float = 0.0) -> dict[s
     from reach_rl_ros.demo import run_demo
 
     out = Path(tempfile.mkdtemp(prefix="bench_demo_"))
-    summary = run_demo(out, trials, seed, Armar3Config().target, timeout_s=60.0 * trials,
+    summary = run_demo(out, trials, seed, Armar3Config().target, timeout_s=TRIAL_TIMEOUT_S * trials,
                        quiet=True, real_time_factor=real_time_factor)
     rows = json.loads((out / "trials.json").read_text())["trials"]
     return _rates(results_dicts(rows), summary["seconds"])

@@ -17,9 +17,11 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 def test_bench_ros_loop_runs(tmp_path: Path) -> None:
     out = tmp_path / "ros_loop.json"
+    # in fast simulation: in wall time the first trial's 1000 steps at the URDF's pace
+    # outlast the benchmark's minute per trial
     done = subprocess.run([sys.executable, "bench/bench_ros_loop.py", "--trials", "1",
-                           "--domain", "88", "--out", str(out)], cwd=ROOT, capture_output=True,
-                          text=True, timeout=300)
+                           "--domain", "88", "--real-time-factor", "10", "--out", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     data = json.loads(out.read_text())
     rows = data["results"]
