@@ -6,14 +6,19 @@ robot_state_publisher and, if asked, RViz.
     ros2 launch reach_rl_ros reach.launch.py use_coach:=true learner_mode:=coached
     ros2 launch reach_rl_ros reach.launch.py use_rviz:=true # robot, TF, target, hand path
     ros2 launch reach_rl_ros reach.launch.py namespace:=robot1  # one of several robots
+    ros2 launch reach_rl_ros reach.launch.py use_sim_time:=true real_time_factor:=10
+                                                            # fast simulation: arm_sim is the clock
 
 Each node reads its own YAML from the package's config/ folder, the same files the nodes use
 when started alone with `ros2 run reach_rl_ros <node> --ros-args --params-file ...`; they are
 keyed `/**`, so they hold under any `namespace`. Every node gets `namespace` and
-`use_sim_time`. robot_state_publisher publishes robot_description (the packaged URDF's text)
-and the TF of joint_states, so the kinematics node does not publish robot_description here
-(`publish_robot_description: false`); RViz reads rviz/reach.rviz, whose topics are relative:
-it shows the robot of its own namespace. This file needs the `launch` and `launch_ros`
+`use_sim_time`; with `use_sim_time:=true` and `use_sim:=true`, arm_sim publishes /clock at
+`real_time_factor` (the arm at its URDF velocity limits in sim time, so learning in
+simulation runs that much faster with the same safe params). robot_state_publisher
+publishes robot_description (the packaged URDF's text) and the TF of joint_states, so the
+kinematics node does not publish robot_description here (`publish_robot_description:
+false`); RViz reads rviz/reach.rviz, whose topics are relative: it shows the robot of its
+own namespace. This file needs the `launch` and `launch_ros`
 packages, which a full ROS 2 install has; everything it starts is tested without them (test/).
 """
 
@@ -53,11 +58,18 @@ def generate_launch_description():
                               description='namespace of every node (e.g. robot1)'),
         DeclareLaunchArgument('use_sim_time', default_value='false',
                               description='every node follows /clock'),
+        DeclareLaunchArgument('real_time_factor', default_value='1.0',
+                              description='with use_sim_time and use_sim: sim seconds per '
+                                          'wall second of the /clock arm_sim publishes'),
         DeclareLaunchArgument('joint_states_topic', default_value='joint_states',
                               description="the arm's sensor_msgs/JointState topic"),
         Node(package='reach_rl_ros', executable='arm_sim', name='arm_sim', output='screen',
              namespace=namespace, remappings=joint_states,
-             parameters=[os.path.join(config, 'arm_sim.yaml'), use_sim_time],
+             parameters=[os.path.join(config, 'arm_sim.yaml'), use_sim_time,
+                         {'publish_clock': ParameterValue(LaunchConfiguration('use_sim_time'),
+                                                          value_type=bool),
+                          'real_time_factor': ParameterValue(
+                              LaunchConfiguration('real_time_factor'), value_type=float)}],
              condition=IfCondition(use_sim)),
         Node(package='reach_rl_ros', executable='kinematics', name='kinematics',
              output='screen', namespace=namespace, remappings=joint_states,

@@ -116,7 +116,7 @@ def test_launch_file_starts_the_robot_graph_with_namespace_and_sim_time():
     declared = {c.args[0].value for c in calls
                 if getattr(c.func, "id", None) == "DeclareLaunchArgument"}
     assert {"use_sim", "use_coach", "learner_mode", "use_rviz", "namespace",
-            "use_sim_time"} <= declared
+            "use_sim_time", "real_time_factor"} <= declared
     nodes = [c for c in calls if getattr(c.func, "id", None) == "Node"]
     keywords = [{k.arg: k.value for k in node.keywords} for node in nodes]
     packages = [ast.literal_eval(k["package"]) for k in keywords]
@@ -125,6 +125,10 @@ def test_launch_file_starts_the_robot_graph_with_namespace_and_sim_time():
     for node in keywords:
         assert ast.unparse(node["namespace"]) == "namespace"
         assert "use_sim_time" in ast.unparse(node["parameters"])
+    executables = [ast.literal_eval(k["executable"]) for k in keywords]
+    sim_params = ast.unparse(keywords[executables.index("arm_sim")]["parameters"])
+    assert "'publish_clock': ParameterValue(LaunchConfiguration('use_sim_time')" in sim_params
+    assert "LaunchConfiguration('real_time_factor')" in sim_params
     rsp = keywords[packages.index("robot_state_publisher")]
     assert "'robot_description'" in ast.unparse(rsp["parameters"])
     assert "joint_states" in ast.unparse(rsp["remappings"])
