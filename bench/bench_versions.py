@@ -240,13 +240,13 @@ def run_experiment(tree: Path, args: list[str], out: Path, timeout: float) -> di
 
 
 def run_ros_loop(tree: Path, trials: int, domain: int, out: Path,
-                 timeout: float) -> dict[str, Any]:
+                 timeout: float, seed: int = 0) -> dict[str, Any]:
     """The version's own bench_ros_loop.py, unmodified; its JSON's per-way rates."""
     script = tree / "bench" / "bench_ros_loop.py"
     if not script.is_file():
         raise BenchError(f"{tree} has no bench/bench_ros_loop.py")
     args = [sys.executable, str(script), "--trials", str(trials), "--domain", str(domain),
-            "--out", str(out)]
+            "--seed", str(seed), "--out", str(out)]
     seconds = _run(args, tree, version_env(tree, domain), timeout, "bench_ros_loop.py")
     data = json.loads(out.read_text())
     out.unlink()
@@ -333,7 +333,7 @@ def measure(versions: dict[str, dict[str, Any]], opts: argparse.Namespace, scrat
             continue
         for name in order:
             row = run_ros_loop(trees[name], opts.ros_trials, domains.take(),
-                               scratch / "ros_loop.json", timeout)
+                               scratch / "ros_loop.json", timeout, opts.ros_seed)
             rate = row["ways"][ROS_WAYS[0]]["commands_per_second"]
             log(f"{tag}: ROS loop, {name}: {rate:.0f} commands/s ({ROS_WAY_LABELS[ROS_WAYS[0]]})")
             if warm:
@@ -442,6 +442,9 @@ def main(argv: list[str] | None = None) -> int:
                              "a bias of going second")
     parser.add_argument("--ros-trials", dest="ros_trials", type=int, default=3,
                         help="bench_ros_loop.py --trials for each run")
+    parser.add_argument("--ros-seed", dest="ros_seed", type=int, default=0,
+                        help="bench_ros_loop.py --seed (3: a short first trial, for a quick "
+                             "run in wall time at the URDF's pace)")
     parser.add_argument("--skip-ros", dest="skip_ros", action="store_true")
     parser.add_argument("--domain-base", dest="domain_base", type=int, default=215,
                         help="ROS_DOMAIN_ID of the first ROS run; each run takes the next "
