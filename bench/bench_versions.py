@@ -369,7 +369,7 @@ def measure(versions: dict[str, dict[str, Any]], opts: argparse.Namespace, scrat
             ways[way]["commands"] = {name: sorted({r["ways"][way]["commands"]
                                                    for r in ros[name]}) for name in names}
         result["ros_loop"] = {
-            "trials": opts.ros_trials, "domains": domains.used,
+            "trials": opts.ros_trials, "seed": opts.ros_seed, "domains": domains.used,
             "busy_domains_skipped": domains.busy,
             "executor": {name: ros[name][0]["executor"] for name in names},
             "warmup_commands_per_second": warm_ros, "ways": ways}
