@@ -148,7 +148,7 @@ def _learn(graph: RosGraph, weights: Path, trials: int, **params: object) -> lis
     pub = probe.publisher(PoseStamped, "target_pose")
     assert probe.wait_for_subscribers(pub, timeout=20.0, count=2)  # learner and coach
     pub.publish(target_pose())
-    assert probe.spin_until(lambda: len(inbox) >= trials, timeout=180.0), (
+    assert probe.spin_until(lambda: len(inbox) >= trials, timeout=360.0), (  # a hang guard
         len(inbox), learner.log()[-3000:])
     assert learner.stop() == 0
     graph.nodes.remove(learner)
@@ -162,6 +162,7 @@ def test_coached_trials_over_topics_speed_up_learning_alone(graph: RosGraph, tmp
     coached trials, then alone: the learner converges (3 reached in a row) sooner than the
     same seed learning alone from the start. In-process (test_learner_loop) seeds 0 and 1
     converge at free trial 1 and 1 after coaching, at 7 and 4 alone."""
+    graph.fast_simulation()  # the arm at its URDF velocity limits, in sim time
     graph.start("arm_sim")
     graph.start("kinematics")
     graph.start("coach")
@@ -189,6 +190,7 @@ def test_the_learner_reports_a_missing_coach_and_learns_alone(graph: RosGraph,
     """No coach: the coached learner says so and learns alone; once a coach runs, trials
     are coached; after coaching.trials of them mode is learn again (the parameter too)."""
     probe = graph.probe
+    graph.fast_simulation()  # the arm at its URDF velocity limits, in sim time
     graph.start("arm_sim")
     graph.start("kinematics")
     inbox = probe.subscribe(String, "learner/trial_result")

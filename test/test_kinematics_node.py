@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
 import math
+import time
 
 import numpy as np
 import pytest
@@ -10,9 +12,11 @@ from geometry_msgs.msg import PoseStamped
 from rosgraph import Inbox, Probe, RosGraph
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
 
 from reach_rl_ros.config import armar3_joint_names
 from reach_rl_ros.robot.armar3_urdf import build_urdf
+from reach_rl_ros.robot.joint_motion import parse_urdf_joints
 from reach_rl_ros.robot.kinematics import ArmKinematics
 from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
 
@@ -54,6 +58,32 @@ def wait_new(probe: Probe, inbox: Inbox, count: int, timeout: float = 2.0) -> bo
     return probe.spin_until(lambda: len(inbox) > count, timeout)
 
 
+def wait_stream_done(probe: Probe, inbox: Inbox, quiet: float = 0.3,
+                     timeout: float = 10.0) -> bool:
+    """Wait until a stream of commands has begun and then paused for ``quiet`` s (the IK
+    result is reached: the node sends it in steps within the velocity limits)."""
+    deadline = time.monotonic() + timeout
+    seen, since = -1, time.monotonic()
+    while time.monotonic() < deadline:
+        if len(inbox) != seen:
+            seen, since = len(inbox), time.monotonic()
+        elif seen > 0 and time.monotonic() - since >= quiet:
+            return True
+        probe.spin_for(0.02)
+    return False
+
+
+def assert_within_velocity_limits(inbox: Inbox, kin: ArmKinematics) -> None:
+    """No step between consecutive commands is larger than a joint's URDF velocity limit over
+    two command periods (the most one step may use: node_logic.command_stream)."""
+    velocity = {j.name: j.velocity for j in parse_urdf_joints(build_urdf())}
+    limits = np.array([velocity[n] for n in kin.joint_names])
+    data = [np.array(m.data) for m in inbox.messages]
+    steps = [np.abs(b - a) for a, b in itertools.pairwise(data)]
+    assert all(np.all(step <= limits * 0.02 + 1e-9) for step in steps), max(
+        float(np.max(step)) for step in steps)
+
+
 def test_forward_inverse_and_bad_input(graph: RosGraph, kin: ArmKinematics) -> None:
     node = graph.start("kinematics")
     probe = graph.probe
@@ -91,6 +121,9 @@ def test_forward_inverse_and_bad_input(graph: RosGraph, kin: ArmKinematics) -> N
     target = kin.parameters(OTHER)
     command_pub.publish(Float64MultiArray(data=target.tolist()))
     assert wait_new(probe, commands, 0), node.describe()
+    assert wait_stream_done(probe, commands), node.describe()
+    assert_within_velocity_limits(commands, kin)
+    assert len(commands) > 5  # in steps, not one jump
     q = np.array(commands.last.data)
     assert q.shape == (7,)
     assert np.all(q >= kin.lower) and np.all(q <= kin.upper)
@@ -150,10 +183,12 @@ def test_forward_inverse_and_bad_input(graph: RosGraph, kin: ArmKinematics) -> N
 
 
 def test_kinematics_drives_arm_sim(graph: RosGraph, kin: ArmKinematics) -> None:
+    graph.fast_simulation()  # the arm moves at its URDF limits, in sim time
     sim = graph.start("arm_sim")
     node = graph.start("kinematics")
     probe = graph.probe
     params = probe.subscribe(JointState, "arm_parameter_states")
+    reached = probe.subscribe(Float64MultiArray, "arm_parameter_command_reached")
     command_pub = probe.publisher(Float64MultiArray, "arm_parameter_command")
     assert probe.spin_until(lambda: len(params) > 0, 15.0), node.describe() + sim.describe()
     assert np.allclose(params.last.position, kin.forward(np.zeros(7), REFERENCE).parameters,
@@ -161,6 +196,52 @@ def test_kinematics_drives_arm_sim(graph: RosGraph, kin: ArmKinematics) -> None:
     assert probe.wait_for_subscribers(command_pub)
     target = kin.forward(OTHER, reference=REFERENCE).parameters
     command_pub.publish(Float64MultiArray(data=target.tolist()))
+    assert probe.spin_until(lambda: len(reached) > 0, 10.0), node.describe() + sim.describe()
+    # the echo is the command itself, and comes only once the arm is at its goal
+    assert list(reached.last.data) == target.tolist()
+    assert np.abs(np.array(params.last.position) - target).max() < TENTH_DEGREE
     assert probe.spin_until(
-        lambda: np.abs(np.array(params.last.position) - target).max() < TENTH_DEGREE, 3.0), \
+        lambda: np.abs(np.array(params.last.position) - target).max() < 1e-6, 3.0), \
         node.describe() + sim.describe()
+    probe.spin_for(0.3)
+    assert len(reached) == 1  # once per command
+
+
+def test_the_joint_trajectory_interface_times_each_goal_by_the_limits(
+        graph: RosGraph, kin: ArmKinematics) -> None:
+    """command_interface joint_trajectory: one JointTrajectory per IK result, one point at the
+    goal with zero velocities and time_from_start = the slowest joint at its URDF limit ×
+    velocity_scale from the measured posture; nothing on the position controller."""
+    node = graph.start("kinematics", params={"command_interface": "joint_trajectory",
+                                             "velocity_scale": 0.5})
+    probe = graph.probe
+    trajectories = probe.subscribe(JointTrajectory, "joint_trajectory_controller/joint_trajectory")
+    commands = probe.subscribe(Float64MultiArray, COMMANDS)
+    reached = probe.subscribe(Float64MultiArray, "arm_parameter_command_reached")
+    joints_pub = probe.publisher(JointState, "joint_states")
+    command_pub = probe.publisher(Float64MultiArray, "arm_parameter_command")
+    assert probe.wait_for_subscribers(joints_pub, 15.0), node.describe()
+    assert probe.wait_for_subscribers(command_pub)
+    joints_pub.publish(joint_state(POSTURE))
+    assert probe.wait_for_publishers("arm_parameter_states")
+    probe.spin_for(0.3)
+    target = kin.parameters(OTHER)
+    command_pub.publish(Float64MultiArray(data=target.tolist()))
+    assert wait_new(probe, trajectories, 0, timeout=5.0), node.describe()
+    msg = trajectories.last
+    assert list(msg.joint_names) == list(kin.joint_names) and len(msg.points) == 1
+    point = msg.points[0]
+    goal = np.array(point.positions)
+    assert np.all(goal >= kin.lower) and np.all(goal <= kin.upper)
+    assert np.allclose(kin.forward(goal, reference=REFERENCE).parameters, target, atol=1e-6)
+    assert list(point.velocities) == [0.0] * 7
+    velocity = {j.name: j.velocity for j in parse_urdf_joints(build_urdf())}
+    speeds = 0.5 * np.array([velocity[n] for n in kin.joint_names])
+    expected = float(np.max(np.abs(goal - POSTURE) / speeds))
+    seconds = point.time_from_start.sec + 1e-9 * point.time_from_start.nanosec
+    assert expected > 0.05 and seconds == pytest.approx(expected, abs=1e-8)
+    assert len(commands) == 0  # no position stream beside the trajectory
+    assert len(reached) == 0  # the arm has not moved yet
+    joints_pub.publish(joint_state(goal, sec=8))  # the controller got it there
+    assert wait_new(probe, reached, 0), node.describe()
+    assert list(reached.last.data) == target.tolist()
