@@ -25,8 +25,9 @@ LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 with."""
 TARGETS = {"/robot1": (0.62, -0.3, 1.4), "/robot2": (0.6, -0.2, 1.2)}
 """One reachable target each (the second 0.51 m from the shoulder, within the 0.68 m reach)."""
-ABSOLUTE = {"/diagnostics", "/rosout", "/parameter_events"}
-"""The graph's absolute topics: /diagnostics by design, the other two every node has."""
+ABSOLUTE = {"/diagnostics", "/clock", "/rosout", "/parameter_events"}
+"""The graph's absolute topics: /diagnostics and /clock (one sim time for all) by design, the
+other two every node has."""
 
 
 def test_robot_description_reaches_a_late_subscriber(graph: RosGraph) -> None:
@@ -66,11 +67,13 @@ def test_two_robots_on_one_domain_do_not_hear_each_other(graph: RosGraph) -> Non
     """Two complete graphs (arm_sim, kinematics, learner) under /robot1 and /robot2 on one
     domain, every node with its config/<node>.yaml (keyed /**) and ``-r __ns:=``: each learner
     completes trials for its own target only, and saves its weights in its own default folder
-    (derived from its fully qualified name)."""
+    (derived from its fully qualified name). In fast simulation with one clock for both, as
+    one simulator would give it: /robot1's arm_sim publishes /clock, /robot2's follows it."""
     probe = graph.probe
+    graph.fast_simulation()
     inboxes = {}
     for ns in TARGETS:
-        graph.start("arm_sim", namespace=ns)
+        graph.start("arm_sim", namespace=ns, params={"publish_clock": ns == "/robot1"})
         graph.start("kinematics", namespace=ns)
         graph.start("learner", namespace=ns, params={"max_trials": 2})
         inboxes[ns] = probe.subscribe(String, f"{ns}/learner/trial_result")
