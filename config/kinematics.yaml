@@ -24,9 +24,9 @@
     # joint_trajectory: one trajectory_msgs/JointTrajectory per IK result on
     # joint_trajectory_controller/joint_trajectory (time_from_start from the same limits)
     command_interface: "forward_position"
-    # The arm has arrived at a command's goal when, the whole stream sent, every joint is within
-    # this of it (degrees); then the command is echoed on arm_parameter_command_reached; range
-    # [1e-06, 10.0]
+    # The arm has arrived at a command's goal when, the whole stream sent, every joint is at it, or
+    # within this of it (degrees) for 3 joint states in a row; then the command is echoed on
+    # arm_parameter_command_reached; range [1e-06, 10.0]
     arrival_tolerance_deg: 0.01
     # The arm's 7 joints (3 shoulder, 2 elbow, 2 wrist); also the order of
     # forward_position_controller/commands; read-only at run time

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from reach_rl_ros.node_logic.command_stream import (
+    ARRIVAL_STATES,
     MAX_TICKS_PER_STEP,
     ArrivalWatch,
     CommandStream,
@@ -121,9 +122,18 @@ def test_arrival_is_told_once_when_the_stream_is_done_and_the_arm_at_the_goal() 
     watch.watch(command, goal)
     assert watch.arrived(goal, streaming=True) is None  # a setpoint still to send
     assert watch.arrived(goal + np.radians(0.02), streaming=False) is None  # not there
-    np.testing.assert_array_equal(watch.arrived(goal + np.radians(0.005), streaming=False),
-                                  command)
+    np.testing.assert_array_equal(watch.arrived(goal, streaming=False), command)  # at it
     assert watch.arrived(goal, streaming=False) is None  # told once
+    # near the goal (a real arm's tracking error, or the last setpoint still on its way):
+    # only after ARRIVAL_STATES states in a row within the tolerance
+    near = goal + np.radians(0.005)
+    watch.watch(command, goal)
+    for _ in range(ARRIVAL_STATES - 1):
+        assert watch.arrived(near, streaming=False) is None
+    assert watch.arrived(goal + np.radians(0.02), streaming=False) is None  # out again
+    for _ in range(ARRIVAL_STATES - 1):
+        assert watch.arrived(near, streaming=False) is None
+    np.testing.assert_array_equal(watch.arrived(near, streaming=False), command)
     watch.watch(command, goal)
     watch.watch(command + 1.0, goal + 0.1)  # a newer command replaces the older one
     assert watch.arrived(goal, streaming=False) is None

@@ -6,11 +6,15 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from reach_rl_ros.cli import main as cli_main
 from reach_rl_ros.config import Armar3Config
+from reach_rl_ros.config.nodes import LearnerNodeConfig
 from reach_rl_ros.demo import run_demo
+from reach_rl_ros.envs import Armar3Arm
+from reach_rl_ros.node_logic.learner_loop import drive_in_process
 
 pytestmark = pytest.mark.ros
 
@@ -25,6 +29,22 @@ def test_the_demo_writes_its_outputs_and_the_coach_leads_first(tmp_path: Path) -
     assert [t["phase"] for t in trials] == ["coached"] * 3 + ["learn"] * 2
     assert all(t["reached"] for t in trials[:3])  # the natural-posture coach gets there
     assert "coach:" in (tmp_path / "params.yaml").read_text()
+
+
+def test_the_limits_change_the_timing_not_the_learning(tmp_path: Path) -> None:
+    """Over DDS in fast simulation, the arm streamed within its URDF velocity limits, the
+    learner learns trial for trial as the loop driven in-process against an arm that jumps
+    (seed 3: its trials need no IK refusals, where the IK and the environment's joint-limit
+    test could part): each step ends at the goal, not at a pause on the way."""
+    summary = run_demo(tmp_path, 4, 3, Armar3Config().target, timeout_s=120.0, quiet=True)
+    assert summary["finished"]
+    over_dds = json.loads((tmp_path / "trials.json").read_text())["trials"]
+    _, in_process = drive_in_process(LearnerNodeConfig(seed=3), Armar3Arm(Armar3Config()),
+                                     np.array(Armar3Config().target), 4)
+    assert [(t["steps"], t["reached"], t["retries"]) for t in over_dds] == [
+        (r.steps, r.reached, r.retries) for r in in_process]
+    assert [t["return"] for t in over_dds] == pytest.approx([r.returns for r in in_process],
+                                                            rel=1e-6)
 
 
 def test_demo_arguments_are_checked(capsys: pytest.CaptureFixture[str]) -> None:

@@ -213,8 +213,8 @@ class KinematicsNodeConfig:
         constraints="one of " + ", ".join(COMMAND_INTERFACES))
     arrival_tolerance_deg: float = param(
         0.01, "The arm has arrived at a command's goal when, the whole stream sent, every "
-        "joint is within this of it (degrees); then the command is echoed on "
-        "arm_parameter_command_reached", range=(1e-6, 10.0))
+        "joint is at it, or within this of it (degrees) for 3 joint states in a row; then the "
+        "command is echoed on arm_parameter_command_reached", range=(1e-6, 10.0))
     arm: ArmKinematicsConfig = field(
         default_factory=ArmKinematicsConfig,
         metadata={PREFIX: "", DESCRIPTIONS: KINEMATICS_DESCRIPTIONS, RANGES: KINEMATICS_RANGES,

@@ -35,6 +35,11 @@ class ArmSimLogic:
         self.faults = faults
         self._last_step = now
 
+    @property
+    def time(self) -> float:
+        """The time (s) the posture is at: the latest step's, the stamp its state gets."""
+        return self._last_step
+
     def step(self, now: float) -> None:
         """Advance the motion to ``now`` (seconds, a monotonic clock; never backwards)."""
         self.motion.advance(max(0.0, now - self._last_step))

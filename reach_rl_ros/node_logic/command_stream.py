@@ -18,9 +18,12 @@ timing afresh.
 (joint_trajectory_controller): the ``time_from_start`` of one trajectory point.
 
 :class:`ArrivalWatch` tells when the arm has arrived at a command's goal: the whole stream sent
-and the measured joints within a tolerance of the goal. The kinematics node echoes that
-command then, so the learner learns from the whole movement, not from a state on the way
-(a streamed arm pauses at every setpoint, so "the arm stopped" is no sign of arrival).
+and the measured joints at the goal (to :data:`EXACT_RAD`: a simulated arm), or within a
+tolerance of it for :data:`ARRIVAL_STATES` joint states in a row (a real arm, which tracks
+with an error). The kinematics node echoes that command then, so the learner learns from the
+whole movement, not from a state on the way (a streamed arm pauses at every setpoint, so "the
+arm stopped" is no sign of arrival; nor is one state near the goal while the last setpoint is
+still on its way).
 """
 
 from __future__ import annotations
@@ -35,6 +38,10 @@ from reach_rl_ros.robot.joint_motion import straight_line_fraction
 RESTART_AFTER_S = 1.0
 """A goal that comes this long (s) after the last command starts from the measured posture,
 not from that command (the arm has settled wherever it is, or was moved meanwhile)."""
+EXACT_RAD = 1e-9
+"""Joints this close to the goal (radians) are at it: arrival at once."""
+ARRIVAL_STATES = 3
+"""Joint states in a row within the tolerance (not exactly at the goal) that mean arrival."""
 MAX_TICKS_PER_STEP = 2.0
 """Longest time one step may use, in command periods (jitter of the timer is tolerated,
 a long pause is not turned into one long jump)."""
@@ -138,18 +145,24 @@ class ArrivalWatch:
         self.command: np.ndarray | None = None
         """The arm-parameter command being executed (None: none, or it arrived)."""
         self.goal: np.ndarray | None = None
+        self._within = 0  # joint states in a row within the tolerance, the stream done
 
     def watch(self, command: np.ndarray, goal: np.ndarray) -> None:
         """A new command (its arm parameters) and its goal (joints): forget the old one."""
         self.command = np.array(command, dtype=float)
         self.goal = np.array(goal, dtype=float)
+        self._within = 0
 
     def arrived(self, measured: np.ndarray | None, streaming: bool) -> np.ndarray | None:
         """The command, once, when nothing of its stream is left to send (``streaming``
-        False) and ``measured`` lies within the tolerance of its goal; else None."""
+        False) and ``measured`` (one joint state) is at its goal, or has been within the
+        tolerance of it for :data:`ARRIVAL_STATES` states; else None."""
         if self.command is None or self.goal is None or measured is None or streaming:
+            self._within = 0
             return None
-        if np.max(np.abs(np.asarray(measured, dtype=float) - self.goal)) > self.tolerance_rad:
+        off = float(np.max(np.abs(np.asarray(measured, dtype=float) - self.goal)))
+        self._within = self._within + 1 if off <= self.tolerance_rad else 0
+        if off > EXACT_RAD and self._within < ARRIVAL_STATES:
             return None
         command, self.command, self.goal = self.command, None, None
         return command

@@ -161,10 +161,10 @@ class ArmSimNode(GuardedNode):
             return
         names, positions, velocities = state
         msg = JointState()
-        if self._sim_ns is not None:
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self._sim_ns, NANOSECONDS)
-        else:
-            msg.header.stamp = self.get_clock().now().to_msg()
+        # stamped with the time the posture is at, so positions and stamps agree to the
+        # nanosecond however late the publishing comes (the speed a subscriber sees is true)
+        ns = round(self.logic.time * NANOSECONDS) if self._sim_ns is None else self._sim_ns
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, NANOSECONDS)
         msg.name = list(names)
         msg.position = positions
         msg.velocity = velocities
