@@ -35,9 +35,9 @@
     target_resolution: 0.01
     # Trials per target, then the learner stops; 0: no limit; range [0, 1000000]
     max_trials: 0
-    # Longest wait for a state that changes, after a command or the arm's last motion (s); then the
-    # latest state counts (an arm that never moved: a retry). A slow arm in motion does not time
-    # out; range [0.01, 600.0]
+    # Longest wait for a state that changes, after a command or the arm's last motion (s, in the
+    # states' stamps); then the latest state counts (an arm that never moved: a retry). A slow arm
+    # in motion does not time out; range [0.01, 600.0]
     step_timeout_s: 2.0
     # An arm that moved and then stood still for this long (s, in its states' stamps) stopped short
     # of the command; the kinematics node's refusal echo is faster, this is for arms that stall;

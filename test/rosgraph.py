@@ -44,8 +44,13 @@ from rclpy.qos import QoSProfile
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
 MAX_DOMAIN_ID = 101
-FAST_REAL_TIME_FACTOR = 10.0
-"""Sim seconds per wall second of :meth:`RosGraph.fast_simulation`."""
+FAST_REAL_TIME_FACTOR = 5.0
+"""Sim seconds per wall second of :meth:`RosGraph.fast_simulation`: with every node in a
+process of its own on two cores, what a node's turn on the CPU costs in wall time must stay
+well inside the sim-time waits (the coach's 0.5 s answer time: 100 ms of wall time here)."""
+FAST_STATE_RATE_HZ = 50.0
+"""arm_sim's joint_states and the kinematics node's command stream in fast simulation (per
+sim second): half the defaults, so that the processes keep up with the faster clock."""
 _domains = itertools.count(int(os.environ.get("REACH_RL_ROS_TEST_DOMAIN", "60")))
 NODE_MODULES = {"arm_sim": "reach_rl_ros.nodes.arm_sim",
                 "kinematics": "reach_rl_ros.nodes.kinematics_node",
@@ -302,7 +307,10 @@ class RosGraph:
             return {}
         extra: dict[str, Any] = {"use_sim_time": True}
         if name == "arm_sim":
-            extra.update(publish_clock=True, real_time_factor=self.real_time_factor)
+            extra.update(publish_clock=True, real_time_factor=self.real_time_factor,
+                         rate_hz=FAST_STATE_RATE_HZ)
+        elif name == "kinematics":
+            extra.update(command_rate_hz=FAST_STATE_RATE_HZ)
         return extra
 
     def __enter__(self) -> RosGraph:

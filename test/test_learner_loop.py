@@ -92,7 +92,10 @@ def test_an_unmoved_arm_means_a_retry_and_a_refusal_retries_at_once() -> None:
     assert rec.commands[-1] is first
     at_rest(rec.loop, start, np.array([0.5, -0.3, 1.1]), SMALL.settle_time_s + 0.02)
     assert rec.commands[-1] is first  # still, but it never moved: it may not have started
-    rec.loop.on_tick(SMALL.step_timeout_s + 0.01)  # no motion at all: it cannot go there
+    rec.loop.on_tick(SMALL.step_timeout_s + 0.01)  # the node's clock alone decides nothing
+    assert rec.commands[-1] is first
+    at_rest(rec.loop, start, np.array([0.5, -0.3, 1.1]), SMALL.step_timeout_s + 0.02)
+    # no motion for step_timeout_s of the arm's states: it cannot go there
     retry = rec.commands[-1]
     assert retry is not first and not np.array_equal(retry, first)
     rec.loop.on_refused(first, 2.1)  # an old refusal: ignored
@@ -162,8 +165,14 @@ def test_a_slow_arm_in_motion_does_not_time_out() -> None:
         rec.loop.on_measurement(start + fraction * (first - start), hand, now, _stamp(now))
         rec.loop.on_tick(now)
     assert rec.commands[-1] is first and rec.loop.agent.steps == 0
-    rec.loop.on_tick(now + SMALL.step_timeout_s)  # then no state for a step timeout
-    assert rec.loop.agent.steps == 1
+    rec.loop.on_tick(now + SMALL.step_timeout_s)  # no state: a stalled pipeline, wait
+    assert rec.loop.agent.steps == 0
+    stuck = start + 0.5 * (first - start)
+    rec.loop.on_measurement(stuck, hand, now + SMALL.step_timeout_s, _stamp(now + 0.01))
+    assert rec.loop.agent.steps == 0
+    rec.loop.on_measurement(stuck, hand, now + SMALL.step_timeout_s,
+                            _stamp(now + 0.01 + SMALL.step_timeout_s))
+    assert rec.loop.agent.steps == 1  # its states unchanged for step_timeout_s
 
 
 def test_a_reached_command_is_observed_and_the_next_one_sent() -> None:

@@ -375,8 +375,8 @@ class LearnerNodeConfig:
                             range=COUNT_RANGE)
     step_timeout_s: float = param(
         2.0, "Longest wait for a state that changes, after a command or the arm's last motion "
-        "(s); then the latest state counts (an arm that never moved: a retry). A slow arm in "
-        "motion does not time out", range=(0.01, 600.0))
+        "(s, in the states' stamps); then the latest state counts (an arm that never moved: a "
+        "retry). A slow arm in motion does not time out", range=(0.01, 600.0))
     settle_time_s: float = param(
         0.5, "An arm that moved and then stood still for this long (s, in its states' stamps) "
         "stopped short of the command; the kinematics node's refusal echo is faster, this is "

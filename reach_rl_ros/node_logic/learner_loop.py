@@ -14,9 +14,10 @@ command (:meth:`LearnerLoop.on_reached`), or, without an echo, still for ``settl
 (two states within ``still_tolerance_deg`` count as still); so the step learned from is the
 whole movement, as with an arm that jumps, not a pause at a setpoint on the way; or the arm
 moved and then stood still for ``settle_time_s`` (it stopped short); or no state changed for
-``step_timeout_s`` (after the command or the last motion). Stillness is measured in the
-states' own stamps and only by states that arrived, so a late or stalled pipeline (a loaded
-machine, fast simulation) delays a step rather than ending it early; and an arm that has not
+``step_timeout_s`` (after the command or the last motion). Stillness and the timeout are
+measured in the states' own stamps (the arm's clock, never compared with the node's) and
+only by states that arrived, so a late or stalled pipeline (a loaded machine, fast
+simulation with the nodes in separate processes) delays a step rather than ending it early; and an arm that has not
 started moving yet (the inverse kinematics, the way to the controller) is never taken for one
 that stopped. An arm that did not move at all could not go there (the kinematics node refuses
 postures beyond the joint limits, and its refusal echo retries at once), so the agent retries
@@ -400,7 +401,7 @@ class LearnerLoop:
         # at the start posture, an arm that was there already is as good as one that came
         reached = ((motion.arrived or settled or (command.to_start and still))
                    and bool(np.max(np.abs(radians - command.radians)) <= tolerance))
-        timed_out = now - motion.changed_at >= cfg.step_timeout_s
+        timed_out = motion.still_for >= cfg.step_timeout_s  # the arm's time, not the node's
         if not (reached or settled or timed_out):
             return
         if command.to_start:
