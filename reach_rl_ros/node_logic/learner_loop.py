@@ -17,12 +17,12 @@ moved and then stood still for ``settle_time_s`` (it stopped short); or no state
 ``step_timeout_s`` (after the command or the last motion). Stillness and the timeout are
 measured in the states' own stamps (the arm's clock, never compared with the node's) and
 only by states that arrived, so a late or stalled pipeline (a loaded machine, fast
-simulation with the nodes in separate processes) delays a step rather than ending it early; and an arm that has not
-started moving yet (the inverse kinematics, the way to the controller) is never taken for one
-that stopped. An arm that did not move at all could not go there (the kinematics node refuses
-postures beyond the joint limits, and its refusal echo retries at once), so the agent retries
-in a random direction, as the paper does at its constraints; otherwise the posture reached is
-the executed step the agent learns from.
+simulation with the nodes in separate processes) delays a step rather than ending it early;
+and an arm that has not started moving yet (the inverse kinematics, the way to the
+controller) is never taken for one that stopped. An arm that did not move at all could not go
+there (the kinematics node refuses postures beyond the joint limits, and its refusal echo
+retries at once), so the agent retries in a random direction, as the paper does at its
+constraints; otherwise the posture reached is the executed step the agent learns from.
 
 In ``coached`` mode each step waits for the coach's step for the current state and executes it:
 a ``coach_command`` stamped with a state stamp at or after the one at which the current state
