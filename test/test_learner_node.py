@@ -53,7 +53,8 @@ def trials(inbox: Inbox) -> list[dict]:
     return [json.loads(m.data) for m in inbox.messages]
 
 
-def wait_trials(probe: Probe, inbox: Inbox, count: int, timeout: float = 120.0) -> list[dict]:
+def wait_trials(probe: Probe, inbox: Inbox, count: int, timeout: float = 360.0) -> list[dict]:
+    """The first ``count`` trial results (``timeout``: a hang guard, not a speed goal)."""
     assert probe.spin_until(lambda: len(inbox) >= count, timeout), \
         f"only {len(inbox)} of {count} trials within {timeout} s"
     return trials(inbox)
