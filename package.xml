@@ -32,6 +32,7 @@
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <!-- numba (optional, pip install numba): the compiled engine, reach_rl_ros/learners/compiled.py -->
+  <!-- gymnasium (pip install gymnasium): the Gymnasium envs, reach_rl_ros/gym/; optional for ROS use -->
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

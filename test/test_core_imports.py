@@ -1,5 +1,6 @@
 """The learning core imports and runs with numpy alone (no ROS, Pinocchio, scipy, matplotlib,
-numba: the compiled engine is optional)."""
+numba: the compiled engine is optional; no gymnasium or ray: the package imports without
+them and only then skips registering its Gymnasium ids)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ SCRIPT = """
 import importlib.abc, sys
 
 class Block(importlib.abc.MetaPathFinder):
-    BLOCKED = ("rclpy", "pinocchio", "scipy", "matplotlib", "yaml", "tqdm", "numba")
+    BLOCKED = ("rclpy", "pinocchio", "scipy", "matplotlib", "yaml", "tqdm", "numba",
+               "gymnasium", "ray")
     def find_spec(self, name, path=None, target=None):
         if name.split(".")[0] in self.BLOCKED:
             raise ImportError(f"blocked in this test: {name}")

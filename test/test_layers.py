@@ -13,6 +13,8 @@ Rules (docs/ARCHITECTURE.md):
 (c) ``config`` imports nothing of the package outside ``config``; ``config`` and ``core`` import
     only the standard library and numpy besides the package; only ``robot/kinematics.py``
     imports Pinocchio; only ``nodes/`` and ``demo.py`` import rclpy or ROS message packages;
+    only ``gym/`` and the package's ``__init__`` import gymnasium; only
+    ``experiments/backends.py`` imports ray;
 (d) no module imports a private (``_name``) name from another module or reads a private
     attribute of another module (``module._name``); ``bench/`` and ``scripts/`` use the
     package's public names only as well.
@@ -32,12 +34,16 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = "reach_rl_ros"
 
-LAYERS = ("config", "core", "robot", "envs", "learners", "experiments", "coaching",
+LAYERS = ("config", "core", "robot", "envs", "learners", "experiments", "gym", "coaching",
           "node_logic", "nodes", "top")
 """Lowest first. A module may import from its own layer and the layers before it."""
 
 TOP_MODULES = {PACKAGE, f"{PACKAGE}.cli", f"{PACKAGE}.demo"}
 PINOCCHIO_MODULES = {f"{PACKAGE}.robot.kinematics"}
+RAY_MODULES = {f"{PACKAGE}.experiments.backends"}
+GYMNASIUM_LAYERS = {"gym"}
+GYMNASIUM_MODULES = {PACKAGE}
+"""The package's ``__init__`` registers the Gymnasium ids (through gym.registration)."""
 ROS_MODULES = {f"{PACKAGE}.demo"}  # and everything in nodes/
 ROS_PACKAGES = {"rclpy", "rosidl_runtime_py", "rosidl_parser", "ament_index_python", "launch",
                 "launch_ros", "rosbag2_py", "message_filters", "tf2_ros", "tf2_py"}
@@ -378,6 +384,19 @@ def test_only_robot_kinematics_imports_pinocchio() -> None:
     users = [f"{imp.where()} → {imp.target}" for imp in IMPORTS
              if top_level(imp.target) == "pinocchio" and imp.importer not in PINOCCHIO_MODULES]
     assert not users, report("only reach_rl_ros/robot/kinematics.py imports pinocchio:", users)
+
+
+def test_only_experiments_backends_imports_ray() -> None:
+    users = [f"{imp.where()} → {imp.target}" for imp in IMPORTS
+             if top_level(imp.target) == "ray" and imp.importer not in RAY_MODULES]
+    assert not users, report("only reach_rl_ros/experiments/backends.py imports ray:", users)
+
+
+def test_only_gym_imports_gymnasium() -> None:
+    users = [f"{imp.where()} → {imp.target}" for imp in IMPORTS
+             if top_level(imp.target) == "gymnasium" and imp.importer not in GYMNASIUM_MODULES
+             and layer_of(imp.importer) not in GYMNASIUM_LAYERS]
+    assert not users, report("only reach_rl_ros/gym/ imports gymnasium:", users)
 
 
 def test_only_nodes_and_demo_import_ros() -> None:

@@ -144,6 +144,16 @@ class ReachingAgent:
         self._pending = trial.retry(trial.propose())
         return self._pending[0].copy()
 
+    def intend(self) -> np.ndarray:
+        """The step the agent means to take (dims,; units): eqs. 1–4 without the motor noise
+        and the retry, for an environment that adds both itself (a Gymnasium env). Then
+        :meth:`observe` the posture the environment reached."""
+        trial = self._require_trial()
+        self._sync_configs(trial)
+        step = trial.intend()
+        self._pending = trial.state + step
+        return step[0].copy()
+
     def propose_coached(self, teacher_step: np.ndarray) -> np.ndarray:
         """The posture the teacher's step leads to (units), inside the box.
 
@@ -194,11 +204,14 @@ class ReachingAgent:
         return self._pending[0].copy()
 
     def observe(self, state: np.ndarray, distance: float, touched: bool,
-                punishment: float = 0.0) -> TrialResult | None:
+                punishment: float = 0.0,
+                rewards: tuple[float, np.ndarray] | None = None) -> TrialResult | None:
         """The posture reached after the last proposal, its hand distance and touch.
 
         ``punishment`` is an extra constraint punishment shared by all units (e.g. a robot's
-        joint-limit proximity). Returns the trial's result when this step ended it.
+        joint-limit proximity). ``rewards`` (the step reward and the reward of each angle's
+        units, (dims,)) replace the agent's own reward configuration when an environment owns
+        the reward. Returns the trial's result when this step ended it.
         """
         trial = self._require_trial()
         if self._pending is None:
@@ -206,11 +219,20 @@ class ReachingAgent:
         new = self._check_state(state)
         if not np.isfinite(distance):
             raise ValueError(f"distance must be finite, got {distance!r}")
+        given = None
+        if rewards is not None:
+            units = np.asarray(rewards[1], dtype=float).reshape(1, -1)
+            if units.shape != (1, self.dims) or not (np.all(np.isfinite(units))
+                                                     and np.isfinite(rewards[0])):
+                raise ValueError(f"rewards must be a finite step reward and {self.dims} finite "
+                                 f"unit rewards, got {rewards!r}")
+            given = (np.array([float(rewards[0])]), units)
         self._sync_configs(trial)
         _, ended = trial.observe(
             new, np.array([float(distance)]), np.array([bool(touched)]),
             extra_punishment=np.array([float(punishment)]) if punishment else None,
-            learning_now=None if self._learn else np.zeros(1, dtype=bool), coach=self._coach)
+            learning_now=None if self._learn else np.zeros(1, dtype=bool), coach=self._coach,
+            rewards=given)
         self._pending = None
         if ended[0]:
             return self.end_trial(bool(touched))

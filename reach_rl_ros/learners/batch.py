@@ -149,6 +149,19 @@ class TrialStepper:
         self.step_tries = None
         return self.state + intended + motor_noise(intended, normals, act)
 
+    def intend(self) -> np.ndarray:
+        """Eqs. 1–4 without the motor noise: the step (rows, dims) each row means to take, for
+        an environment that adds the noise and the retry itself (a Gymnasium env).
+
+        It draws the fallback direction only; an environment drawing the noise next from the
+        same stream gets the vector :meth:`propose` would have used (``draw_pair`` equals two
+        draws), so the two ways of stepping see the same random numbers.
+        """
+        own = self._own_step(self.streams.draw(self.learners))
+        self.intended = smooth(own, self.previous_step, self.action.smoothing)  # eq. 4
+        self.step_tries = None
+        return self.intended
+
     def propose_along(self, directions: np.ndarray) -> np.ndarray:
         """Steps of the step length along given ``directions`` (rows, dims), smoothed (eq. 4)
         and with motor noise: the movement model without a policy."""
@@ -204,16 +217,24 @@ class TrialStepper:
     def observe(self, new: np.ndarray, new_distance: np.ndarray, touched: np.ndarray,
                 extra_punishment: np.ndarray | None = None,
                 learning_now: np.ndarray | None = None,
-                coach: CoachRule | None = None) -> tuple[np.ndarray, np.ndarray]:
+                coach: CoachRule | None = None,
+                rewards: tuple[np.ndarray, np.ndarray] | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
         """The postures reached: the reward, the learning (eq. 5, or with ``coach`` the
         coached rule of eqs. 8–9), and the step taken. ``learning_now`` (rows,) says which
-        rows learn (None: all). Returns the rewards and which rows' trials ended."""
+        rows learn (None: all). ``rewards`` are the step rewards (rows,) and the rewards each
+        unit learns from (rows, dims) when an environment computed them (a Gymnasium env owns
+        its reward); None: from the stepper's reward configuration and ``extra_punishment``.
+        Returns the rewards and which rows' trials ended."""
         act = self.action
         state = self.state
         executed = new - state
         self.previous_step = executed if act.smooth_with == "executed" else self.intended
-        r = step_reward(self.distance, new_distance, touched, self.origin_distance,
-                        self.reward)
+        if rewards is None:
+            r = step_reward(self.distance, new_distance, touched, self.origin_distance,
+                            self.reward)
+        else:
+            r = rewards[0]
         new_active = None if self.index is None else self.index.active(self.learners, new)
         learns = learning_now is None or bool(np.count_nonzero(learning_now))
         if coach is not None:
@@ -222,8 +243,8 @@ class TrialStepper:
                              self.virtual, coach, act.step_length, self.learning.learning_rate)
             self.previous_virtual = self.virtual
         elif learns:
-            r_units = punished_rewards(r, new, self.low, self.high, self.reward,
-                                       extra_punishment)
+            r_units = (punished_rewards(r, new, self.low, self.high, self.reward,
+                                        extra_punishment) if rewards is None else rewards[1])
             eq5_update(self.q_field, self.active, self.q, executed, r_units,
                        lambda: self.q_field.q_values_flat(new_active), touched, self.learning,
                        None if learning_now is None or learning_now.all() else learning_now)
