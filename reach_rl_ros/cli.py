@@ -2,6 +2,7 @@
 
     reach-rl experiment --reward D --punishment 35 --repeats 50 --jobs 2 --out results.json
     reach-rl sweep --figure fig6cd --repeats 50 --jobs 2 --out-dir results/
+    reach-rl sweep --figure fig6cd --repeats 50 --backend ray --address auto
     reach-rl plot results.json --out results.png
 """
 
@@ -16,8 +17,10 @@ from pathlib import Path
 from typing import Any
 
 from reach_rl_ros.config import (
+    BACKENDS,
     ENVIRONMENTS,
     UNITS_PER_TURN,
+    BackendConfig,
     ConfigError,
     ExperimentConfig,
     parse_value,
@@ -111,8 +114,27 @@ def _add_condition_options(p: argparse.ArgumentParser) -> None:
                         "start, target where the start puts the hand)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="any config field, e.g. learning.discount=0.8 (repeatable)")
-    p.add_argument("--jobs", type=int, default=default_jobs())
+    p.add_argument("--jobs", type=int, default=None,
+                   help="worker processes (default: this machine's cores, at most 8); with "
+                        "--backend ray, tasks per condition (default: the cluster's CPUs)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _add_backend_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=list(BACKENDS), default="pool",
+                   help="where the repeats run: pool (processes on this machine, default) or "
+                        "ray (Ray tasks; pip install ray); the runs are the same")
+    p.add_argument("--address", default="",
+                   help="ray: the cluster to join (auto, or the head's host:port that `ray "
+                        "start --head` prints); default: a local Ray instance")
+
+
+def backend_from_args(args: argparse.Namespace) -> BackendConfig:
+    """--backend, --jobs and --address as a BackendConfig. Without --jobs the pool uses this
+    machine's cores and Ray one task per CPU of its cluster."""
+    kind = getattr(args, "backend", "pool")
+    jobs = args.jobs if args.jobs is not None else (0 if kind == "ray" else default_jobs())
+    return BackendConfig(kind=kind, jobs=jobs, address=getattr(args, "address", ""))
 
 
 def _progress(total: int, label: str, quiet: bool) -> Any:
@@ -137,9 +159,10 @@ def _print_summary(label: str, summary: dict[str, Any]) -> None:
 
 def cmd_experiment(args: argparse.Namespace) -> int:
     config = config_from_args(args)
+    backend = backend_from_args(args)
     bar = _progress(config.protocol.repeats, "repeats", args.quiet)
-    result = run_condition(config, jobs=args.jobs, progress=bar.update if bar else None,
-                           trace_first=args.trace)
+    result = run_condition(config, progress=bar.update if bar else None,
+                           trace_first=args.trace, backend=backend)
     if bar:
         bar.close()
     if args.oracle:
@@ -193,6 +216,7 @@ def vary_conditions(base: ExperimentConfig, vary: list[str]
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     base = config_from_args(args)
+    backend = backend_from_args(args)
     if args.grid or args.vary:
         names = [args.name or "grid"]
     elif args.figure:
@@ -221,8 +245,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 result = previous  # same condition already run: resume a long sweep
             else:
                 bar = _progress(config.protocol.repeats, f"{name} {label}", args.quiet)
-                result = run_condition(config, jobs=args.jobs,
-                                       progress=bar.update if bar else None)
+                result = run_condition(config, progress=bar.update if bar else None,
+                                       backend=backend)
                 if bar:
                     bar.close()
                 write_json(str(file), result)
@@ -378,8 +402,9 @@ def cmd_coach_experiment(args: argparse.Namespace) -> int:
     config = config.with_overrides(overrides)
     variants = tuple(args.variant) if args.variant else (*VARIANTS, "none")
     bar = _progress(config.protocol.repeats, "repeats", args.quiet)
-    result = run_coach_experiment(config, coaching, variants, jobs=args.jobs,
-                                  progress=bar.update if bar else None)
+    result = run_coach_experiment(config, coaching, variants,
+                                  progress=bar.update if bar else None,
+                                  backend=backend_from_args(args))
     if bar:
         bar.close()
     summary = result["summary"]
@@ -437,6 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     exp = sub.add_parser("experiment", help="one condition of the paper's protocol")
     _add_condition_options(exp)
+    _add_backend_options(exp)
     exp.add_argument("--out", help="write the JSON result here")
     exp.add_argument("--oracle", action="store_true",
                      help="also run the noisy straight-line oracle")
@@ -445,6 +471,7 @@ def build_parser() -> argparse.ArgumentParser:
     exp.set_defaults(func=cmd_experiment)
     sw = sub.add_parser("sweep", help="the conditions of one of the paper's figures")
     _add_condition_options(sw)
+    _add_backend_options(sw)
     sw.add_argument("--figure", choices=[*FIGURES, "all"])
     sw.add_argument("--grid", action="append", metavar="KEY=V1,V2",
                     help="sweep a config field over values (repeatable: cartesian product; "
@@ -479,7 +506,10 @@ def build_parser() -> argparse.ArgumentParser:
     ce.add_argument("--env", choices=list(ENVIRONMENTS), default="arena2d")
     ce.add_argument("--repeats", type=int, default=None)
     ce.add_argument("--seed", type=int, default=None)
-    ce.add_argument("--jobs", type=int, default=default_jobs())
+    ce.add_argument("--jobs", type=int, default=None,
+                    help="worker processes (default: this machine's cores, at most 8); with "
+                         "--backend ray, the local instance's CPUs (default: all)")
+    _add_backend_options(ce)
     ce.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="any config field, or coaching.<field> (e.g. coaching.punish_units="
                          "teacher)")

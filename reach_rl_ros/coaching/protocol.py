@@ -25,12 +25,13 @@ from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config import ExperimentConfig
+from reach_rl_ros.config import BackendConfig, ExperimentConfig
 from reach_rl_ros.config.coaching import COACH_VARIANTS, CoachingConfig
 from reach_rl_ros.config.presets import MEASURED_LEARNER
 from reach_rl_ros.config.validation import ConfigError
 from reach_rl_ros.core.learning import coach_punishment, flip_negative
 from reach_rl_ros.envs.base import Environment
+from reach_rl_ros.experiments.backends import run_calls
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials
 from reach_rl_ros.learners.records import TrialResult
 
@@ -191,32 +192,19 @@ def summarise_coaching(repeats: list[dict[str, Any]], variants: tuple[str, ...],
 
 def run_coach_experiment(config: ExperimentConfig, coaching: CoachingConfig,
                          variants: tuple[str, ...], jobs: int = 1,
-                         progress: Any = None) -> dict[str, Any]:
-    """Every repeat of the coaching protocol on ``jobs`` processes, with the summary."""
-    from concurrent.futures import ProcessPoolExecutor
-
+                         progress: Any = None,
+                         backend: BackendConfig | None = None) -> dict[str, Any]:
+    """Every repeat of the coaching protocol on ``jobs`` processes (or ``backend``: a pool,
+    or one Ray task per repeat), with the summary; the same runs on every backend."""
     from reach_rl_ros.experiments.protocol import shortest_path_for
 
     for v in variants:
         if v not in (*VARIANTS, "none"):
             raise ConfigError(f"unknown variant {v!r}; known: {', '.join((*VARIANTS, 'none'))}")
     optimal = shortest_path_for(config).steps(config.action.step_length)
-    repeats = config.protocol.repeats
-    if jobs <= 1:
-        rows = []
-        for i in range(repeats):
-            rows.append(run_repeat(config, coaching, i, variants))
-            if progress:
-                progress(1)
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = [pool.submit(run_repeat, config, coaching, i, variants)
-                       for i in range(repeats)]
-            rows = []
-            for fut in futures:
-                rows.append(fut.result())
-                if progress:
-                    progress(1)
+    backend = BackendConfig(jobs=max(1, jobs)) if backend is None else backend
+    rows = run_calls(run_repeat, [(config, coaching, i, variants)
+                                  for i in range(config.protocol.repeats)], backend, progress)
     return {"schema": "reach_rl_ros.coach_experiment/1", "config": config.to_dict(),
             "coaching": coaching.to_dict(), "variants": list(variants),
             "runs": rows, "summary": summarise_coaching(rows, variants, optimal)}

@@ -9,6 +9,7 @@ parameters; :mod:`.validation` the checks they share.
 """
 
 from reach_rl_ros.config.components import (
+    BACKENDS,
     ENGINES,
     ENVIRONMENTS,
     REWARD_STRUCTURES,
@@ -17,6 +18,7 @@ from reach_rl_ros.config.components import (
     ArenaConfig,
     Armar3Config,
     ArmKinematicsConfig,
+    BackendConfig,
     ExperimentConfig,
     KernelConfig,
     LearningConfig,
@@ -37,6 +39,7 @@ from reach_rl_ros.config.validation import (
 )
 
 __all__ = [
+    "BACKENDS",
     "ENGINES",
     "ENVIRONMENTS",
     "REWARD_STRUCTURES",
@@ -45,6 +48,7 @@ __all__ = [
     "ArenaConfig",
     "ArmKinematicsConfig",
     "Armar3Config",
+    "BackendConfig",
     "ConfigError",
     "ExperimentConfig",
     "KernelConfig",

@@ -454,6 +454,37 @@ class ProtocolConfig:
         choice("protocol.engine", self.engine, ENGINES)
 
 
+BACKENDS = ("pool", "ray")
+
+
+@dataclass(frozen=True)
+class BackendConfig:
+    """Where the repeats of a condition run; never what they compute (each repeat is seeded
+    on its own, so every backend and job count gives the same runs)."""
+
+    kind: str = "pool"
+    """pool: a process pool on this machine; ray: Ray tasks on a local instance or a cluster."""
+    jobs: int = 1
+    """pool: worker processes; ray: the tasks a condition is split into (0: one per CPU of
+    the Ray cluster) and, for a local instance, its CPUs."""
+    address: str = ""
+    """ray only: a running cluster ("auto", or host:port of its head, as `ray start --head`
+    prints); empty: a local instance for this command (or RAY_ADDRESS when set)."""
+    max_retries: int = 3
+    """ray only: how often a task whose worker died is run again (the same seeds, so the
+    same result)."""
+
+    def __post_init__(self) -> None:
+        choice("backend.kind", self.kind, BACKENDS)
+        positive_int("backend.jobs", self.jobs, minimum=0 if self.kind == "ray" else 1,
+                     maximum=COUNT_MAX)
+        if not isinstance(self.address, str):
+            raise ConfigError(f"backend.address must be text, got {self.address!r}")
+        if self.address and self.kind != "ray":
+            raise ConfigError("backend.address is for the ray backend (--backend ray)")
+        positive_int("backend.max_retries", self.max_retries, minimum=0, maximum=100)
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     """Everything one condition of an experiment needs."""

@@ -10,14 +10,14 @@ import math
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config import UNITS_PER_TURN, ExperimentConfig
+from reach_rl_ros.config import UNITS_PER_TURN, BackendConfig, ExperimentConfig
 from reach_rl_ros.envs import Arena2D, Armar3Arm, PaperArm
 from reach_rl_ros.envs.base import Environment
+from reach_rl_ros.experiments.backends import ray_cpus, run_calls
 from reach_rl_ros.learners.batch import LearnerBatch
 from reach_rl_ros.learners.records import TrialRecords
 
@@ -59,33 +59,28 @@ def _chunks(repeats: int, size: int) -> list[list[int]]:
 
 def run_condition(config: ExperimentConfig, jobs: int = 1, chunk_size: int | None = None,
                   progress: Callable[[int], None] | None = None,
-                  trace_first: bool = False) -> dict[str, Any]:
-    """Run every repeat of a condition, on ``jobs`` processes, and summarise it.
+                  trace_first: bool = False,
+                  backend: BackendConfig | None = None) -> dict[str, Any]:
+    """Run every repeat of a condition, on ``jobs`` processes (or ``backend``), and summarise.
 
     Repeats are stepped together in batches of ``chunk_size`` (default: an even split over the
-    jobs, at most 50); the grouping changes the speed, never the results.
+    jobs, at most 50); the grouping and the backend change the speed, never the results.
+    ``backend`` (default: a pool of ``jobs`` processes) may run the chunks as Ray tasks; its
+    ``jobs`` then replaces ``jobs`` (0: one chunk per CPU of the Ray cluster).
     """
     shortest_path_for(config)  # an unreachable target is an error now, not after the run
+    backend = BackendConfig(jobs=max(1, jobs)) if backend is None else backend
+    jobs = backend.jobs
+    if backend.kind == "ray" and jobs == 0:
+        jobs = ray_cpus(backend)
     repeats = config.protocol.repeats
     if chunk_size is None:
         chunk_size = min(50, math.ceil(repeats / max(1, jobs)))
     chunks = _chunks(repeats, chunk_size)
     started = time.perf_counter()
-    if jobs <= 1 or len(chunks) == 1:
-        parts = []
-        for i, ch in enumerate(chunks):
-            parts.append(run_chunk(config, ch, trace_first and i == 0))
-            if progress:
-                progress(len(ch))
-    else:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(chunks))) as pool:
-            futures = [pool.submit(run_chunk, config, ch, trace_first and i == 0)
-                       for i, ch in enumerate(chunks)]
-            parts = []
-            for fut, ch in zip(futures, chunks):
-                parts.append(fut.result())
-                if progress:
-                    progress(len(ch))
+    parts = run_calls(run_chunk, [(config, ch, trace_first and i == 0)
+                                  for i, ch in enumerate(chunks)],
+                      backend, progress, [len(ch) for ch in chunks])
     wall = time.perf_counter() - started
     records = merge_records([part["records"] for part in parts])
     paths = parts[0]["records"].paths if trace_first else {}
@@ -98,6 +93,7 @@ def run_condition(config: ExperimentConfig, jobs: int = 1, chunk_size: int | Non
             "wall_seconds": wall,
             "compute_seconds": sum(part["seconds"] for part in parts),
             "jobs": jobs,
+            "backend": backend.kind,
             "steps": int(records.steps.sum()),
             "engines": sorted({part["engine"] for part in parts}),
         },
