@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The learning core on what a ROS 2 Jazzy install has: Python 3.12 with numpy < 2.
 #   - builds a throw-away venv (default /tmp/reach_rl_ros_numpy1) with numpy<2, numba, scipy,
-#     matplotlib, tqdm, pyyaml, pytest and hypothesis (no ROS, no Pinocchio: pin needs numpy 2);
+#     matplotlib, tqdm, pyyaml, pytest, hypothesis and gymnasium (no ROS, no Pinocchio: pin
+#     needs numpy 2);
 #   - runs the core's tests from this checkout, including the compiled engine's bit-identity
 #     tests, and deselects the tests that need Pinocchio (ARMAR-III) or ROS.
 # Not part of CI (it installs a second environment); run it before changing numerics.
@@ -24,7 +25,7 @@ if [[ ! -x "$VENV/bin/python" ]]; then
     "$PYTHON312" -m venv "$VENV"
 fi
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
-    'numpy<2' 'numba>=0.68' scipy matplotlib tqdm pyyaml pytest hypothesis
+    'numpy<2' 'numba>=0.68' scipy matplotlib tqdm pyyaml pytest hypothesis 'gymnasium>=1.0'
 "$VENV/bin/python" -c 'import numpy, numba; print("numpy", numpy.__version__, "numba", numba.__version__)'
 
 cd "$REPO"
@@ -33,7 +34,7 @@ FILES=(test_actions test_arena2d test_coaching test_experiment test_kernels test
        test_qfield test_rewards test_session test_sf_params test_agent test_config
        test_paper_arm test_core_imports test_coach test_joint_motion test_node_config
        test_ros_parameters test_params_file test_urdf
-       test_compiled)
+       test_compiled test_gym_envs test_gym_agent)
 ARGS=()
 for f in "${FILES[@]}"; do ARGS+=("test/$f.py"); done
 PYTHONPATH="$REPO" "$VENV/bin/python" -m pytest -q -p no:cacheprovider "${ARGS[@]}" \

@@ -69,6 +69,14 @@ def connect_ray(backend: BackendConfig) -> None:
                  logging_level=logging.WARNING)
 
 
+def disconnect_ray() -> None:
+    """Leave the Ray cluster (and stop the local instance this process started), if any."""
+    import ray
+
+    if ray.is_initialized():
+        ray.shutdown()
+
+
 def ray_cpus(backend: BackendConfig) -> int:
     """The CPUs of the Ray cluster the backend connects to (connecting if needed)."""
     import ray
