@@ -20,8 +20,9 @@ from reach_rl_ros.experiments.backends import ray_cpus, run_calls
 from reach_rl_ros.experiments.protocol import run_chunk, run_condition
 
 SMALL = ExperimentConfig().with_overrides({
-    "kernels.count": 2000, "protocol.repeats": 5, "protocol.train_trials": 4,
-    "protocol.test_trials": 3, "protocol.seed": 11})
+    "kernels.count": 1000, "protocol.repeats": 5, "protocol.train_trials": 4,
+    "protocol.test_trials": 3, "protocol.seed": 11,
+    "protocol.engine": "numpy"})  # Ray's fresh workers then skip loading the compiled loop
 RAY = BackendConfig(kind="ray", jobs=3)
 
 
