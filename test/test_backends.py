@@ -4,7 +4,6 @@ a task whose worker died without changing its result, and report progress as tod
 from __future__ import annotations
 
 import json
-import logging
 import os
 import sys
 from collections.abc import Iterator
@@ -16,7 +15,7 @@ import ray
 
 from reach_rl_ros.cli import main
 from reach_rl_ros.config import BackendConfig, ConfigError, ExperimentConfig
-from reach_rl_ros.experiments.backends import ray_cpus, run_calls
+from reach_rl_ros.experiments.backends import connect_ray, ray_cpus, run_calls
 from reach_rl_ros.experiments.protocol import run_chunk, run_condition
 
 SMALL = ExperimentConfig().with_overrides({
@@ -29,7 +28,7 @@ RAY = BackendConfig(kind="ray", jobs=3)
 @pytest.fixture(scope="module")
 def local_ray() -> Iterator[None]:
     """One local Ray instance of 2 CPUs for the module (starting one takes seconds)."""
-    ray.init(num_cpus=2, include_dashboard=False, logging_level=logging.WARNING)
+    connect_ray(BackendConfig(kind="ray", jobs=2))  # ray.init(num_cpus=2, no dashboard)
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # for die_once
     try:
         yield

@@ -21,6 +21,9 @@ from typing import Any
 
 from reach_rl_ros.config import BackendConfig
 
+LOCAL_START_ATTEMPTS = 3
+"""Tries to start a local Ray instance: Ray gives its node 30 s to register, which a machine
+busy with other work can miss (seen once on this 2-core machine at load average 12)."""
 Progress = Callable[[int], None]
 """Told the weight (repeats) of each call that has finished."""
 
@@ -64,9 +67,16 @@ def connect_ray(backend: BackendConfig) -> None:
         return
     if backend.address:
         ray.init(address=backend.address, logging_level=logging.WARNING)
-    else:
-        ray.init(num_cpus=backend.jobs or None, include_dashboard=False,
-                 logging_level=logging.WARNING)
+        return
+    for attempt in range(LOCAL_START_ATTEMPTS):
+        try:
+            ray.init(num_cpus=backend.jobs or None, include_dashboard=False,
+                     logging_level=logging.WARNING)
+            return
+        except Exception as exc:  # Ray raises a bare Exception for a node that did not start
+            ray.shutdown()
+            if "timed out during startup" not in str(exc) or attempt + 1 == LOCAL_START_ATTEMPTS:
+                raise
 
 
 def disconnect_ray() -> None:
