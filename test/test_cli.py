@@ -38,7 +38,9 @@ def test_experiment_on_the_armar3_arm(tmp_path: Path, capsys: pytest.CaptureFixt
     assert data["config"]["env"] == "armar3"
     assert data["config"]["armar3"]["target"] == [0.62, -0.3, 1.4]
     summary = data["summary"]
-    assert 6.0 < summary["optimal_steps"] < 10.0  # 7.9 measured by reach-rl task (step 400)
+    # 7.8974968741 steps (step 400): nearest_touching_posture_joints over search seeds 12345
+    # and 0-7 spans 5.6e-11, the BLAS kernel moves the 12th digit; 1e-6 is far above both.
+    assert summary["optimal_steps"] == pytest.approx(7.8974969, abs=1e-6)
     assert len(data["runs"]) == 2
     assert main(["task", "--env", "armar3"]) == 0
     assert "optimal_steps" in capsys.readouterr().out

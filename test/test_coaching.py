@@ -72,12 +72,16 @@ def arena() -> tuple:
     return cfg, env, agent
 
 
-def _one_coached_step(agent_factory, env, variant: str, coaching: CoachingConfig):
-    """A teacher whose weights point to +x, a blank learner: one coached step by hand."""
+def _one_coached_step(agent_factory, env, variant: str, coaching: CoachingConfig,
+                      learner_weights: np.ndarray | None = None):
+    """A teacher whose weights point to +x, a learner with ``learner_weights`` (None: blank):
+    one coached step by hand."""
     teacher, learner = agent_factory(1), agent_factory(2)
     w = np.zeros((teacher.kernels.count, 2, 2))
     w[:, 0, 0] = 1.0  # increase x everywhere
     teacher.q.set_learner_weights(0, w)
+    if learner_weights is not None:
+        learner.q.set_learner_weights(0, learner_weights)
     teacher.limit_config = dataclasses.replace(teacher.limit_config, initial=1, fixed=True)
     teacher.path_limit = 1  # the trial ends after one step
     coached_trial(teacher, learner, env, variant, coaching)
@@ -100,7 +104,7 @@ def test_eq9_moves_the_virtual_units_toward_minus_p(arena) -> None:
     assert -nonzero[0] / mu <= 2.0 + 1e-9  # p ≤ 2 step lengths (two unit vectors apart)
 
 
-def test_directional_and_euclidean_differ_and_recurrence_adds_gamma_q(arena) -> None:
+def test_directional_and_euclidean_differ_and_eq8_at_gamma_zero_is_eq9(arena) -> None:
     _, env, agent = arena
     euclid = _one_coached_step(agent, env, "euclidean",
                                CoachingConfig(coach_rule=CoachRule(discount=0.0))).weights()
@@ -108,6 +112,28 @@ def test_directional_and_euclidean_differ_and_recurrence_adds_gamma_q(arena) -> 
     np.testing.assert_array_equal(euclid, no_rec)  # γ = 0: eq. 8 is eq. 9
     directional = _one_coached_step(agent, env, "directional", CoachingConfig()).weights()
     assert not np.array_equal(directional, no_rec)
+
+
+def test_recurrence_adds_mu_gamma_q_of_the_next_state(arena) -> None:
+    """A learner that has learned something: eq. 8's target −p + γ·Q(s′) differs from eq. 9's
+    −p by γ·Q(s′), so each updated unit ends μ·γ·Q(s′) above eq. 9's."""
+    cfg, env, agent = arena
+    count = cfg.kernels.count
+    increase, decrease = 0.6, 0.2  # every kernel the same: Q(s′) of a unit is its column's
+    learned = np.zeros((count, 2, 2))
+    learned[..., 0], learned[..., 1] = increase, decrease  # the policy steps to +x, +y
+    gamma, mu = 0.5, cfg.learning.learning_rate
+    euclid = _one_coached_step(agent, env, "euclidean",
+                               CoachingConfig(coach_rule=CoachRule(discount=gamma)),
+                               learned).weights()
+    no_rec = _one_coached_step(agent, env, "no_recurrence", CoachingConfig(), learned).weights()
+    updated = no_rec != learned
+    assert updated.any()
+    assert np.array_equal(euclid != learned, updated)  # the same units learned
+    assert not updated[..., 1].any()  # the step went along +x and +y: the increase units
+    np.testing.assert_allclose(euclid[updated] - no_rec[updated], mu * gamma * increase,
+                               rtol=1e-12)
+    np.testing.assert_array_equal(euclid[~updated], no_rec[~updated])
 
 
 def test_teacher_units_option_punishes_along_the_teachers_step(arena) -> None:
@@ -138,7 +164,10 @@ def test_a_repeat_is_seeded_and_pairs_its_variants(arena) -> None:
     summary = summarise_coaching([a, b], ("euclidean", "none"), 15.8)
     assert set(summary["euclidean"]) >= {"convergence_trial_median", "converged_within_2",
                                          "success_rate_after_release"}
-    assert 0.0 <= summary["none"]["success_rate_after_release"] <= 1.0
+    for variant in ("euclidean", "none"):  # the summary's rate is the free trials' share
+        free = [t["reached"] for repeat in (a, b) for t in repeat["variants"][variant]["free"]]
+        assert len(free) == 6
+        assert summary[variant]["success_rate_after_release"] == pytest.approx(np.mean(free))
 
 
 def test_bad_coaching_config_is_refused() -> None:

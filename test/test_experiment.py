@@ -30,8 +30,16 @@ def test_result_has_the_contract_fields() -> None:
     assert [t["phase"] for t in trials] == ["train"] * 4 + ["test"] * 3
     assert all(set(t) == {"trial", "phase", "steps", "reached", "path_limit", "return"}
                for t in trials)
-    assert 0.0 <= summary["test_success_rate"] <= 1.0
+    # Every repeat has 3 test trials, so the pooled rate is the mean of the repeats' rates and
+    # a whole number of the 9 test trials.
+    per_repeat = summary["test_success_rate_per_repeat"]
+    assert summary["test_success_rate"] == pytest.approx(per_repeat["mean"])
+    assert per_repeat["min"] <= summary["test_success_rate"] <= per_repeat["max"]
+    assert 9 * summary["test_success_rate"] == pytest.approx(
+        round(9 * summary["test_success_rate"]))
     assert summary["optimal_steps"] > 0
+    assert summary["steps_over_optimal"] == pytest.approx(
+        summary["test_mean_steps"] / summary["optimal_steps"])
 
 
 def test_summary_numbers_follow_from_the_runs() -> None:

@@ -345,3 +345,26 @@ def test_gaussian_draws_are_seeded_per_learner() -> None:
     for _ in range(20):
         np.testing.assert_array_equal(a.active(np.array([0]), state).ids,
                                       b.active(np.array([0]), state).ids)
+
+
+def test_gaussian_draws_differ_between_seeds_and_depend_only_on_the_own_seed() -> None:
+    """Two learners on one layout with streams of seeds 7 and 8 fire different kernels, and
+    the second fires the same ones whether or not the first draws beside it."""
+    from reach_rl_ros.core.kernels import GaussianIndex
+
+    config = KernelConfig(count=500, activation="gaussian", sigma=283.0, amplitude=2.5)
+    layout = KernelLayout.sample(config, 2, np.random.default_rng(0))
+    pair = GaussianIndex([layout, layout], config,
+                         [np.random.default_rng(7), np.random.default_rng(8)])
+    alone = GaussianIndex([layout], config, [np.random.default_rng(8)])
+    state = np.array([[5000.0, 5000.0]])
+    p = alone.probabilities(np.array([0]), state)[0]
+    assert ((p > 0.05) & (p < 0.95)).sum() >= 2  # some kernels fire only sometimes
+    differed = 0
+    for _ in range(20):
+        both = pair.active(np.array([0, 1]), np.repeat(state, 2, axis=0))
+        first = both.ids[both.rows == 0]
+        second = both.ids[both.rows == 1] - layout.count
+        np.testing.assert_array_equal(second, alone.active(np.array([0]), state).ids)
+        differed += not np.array_equal(first, second)
+    assert differed >= 10
