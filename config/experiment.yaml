@@ -20,8 +20,8 @@ action:
   smooth_with: executed
   max_retries: 1000
 learning:
-  learning_rate: 1.0
-  discount: 0.0
+  learning_rate: 0.97
+  discount: 0.4
   update_rule: per_kernel
   bootstrap_at_touch: false
 reward:

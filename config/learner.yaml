@@ -97,9 +97,10 @@
     action.smooth_with: "executed"
     # range [1, 1000000]
     action.max_retries: 1000
-    # μ of eq. 5; at 1 each taken unit becomes its latest target; range [0.0, 1.0]
+    # μ of eq. 5, which asks for μ < 1; at 1 each taken unit becomes its latest target; range [0.0,
+    # 1.0]
     learning.learning_rate: 0.9
-    # range [0.0, 1.0]
+    # γ of eq. 5 (γ < 1): the weight of Q(s′) of the unit that drove each angle; range [0.0, 1.0]
     learning.discount: 0.0
     # per_kernel: eq. 5 as printed (each active kernel moves by its own θᵏ); mean: every active
     # kernel moves by the error of the mean Q(s) (linear-FA gradient)

@@ -12,9 +12,39 @@ bash scripts/bootstrap.sh
 RL=(.venv/bin/python -m reach_rl_ros.cli)
 OUT="${OUT:-results/sweeps}"
 JOBS="${JOBS:-2}"
-sweep() { "${RL[@]}" sweep --resume --quiet --jobs "$JOBS" --out-dir "$OUT" "$@"; }
+# Most tables were measured with the learner that was the default until 2026-12-15, μ = 1 and
+# γ = 0, beyond eq. 5's μ < 1 (config.presets.BEYOND_PAPER_LEARNER): sweep() pins it (a sweep's
+# own --set, --grid or --vary of these keys still wins). faithful_sweep() runs the default,
+# paper-faithful learner (μ 0.97, γ 0.4).
+BEYOND_PAPER=(--set learning.learning_rate=1.0 --set learning.discount=0)
+faithful_sweep() { "${RL[@]}" sweep --resume --quiet --jobs "$JOBS" --out-dir "$OUT" "$@"; }
+sweep() { faithful_sweep "${BEYOND_PAPER[@]}" "$@"; }
 
-# The paper's figures, 50 repeats each, on the default task and learner.
+# The search for a paper-faithful learner (μ < 1, γ < 1) that meets the bar on D + 35: μ × γ
+# on seeds 0-3, the chosen one on seeds 4-7, and the seed's open readings with it.
+faithful_sweep --name faithful_mu_gamma --repeats 50 --reward D --punishment 35 \
+    --grid learning.learning_rate=0.9,0.95,0.99 --grid learning.discount=0,0.3,0.6,0.9 \
+    --grid protocol.seed=0,1,2,3
+faithful_sweep --name faithful_mu_gamma_fine --repeats 50 --reward D --punishment 35 \
+    --grid learning.learning_rate=0.97,0.98,0.99,0.995,0.999 \
+    --grid learning.discount=0.1,0.2,0.3,0.4 --grid protocol.seed=0,1,2,3
+faithful_sweep --name faithful_mu_gamma_mid --repeats 50 --reward D --punishment 35 \
+    --grid learning.learning_rate=0.9,0.95,0.97,0.99 --grid learning.discount=0.45,0.5,0.55 \
+    --grid protocol.seed=0,1,2,3
+faithful_sweep --name faithful_mu_low --repeats 50 --reward D --punishment 35 \
+    --grid learning.learning_rate=0.3,0.5,0.7 --grid learning.discount=0,0.2,0.4,0.5 \
+    --grid protocol.seed=0,1,2,3
+faithful_sweep --name faithful_heldout --repeats 50 --reward D --punishment 35 \
+    --grid learning.learning_rate=0.95,0.97,0.99 --grid learning.discount=0.3,0.4,0.5 \
+    --grid protocol.seed=4,5,6,7
+for reading in learning.bootstrap_at_touch=true learning.update_rule=mean \
+        action.smooth_with=intended action.noise_model=per_component \
+        paper_arm.touch_detection=swept; do
+    faithful_sweep --name "faithful_reading_${reading%%=*}" --repeats 50 --reward D \
+        --punishment 35 --grid "$reading" --grid protocol.seed=0,1,2,3,4,5,6,7
+done
+
+# The paper's figures, 50 repeats each, on the default task, with the beyond-paper learner.
 for fig in fig6cd combined fig5ab fig6ab fig5cd; do
     sweep --figure "$fig" --repeats 50
 done
@@ -59,7 +89,7 @@ fi
 # The ARMAR-III arm (IK in the loop: about 12 min on 2 cores) and its 3-D hand-path figure.
 sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment_max=35 \
     --vary reward.punishment_max=0 --vary action.step_length=250
-"${RL[@]}" experiment --env armar3 --repeats 1 --jobs 1 --trace --quiet \
+"${RL[@]}" experiment --env armar3 --repeats 1 --jobs 1 --trace --quiet "${BEYOND_PAPER[@]}" \
     --out results/armar3_trace.json
 "${RL[@]}" plot results/armar3_trace.json --hand-paths --out docs/figures/armar3_paths.png
 
@@ -69,7 +99,7 @@ sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment
     --out results/coach_paper_arm.json
 "${RL[@]}" coach-experiment --env armar3 --repeats 20 --jobs "$JOBS" --quiet \
     --out results/coach_armar3.json
-# The same on both arms with the experiment defaults' fast learner (step 400, μ 1).
+# The same on both arms with the fast learner beyond the paper (step 400, μ 1, γ 0).
 "${RL[@]}" coach-experiment --env paper-arm --repeats 50 --jobs "$JOBS" --quiet \
     --set action.step_length=400 --set learning.learning_rate=1.0 \
     --out results/coach_paper_arm_fast.json

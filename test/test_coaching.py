@@ -29,15 +29,17 @@ STEP = 400.0
 
 @pytest.mark.parametrize("env", ["paper-arm", "armar3"])
 def test_coaching_keeps_the_learner_its_results_were_measured_with(env: str) -> None:
-    # The coaching tables were measured with step 250 and μ 0.9; the experiment defaults
-    # moved on (step 400, μ 1), the coaching setup did not.
+    # The coaching tables were measured with step 250, μ 0.9 and γ 0; the experiment defaults
+    # moved on (the paper-faithful step 400, μ 0.97, γ 0.4), the coaching setup did not.
     config = coaching_defaults(env)
-    assert (config.action.step_length, config.learning.learning_rate) == (250.0, 0.9)
-    assert config.with_overrides({"action.step_length": 400.0,
-                                  "learning.learning_rate": 1.0}) == ExperimentConfig(env=env)
+    assert (config.action.step_length, config.learning.learning_rate,
+            config.learning.discount) == (250.0, 0.9, 0.0)
+    assert config.with_overrides({"action.step_length": 400.0, "learning.learning_rate": 0.97,
+                                  "learning.discount": 0.4}) == ExperimentConfig(env=env)
     arena = coaching_defaults("arena2d")
     assert arena == arena_defaults()
-    assert (arena.action.step_length, arena.learning.learning_rate) == (400.0, 0.9)
+    assert (arena.action.step_length, arena.learning.learning_rate,
+            arena.learning.discount) == (400.0, 0.9, 0.0)
 
 
 def test_euclidean_punishment_is_the_norm_of_the_difference_for_every_direction() -> None:
@@ -196,9 +198,10 @@ def test_coaching_settings_are_flat_as_in_the_result_files() -> None:
 
 def test_the_coaching_learner_is_the_measured_preset() -> None:
     from reach_rl_ros.coaching.protocol import SLOW_LEARNER
-    from reach_rl_ros.config.nodes import NODE_LEARNING_RATE, NODE_STEP_LENGTH
+    from reach_rl_ros.config.nodes import NODE_DISCOUNT, NODE_LEARNING_RATE, NODE_STEP_LENGTH
     from reach_rl_ros.config.presets import MEASURED_LEARNER
 
     assert SLOW_LEARNER == MEASURED_LEARNER.overrides == {"action.step_length": 250.0,
-                                                          "learning.learning_rate": 0.9}
-    assert (NODE_STEP_LENGTH, NODE_LEARNING_RATE) == (250.0, 0.9)
+                                                          "learning.learning_rate": 0.9,
+                                                          "learning.discount": 0.0}
+    assert (NODE_STEP_LENGTH, NODE_LEARNING_RATE, NODE_DISCOUNT) == (250.0, 0.9, 0.0)

@@ -81,6 +81,24 @@ def test_defaults_are_the_papers_numbers():
     assert cfg.paper_arm.segment_lengths == (1.0, 1.0)
 
 
+def test_the_default_learner_keeps_eq5s_constraints_and_the_presets_name_the_others():
+    from reach_rl_ros.config.presets import (
+        BEYOND_PAPER_LEARNER,
+        FAITHFUL_LEARNER,
+        MEASURED_LEARNER,
+    )
+
+    cfg = ExperimentConfig()
+    learning = (cfg.action.step_length, cfg.learning.learning_rate, cfg.learning.discount)
+    assert learning == (400.0, 0.97, 0.4)  # measured: docs/RESULTS.md, the faithful learner
+    assert cfg.learning.learning_rate < 1.0 and cfg.learning.discount < 1.0  # eq. 5
+    assert ExperimentConfig().with_overrides(FAITHFUL_LEARNER.overrides) == cfg
+    assert FAITHFUL_LEARNER.within_the_paper and MEASURED_LEARNER.within_the_paper
+    assert not BEYOND_PAPER_LEARNER.within_the_paper  # μ = 1
+    beyond = cfg.with_overrides(BEYOND_PAPER_LEARNER.overrides)
+    assert (beyond.learning.learning_rate, beyond.learning.discount) == (1.0, 0.0)
+
+
 def test_start_units_maps_degrees_onto_kernel_space():
     arm = PaperArmConfig(start_deg=(0.0, 90.0, 180.0, 360.0))
     assert arm.start_units == pytest.approx((0.0, 2500.0, 5000.0, 10000.0))

@@ -88,14 +88,32 @@ def test_swapped_task_starts_touching_the_old_goal_and_aims_at_the_old_start() -
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_the_default_condition_meets_the_papers_bar(seed: int) -> None:
     # Issue "Foundation": reward D + constraint punishment 35 over 50 repeats, ≤ 14 mean test
-    # steps and ≥ 90 % success. Measured 2026-12-13 (step 400, μ 1): seed 0 11.5 steps,
-    # 97.2 %; seed 1 10.6 steps, 98.2 % (docs/RESULTS.md, "Seeds, step length and μ"); touch
-    # only (A) on seed 0: 31.0 % success. About a second on the compiled engine.
+    # steps and ≥ 90 % success, with the paper-faithful default (step 400, μ 0.97, γ 0.4).
+    # Measured 2026-12-15: 12.3, 13.7, 13.4, 13.4 steps and 96.8, 94.7, 96.0, 95.2 % on seeds
+    # 0-3, 0 or 1 repeat diverged (docs/RESULTS.md, "The paper-faithful learner"). About a
+    # second on the compiled engine.
     config = ExperimentConfig().with_overrides({"protocol.seed": seed})
     assert (config.reward.structure, config.reward.punishment_max) == ("D", 35.0)
+    assert config.learning.learning_rate < 1.0 and config.learning.discount < 1.0
+    summary = run_condition(config, jobs=1)["summary"]
+    assert summary["test_mean_steps"] <= 14.0, summary["test_mean_steps"]
+    assert summary["test_success_rate"] >= 0.90, summary["test_success_rate"]
+    assert summary["diverged_repeats"] <= 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_beyond_paper_learner_meets_the_bar_without_a_diverged_repeat(seed: int) -> None:
+    # μ = 1, γ = 0 (config.presets.BEYOND_PAPER_LEARNER, the default until 2026-12-15).
+    # Measured 2026-12-13: seed 0 11.5 steps, 97.2 %; seed 1 10.6 steps, 98.2 % (docs/RESULTS.md,
+    # "Seeds, step length and μ"), no repeat diverged.
+    from reach_rl_ros.config.presets import BEYOND_PAPER_LEARNER
+
+    config = ExperimentConfig().with_overrides({**BEYOND_PAPER_LEARNER.overrides,
+                                                "protocol.seed": seed})
     summary = run_condition(config, jobs=1)["summary"]
     assert summary["test_mean_steps"] <= 14.0, summary["test_mean_steps"]
     assert summary["test_success_rate"] >= 0.90, summary["test_success_rate"]
@@ -105,8 +123,9 @@ def test_the_default_condition_meets_the_papers_bar(seed: int) -> None:
 @pytest.mark.slow
 def test_touch_only_learns_clearly_worse_than_the_approach_reward() -> None:
     # Fig. 5 A/B: without a distance reward (A) far fewer test trials reach the target, on far
-    # longer paths. Measured 2026-12-13, 10 repeats, no punishment: A 32.7 % in 230.7 steps,
-    # D 99.1 % in 14.5 steps.
+    # longer paths. Measured 2026-12-15 (μ 0.97, γ 0.4), 10 repeats, no punishment: A 27.3 % in
+    # 441.5 steps, D 95.0 % in 68.4 steps (a long tail without the punishment; with μ 1, γ 0 it
+    # was A 32.7 % in 230.7 steps, D 99.1 % in 14.5 steps).
     def run(structure: str) -> dict[str, float]:
         config = ExperimentConfig().with_overrides({"protocol.repeats": 10,
                                                     "reward.structure": structure,

@@ -46,9 +46,9 @@ RUN_OF = 3
 
 SLOW_LEARNER = MEASURED_LEARNER.overrides
 """The learner the coaching results were measured with, as overrides:
-:data:`~reach_rl_ros.config.presets.MEASURED_LEARNER` (step 250 units, μ 0.9). With the current
-defaults (step 400, μ 1) the ARMAR-III learner alone reaches the target from its first trial,
-which leaves coaching little to show; docs/DECISIONS.md."""
+:data:`~reach_rl_ros.config.presets.MEASURED_LEARNER` (step 250 units, μ 0.9, γ 0). With a
+step of 400 the ARMAR-III learner alone reaches the target from its first trial, which leaves
+coaching little to show; docs/DECISIONS.md."""
 
 
 def coaching_defaults(env: str) -> ExperimentConfig:
@@ -63,12 +63,13 @@ def arena_defaults() -> ExperimentConfig:
     """The report's arena setup: 500 gaussian kernels (σ 283, A 2.5), step 400, c = 0.9,
     7 % noise, trials of at most 300 steps; reward D + constraint punishment 35 for the
     ordinary learning (the report does not say which reward the teacher learned with).
-    μ stays 0.9 (the report gives none): :data:`SLOW_LEARNER`'s."""
+    μ stays 0.9 and γ 0 (the report gives neither): :data:`SLOW_LEARNER`'s."""
     return ExperimentConfig(env="arena2d").with_overrides({
         "kernels.count": 500, "kernels.activation": "gaussian", "kernels.sigma": 283.0,
         "kernels.amplitude": 2.5, "action.step_length": 400.0, "action.smoothing": 0.9,
         "path_limit.initial": 300, "path_limit.fixed": True,
-        "learning.learning_rate": SLOW_LEARNER["learning.learning_rate"]})
+        "learning.learning_rate": SLOW_LEARNER["learning.learning_rate"],
+        "learning.discount": SLOW_LEARNER["learning.discount"]})
 
 
 def _agent(config: ExperimentConfig, env: Environment, seed: Any) -> ReachingAgent:

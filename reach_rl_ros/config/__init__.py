@@ -2,7 +2,8 @@
 
 Nothing here imports the rest of the package. :mod:`.components` holds the learning and
 environment configs (mirrored by ``config/experiment.yaml``), :mod:`.coaching` the coaching rule
-and protocol, :mod:`.presets` named learners (the one the nodes and the coaching results use),
+and protocol, :mod:`.presets` named learners (the paper-faithful default, the
+beyond-the-paper μ = 1, and the one the nodes and the coaching results use),
 :mod:`.nodes` the nodes' configs (mirrored by ``config/<node>.yaml``, written by
 :mod:`.params_file`), and :mod:`.ros_parameters` the mapping of config dataclasses onto ROS
 parameters; :mod:`.validation` the checks they share.

@@ -110,9 +110,10 @@ class ActionConfig:
 class LearningConfig:
     """The eq. 5 update."""
 
-    learning_rate: float = 1.0
-    """μ of eq. 5; at 1 each taken unit becomes its latest target."""
-    discount: float = 0.0
+    learning_rate: float = 0.97
+    """μ of eq. 5, which asks for μ < 1; at 1 each taken unit becomes its latest target."""
+    discount: float = 0.4
+    """γ of eq. 5 (γ < 1): the weight of Q(s′) of the unit that drove each angle."""
     update_rule: str = "per_kernel"
     """per_kernel: eq. 5 as printed (each active kernel moves by its own θᵏ);
     mean: every active kernel moves by the error of the mean Q(s) (linear-FA gradient)."""

@@ -201,9 +201,11 @@ the coach's steps and learn from the difference to the learner's own (then learn
 _ARMAR = Armar3Config()
 NODE_STEP_LENGTH = MEASURED_LEARNER.step_length
 NODE_LEARNING_RATE = MEASURED_LEARNER.learning_rate
+NODE_DISCOUNT = MEASURED_LEARNER.discount
 """The nodes' learner: :data:`~reach_rl_ros.config.presets.MEASURED_LEARNER` (step 250 units,
-μ 0.9), the one their integration tests, the demo and the coaching-over-topics results were
-measured with; the experiment defaults are step 400 and μ 1 (docs/DECISIONS.md, point 1)."""
+μ 0.9, γ 0), the one their integration tests, the demo and the coaching-over-topics results
+were measured with; the experiment defaults are the paper-faithful step 400, μ 0.97, γ 0.4
+(docs/DECISIONS.md, points 1 and 2)."""
 
 
 WORKSPACE_RADIUS_M = 3.0
@@ -295,8 +297,9 @@ class LearnerNodeConfig:
 
     The learning sections are the experiment's (parameters ``kernels.count``,
     ``action.step_length``, ``learning.learning_rate``, ``reward.structure``, ...), with the
-    step and μ of :data:`NODE_STEP_LENGTH` and :data:`NODE_LEARNING_RATE`; the kernel
-    layout and the seed are fixed at startup, everything else can change at run time.
+    step, μ and γ of :data:`NODE_STEP_LENGTH`, :data:`NODE_LEARNING_RATE` and
+    :data:`NODE_DISCOUNT`; the kernel layout and the seed are fixed at startup, everything
+    else can change at run time.
     """
 
     seed: int = param(0, "Seed of the kernel layout and the random stream", read_only=True,
@@ -366,7 +369,8 @@ class LearnerNodeConfig:
         default_factory=lambda: ActionConfig(step_length=NODE_STEP_LENGTH),
         metadata=_section("action"))
     learning: LearningConfig = field(
-        default_factory=lambda: LearningConfig(learning_rate=NODE_LEARNING_RATE),
+        default_factory=lambda: LearningConfig(learning_rate=NODE_LEARNING_RATE,
+                                               discount=NODE_DISCOUNT),
         metadata=_section("learning"))
     reward: RewardConfig = field(default_factory=lambda: RewardConfig(punishment_max=35.0),
                                  metadata=_section("reward"))

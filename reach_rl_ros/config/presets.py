@@ -1,9 +1,12 @@
-"""Named learners that differ from the experiment defaults (:class:`ExperimentConfig`).
+"""Named learners: the paper-faithful default and the two others the results were measured with.
 
-The experiment defaults are step 400 units and μ 1 (docs/DECISIONS.md, point 1). The ROS 2
-nodes, the demo and the coaching experiments keep the learner their tests and results were
-measured with, :data:`MEASURED_LEARNER`; moving them to the defaults' learner is a separate
-decision (it needs a harder task for the coaching results).
+The experiment defaults (:class:`ActionConfig`, :class:`LearningConfig`) are
+:data:`FAITHFUL_LEARNER`: step 400 units, μ 0.97 and γ 0.4, inside eq. 5's μ < 1 and γ < 1
+(docs/DECISIONS.md, point 2). :data:`BEYOND_PAPER_LEARNER` (μ = 1, γ = 0) was the default
+until 2026-12-15 and most tables in docs/RESULTS.md were measured with it. The ROS 2 nodes, the
+demo and the coaching experiments keep :data:`MEASURED_LEARNER`, the learner their tests and
+results were measured with; moving them is a separate decision (it needs a harder task for
+the coaching results).
 """
 
 from __future__ import annotations
@@ -15,26 +18,48 @@ from reach_rl_ros.config.components import ActionConfig, LearningConfig
 
 @dataclass(frozen=True)
 class LearnerPreset:
-    """A learner given by its step length (kernel units) and learning rate μ."""
+    """A learner given by its step length (kernel units), learning rate μ and discount γ."""
 
     step_length: float
     """``action.step_length``."""
     learning_rate: float
     """``learning.learning_rate`` (μ)."""
+    discount: float
+    """``learning.discount`` (γ)."""
 
     def __post_init__(self) -> None:  # the sections' own rules
         ActionConfig(step_length=self.step_length)
-        LearningConfig(learning_rate=self.learning_rate)
+        LearningConfig(learning_rate=self.learning_rate, discount=self.discount)
+
+    @property
+    def within_the_paper(self) -> bool:
+        """Whether eq. 5's constraints hold: μ < 1 and γ < 1."""
+        return self.learning_rate < 1.0 and self.discount < 1.0
 
     @property
     def overrides(self) -> dict[str, float]:
         """The preset as ``ExperimentConfig.with_overrides`` (and ``--set``) keys."""
         return {"action.step_length": self.step_length,
-                "learning.learning_rate": self.learning_rate}
+                "learning.learning_rate": self.learning_rate,
+                "learning.discount": self.discount}
 
 
-MEASURED_LEARNER = LearnerPreset(step_length=250.0, learning_rate=0.9)
+FAITHFUL_LEARNER = LearnerPreset(step_length=ActionConfig().step_length,
+                                 learning_rate=LearningConfig().learning_rate,
+                                 discount=LearningConfig().discount)
+"""The experiment defaults: step 400, μ 0.97, γ 0.4. Chosen by measurement among μ 0.3-0.999
+and γ 0-0.9 as the one that meets the paper's bar (D + 35, 20 training trials, 50 repeats:
+≤ 14 mean test steps, ≥ 90 % success) on seeds 0-3 (docs/RESULTS.md, "The paper-faithful
+learner")."""
+
+BEYOND_PAPER_LEARNER = LearnerPreset(step_length=400.0, learning_rate=1.0, discount=0.0)
+"""Beyond the paper: μ = 1 breaks eq. 5's μ < 1 (each taken unit becomes its latest target, so
+an exact zero there makes the step fall back to a random direction), and γ = 0 drops the
+recurrence. It was the default until 2026-12-15; shorter paths with a thinner tail than any
+faithful learner measured (docs/DECISIONS.md, point 2)."""
+
+MEASURED_LEARNER = LearnerPreset(step_length=250.0, learning_rate=0.9, discount=0.0)
 """The learner the nodes' integration tests, the demo and the coaching results (over topics
-and in ``reach-rl coach-experiment``) were measured with: step 250 units, μ 0.9, the experiment
-defaults until 2026-12-13. With the current defaults (step 400, μ 1) the ARMAR-III learner
-alone reaches the target from its first trial, which leaves coaching little to show."""
+and in ``reach-rl coach-experiment``) were measured with: step 250 units, μ 0.9, γ 0, the
+experiment defaults until 2026-12-13. With a step of 400 the ARMAR-III learner alone reaches
+the target from its first trial, which leaves coaching little to show."""
