@@ -12,7 +12,12 @@ seeds fit in a minute. The numbers in docs/RESULTS.md ("Coaching over topics") c
 
 With ``--source policy`` each seed's coach is a policy learned first: a learner of another
 seed (1000 + seed) learns alone for ``--teacher-trials`` trials and saves its weights, which the
-coach then reads, as the coach node would from a learner's weights file.
+coach then reads, as the coach node would from a learner's weights file. ``--learner faithful``
+(or ``beyond_paper``) gives the learner and the coach's step that preset of
+:mod:`reach_rl_ros.config.presets` instead of the nodes' own (``measured``), to see whether
+the nodes could take the experiment default:
+
+    .venv/bin/python scripts/coached_mode_stats.py --seeds 20 --coached-trials 5 --learner faithful
 """
 
 from __future__ import annotations
@@ -31,17 +36,36 @@ import numpy as np
 from reach_rl_ros.coaching.protocol import convergence_trial
 from reach_rl_ros.config import Armar3Config, ExperimentConfig
 from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerNodeConfig
+from reach_rl_ros.config.presets import (
+    BEYOND_PAPER_LEARNER,
+    FAITHFUL_LEARNER,
+    MEASURED_LEARNER,
+    LearnerPreset,
+)
 from reach_rl_ros.envs import Armar3Arm
 from reach_rl_ros.experiments.protocol import shortest_path_for
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.node_logic.coach import CoachLoop
 from reach_rl_ros.node_logic.learner_loop import drive_in_process
 
+LEARNERS: dict[str, LearnerPreset] = {"measured": MEASURED_LEARNER,
+                                       "faithful": FAITHFUL_LEARNER,
+                                       "beyond_paper": BEYOND_PAPER_LEARNER}
+"""``--learner`` names: the nodes' own learner and the two experiment presets."""
 
-def default_optimal_steps() -> float:
-    """Shortest path of the default ARMAR-III task in the learner node's step length."""
-    step = LearnerNodeConfig().action.step_length
-    return float(shortest_path_for(ExperimentConfig(env="armar3")).steps(step))
+
+def with_learner(config: LearnerNodeConfig, preset: LearnerPreset) -> LearnerNodeConfig:
+    """The learner node's config with the preset's step, μ and γ."""
+    return dataclasses.replace(
+        config,
+        action=dataclasses.replace(config.action, step_length=preset.step_length),
+        learning=dataclasses.replace(config.learning, learning_rate=preset.learning_rate,
+                                     discount=preset.discount))
+
+
+def default_optimal_steps(step_length: float) -> float:
+    """Shortest path of the default ARMAR-III task in steps of ``step_length`` units."""
+    return float(shortest_path_for(ExperimentConfig(env="armar3")).steps(step_length))
 
 
 def summary(runs: list[list[TrialResult]], optimal_steps: float) -> dict[str, float]:
@@ -70,13 +94,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                         default="natural_posture", help="the coach's teacher")
     parser.add_argument("--teacher-trials", type=int, default=20,
                         help="trials the policy teacher learns alone first (--source policy)")
+    parser.add_argument("--learner", choices=tuple(LEARNERS), default="measured",
+                        help="the learner's (and the coach's) step, μ and γ: the nodes' own "
+                             "(measured) or an experiment preset")
     parser.add_argument("--out", type=Path, help="write the per-seed trials and summary here")
     args = parser.parse_args(argv)
     variants = args.variant or ["directional"]
-    optimal = default_optimal_steps()
+    preset = LEARNERS[args.learner]
+    optimal = default_optimal_steps(preset.step_length)
     env = Armar3Arm(Armar3Config())
     target = np.array(Armar3Config().target)
-    base = LearnerNodeConfig(autosave=False, load_on_start=False)
+    base = with_learner(LearnerNodeConfig(autosave=False, load_on_start=False), preset)
     runs: dict[str, list[list[TrialResult]]] = {"none": [], **{v: [] for v in variants}}
     started = time.perf_counter()
     scratch = Path(tempfile.mkdtemp(prefix="coached_mode_"))
@@ -84,14 +112,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     for seed in range(args.seeds):
         cfg = dataclasses.replace(base, seed=seed)
         runs["none"].append(drive_in_process(cfg, env, target, args.free_trials)[1])
-        coach_config = CoachNodeConfig()
+        coach_config = CoachNodeConfig(step_length=preset.step_length)
         if args.source == "policy":
             teacher, lessons = drive_in_process(dataclasses.replace(cfg, seed=1000 + seed), env,
                                                 target, args.teacher_trials)
             weights = scratch / f"teacher_{seed}.npz"
             teacher.agent.save(weights)
             coach_config = CoachNodeConfig(source="policy", weights_dir=str(scratch),
-                                           weights_file=weights.name)
+                                           weights_file=weights.name,
+                                           step_length=preset.step_length)
             last = lessons[-5:]
             teachers.append({"reached_last_5": float(np.mean([r.reached for r in last])),
                              "steps_last_5": float(np.mean([r.steps for r in last]))})
@@ -106,7 +135,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                           coach=coach)
             assert all(r.phase == "coached" for r in results[:args.coached_trials])
             runs[variant].append(results[args.coached_trials:])
-    out = {"seeds": args.seeds, "source": args.source, "teachers": teachers,
+    out = {"seeds": args.seeds, "source": args.source, "learner": preset.overrides,
+           "teachers": teachers,
            "coached_trials": args.coached_trials,
            "free_trials": args.free_trials, "seconds": time.perf_counter() - started,
            "optimal_steps": optimal,
