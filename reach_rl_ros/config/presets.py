@@ -55,8 +55,9 @@ learner")."""
 BEYOND_PAPER_LEARNER = LearnerPreset(step_length=400.0, learning_rate=1.0, discount=0.0)
 """Beyond the paper: μ = 1 breaks eq. 5's μ < 1 (each taken unit becomes its latest target, so
 an exact zero there makes the step fall back to a random direction), and γ = 0 drops the
-recurrence. It was the default until 2026-12-15; shorter paths with a thinner tail than any
-faithful learner measured (docs/DECISIONS.md, point 2)."""
+recurrence. It was the default until 2026-12-15. It meets the bar with more margin than any
+faithful learner measured: 10.5-11.5 steps and 97.1-98.6 % on seeds 0-3 (docs/DECISIONS.md,
+point 2)."""
 
 MEASURED_LEARNER = LearnerPreset(step_length=250.0, learning_rate=0.9, discount=0.0)
 """The learner the nodes' integration tests, the demo and the coaching results (over topics
