@@ -1,7 +1,9 @@
 """ament_python package definition for reach_rl_ros (built by colcon, or by pip for development).
 
 Runtime dependencies are listed in package.xml (for rosdep) and requirements.txt (for pip);
-install_requires stays at setuptools only, as is usual for ROS 2 Python packages.
+install_requires stays at setuptools only, as is usual for ROS 2 Python packages. The one extra,
+``peers``, is for bench/peers alone (Stable-Baselines3 and torch, several GB with PyPI's CUDA
+wheels): ``pip install -e '.[peers]'`` in a separate venv; the main install and CI never need it.
 """
 
 import os
@@ -35,6 +37,7 @@ setup(
     packages=find_packages(exclude=['test', 'test.*', 'bench', 'bench.*']),
     data_files=data_files,
     install_requires=['setuptools'],
+    extras_require={'peers': ['stable-baselines3>=2.3', 'torch>=2.3']},
     zip_safe=True,
     maintainer='reach_rl_ros team',
     maintainer_email='reach-rl-ros@example.org',
