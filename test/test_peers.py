@@ -191,6 +191,15 @@ def test_a_kernel_run_stops_at_its_budget_and_is_scored() -> None:
         run_peers.kernel_run(run_peers.RunSpec("kernel", "dense", 0, PAPER_ARM, budget))
 
 
+def test_the_bench_reports_after_every_run_so_that_a_cut_short_bench_keeps_its_runs() -> None:
+    budget = run_peers.Budget(episodes=3, eval_episodes=1)
+    specs = [run_peers.RunSpec("kernel", "paper", seed, PAPER_ARM, budget) for seed in (0, 1)]
+    seen: list[int] = []
+    runs = run_peers.run_bench(specs, 6.7, jobs=1, finished=lambda so_far: seen.append(
+        len(so_far)))
+    assert seen == [1, 2] and [r["seed"] for r in runs] == [0, 1]
+
+
 # -- without SB3 -----------------------------------------------------------------------------
 
 def test_the_command_says_what_to_install_when_sb3_is_missing(

@@ -65,9 +65,9 @@ def plot_learning_curves(result: dict[str, Any], path: Path) -> None:
         success_ax.set_ylim(-0.03, 1.03)
         success_ax.set_ylabel(f"success, rolling over {SUCCESS_WINDOW} episodes")
         success_ax.set_title(REWARD_TITLES[reward], fontsize=10)
-        success_ax.legend(fontsize=8, loc="lower right")
+        success_ax.legend(fontsize=8, loc="best")
         steps_ax.axhline(result["optimal_steps"], color="tab:blue", ls=":", lw=1.2)
-        steps_ax.text(1, result["optimal_steps"] * 0.8,
+        steps_ax.text(1, result["optimal_steps"] * 1.08,
                       f"shortest path {result['optimal_steps']:.1f} steps", fontsize=8,
                       color="tab:blue")
         steps_ax.set_yscale("log")

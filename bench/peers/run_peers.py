@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import argparse
 import ast
+import copy
 import json
 import os
 import platform
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -152,7 +153,7 @@ def sb3_model(algo: str, env: gymnasium.Env, seed: int, settings: dict[str, Any]
     from stable_baselines3 import PPO, SAC, TD3
     from stable_baselines3.common.noise import NormalActionNoise
 
-    kwargs = dict(settings)
+    kwargs = copy.deepcopy(settings)  # SB3 adds its own keys to policy_kwargs
     sigma = kwargs.pop("action_noise_sigma", None)
     if sigma is not None:
         dims = env.action_space.shape[0]
@@ -292,21 +293,28 @@ def parse_settings(items: Sequence[str]) -> dict[str, dict[str, Any]]:
     return settings
 
 
-def run_bench(specs: Sequence[RunSpec], optimal: float, jobs: int) -> list[dict[str, Any]]:
-    """Every run, in order; ``jobs`` > 1 runs them in worker processes."""
+def run_bench(specs: Sequence[RunSpec], optimal: float, jobs: int,
+              finished: Callable[[list[dict[str, Any]]], None] | None = None
+              ) -> list[dict[str, Any]]:
+    """Every run, in order; ``jobs`` > 1 runs them in worker processes. ``finished`` is told
+    the runs so far after each one (the bench writes its JSON then, so that a bench cut
+    short keeps what it measured)."""
+    runs: list[dict[str, Any]] = []
+
+    def done(run: dict[str, Any]) -> None:
+        runs.append(run)
+        report_progress(len(runs), len(specs), run)
+        if finished is not None:
+            finished(runs)
+
     if jobs <= 1:
-        runs = []
-        for i, spec in enumerate(specs, 1):
-            runs.append(run_one(spec, optimal))
-            report_progress(i, len(specs), runs[-1])
+        for spec in specs:
+            done(run_one(spec, optimal))
         return runs
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(run_one, spec, optimal) for spec in specs]
-        runs = []
-        for i, future in enumerate(futures, 1):
-            runs.append(future.result())
-            report_progress(i, len(specs), runs[-1])
-        return runs
+        for future in [pool.submit(run_one, spec, optimal) for spec in specs]:
+            done(future.result())
+    return runs
 
 
 def report_progress(done: int, total: int, run: dict[str, Any]) -> None:
@@ -349,24 +357,30 @@ def main(argv: Sequence[str] | None = None) -> None:
         args.seeds, args.episodes, args.env_steps = 2, 12, 1500
     budget = Budget(episodes=args.episodes, env_steps=args.env_steps, time_limit=args.time_limit)
     optimal = optimal_steps(args.env)
+    # seed by seed, so that a bench cut short has every condition on its first seeds
     specs = [RunSpec(learner, reward, seed, args.env, budget, settings.get(learner, {}))
-             for learner, reward in conditions(learners, rewards) for seed in range(args.seeds)]
+             for seed in range(args.seeds) for learner, reward in conditions(learners, rewards)]
     started = time.perf_counter()
-    runs = run_bench(specs, optimal, args.jobs)
-    rows = summary_rows(runs)
-    result = {
+    header = {
         "command": " ".join(["python -m bench.peers.run_peers",
                              *(sys.argv[1:] if argv is None else argv)]),
-        "quick": args.quick, "env": args.env, "budget": asdict(budget),
+        "quick": args.quick, "env": args.env, "seeds": args.seeds, "budget": asdict(budget),
         "success_window": SUCCESS_WINDOW, "success_threshold": SUCCESS_THRESHOLD,
         "final_episodes": FINAL_EPISODES, "optimal_steps": optimal,
         "settings": {k: v for k, v in settings.items() if k in learners},
         "versions": versions, "cpus": os.cpu_count(), "jobs": args.jobs,
-        "total_seconds": time.perf_counter() - started,
-        "summary": rows, "runs": runs,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+
+    def write(runs: list[dict[str, Any]]) -> dict[str, Any]:
+        result = {**header, "complete": len(runs) == len(specs),
+                  "total_seconds": time.perf_counter() - started,
+                  "summary": summary_rows(runs), "runs": runs}
+        args.out.write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+        return result
+
+    result = write(run_bench(specs, optimal, args.jobs, finished=write))
+    rows = result["summary"]
     print(markdown_table(rows))
     print(f"optimal_steps {optimal:.2f}; {result['total_seconds']:.0f} s; wrote {args.out}")
     if args.figure is not None:
