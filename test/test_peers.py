@@ -223,13 +223,24 @@ def test_importing_bench_peers_loads_neither_torch_nor_sb3() -> None:
     assert done.stdout.strip() == "[]"
 
 
-def test_the_results_json_of_the_bench_is_consistent() -> None:
-    """The committed results: every summary row is what its runs give (nothing edited)."""
-    path = ROOT / "bench" / "peers" / "peers.json"
-    if not path.exists():
-        pytest.skip("bench/peers/peers.json has not been written yet")
+def test_the_table_is_printed_from_a_results_json_without_sb3(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+        ) -> None:
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
+    path = tmp_path / "peers.json"
+    path.write_text(json.dumps(made_up_result()), encoding="utf-8")
+    run_peers.main(["--table", str(path)])
+    assert "| SAC | dense | 0 of 3 | never |" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "bench" / "peers").glob("*.json")),
+                         ids=lambda p: p.name)
+def test_the_committed_results_are_what_their_runs_give(path: Path) -> None:
+    """Every summary row and score in a results JSON is what its runs give (nothing edited)."""
     result = json.loads(path.read_text(encoding="utf-8"))
     assert result["summary"] == run_peers.summary_rows(result["runs"])
     for run in result["runs"]:
         assert run["episodes_to_90"] == episodes_to_success(run["reached"])
         assert run["env_steps"] == sum(run["steps"]) and run["episodes"] == len(run["steps"])
+        log = EpisodeLog(run["steps"], run["reached"])
+        assert run["final_path_ratio"] == final_path_ratio(log, result["optimal_steps"])

@@ -345,7 +345,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "peers" / "peers.json")
     parser.add_argument("--figure", type=Path, default=None,
                         help="also draw the learning curves here (bench.peers.plot)")
+    parser.add_argument("--table", type=Path, default=None, metavar="RESULTS_JSON",
+                        help="only print the table of an earlier run's JSON (needs no SB3)")
     args = parser.parse_args(argv)
+    if args.table is not None:
+        runs = json.loads(args.table.read_text(encoding="utf-8"))["runs"]
+        print(markdown_table(summary_rows(runs)))
+        return
     learners = [x for x in args.learners.split(",") if x]
     rewards = [x for x in args.rewards.split(",") if x]
     unknown = sorted(set(learners) - set(LEARNERS)) + sorted(set(rewards) - set(REWARDS))
