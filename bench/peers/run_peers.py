@@ -8,8 +8,9 @@ evaluation after training), and the wall-clock seconds of training. The deep lea
 the env's paper reward (reward D with the constraint punishment, as the env pays it) and on
 its dense reward; the kernel learner on the paper reward, which is its method.
 
-    /work/venv-peers/bin/python -m bench.peers.run_peers            # the bench (docs/RESULTS.md)
-    /work/venv-peers/bin/python -m bench.peers.run_peers --quick    # a minute: does it run?
+    ../venv-peers/bin/python -m bench.peers.run_peers --env-steps 5000 --jobs 2   # RESULTS.md
+    ../venv-peers/bin/python -m bench.peers.run_peers --quick     # 3 min: does it run?
+    python -m bench.peers.run_peers --table bench/peers/peers.json  # the table; no SB3 needed
 
 Needs the ``[peers]`` extra (stable-baselines3, torch): run it from the repository root in a
 venv that has them (README, "Peers: SB3 side by side"). Without them it stops with a message.
@@ -56,9 +57,10 @@ REWARDS = ("paper", "dense")
 MISSING_PEERS = (
     "bench/peers needs Stable-Baselines3 and torch, which this Python does not have "
     "(missing: {name}). Install them in a separate venv with the package's [peers] extra, "
-    "e.g. python3.11 -m venv /work/venv-peers && /work/venv-peers/bin/pip install -e '.[peers]' "
-    "(README, \"Peers: SB3 side by side\", says how to get torch's CPU-only build), then run "
-    "/work/venv-peers/bin/python -m bench.peers.run_peers from the repository root.")
+    "e.g. python3.11 -m venv ../venv-peers && ../venv-peers/bin/pip install -r requirements.txt "
+    "-e '.[peers]' (README, \"Peers: SB3 side by side\", says how to get torch's CPU-only "
+    "build), then run ../venv-peers/bin/python -m bench.peers.run_peers from the repository "
+    "root.")
 
 DEEP_SETTINGS: dict[str, dict[str, Any]] = {
     "sac": {},
@@ -74,10 +76,11 @@ exploration noise by default; 0.1 of the action range is the value of SB3's own 
 class Budget:
     """What one run may spend: it stops after ``episodes`` episodes or ``env_steps`` steps,
     whichever comes first. ``time_limit`` truncates a deep learner's episode (the kernel
-    learner ends its own episodes by eq. 7, within the env's registered 1000 steps)."""
+    learner ends its own episodes by eq. 7, within the env's registered 1000 steps). 5000
+    steps is what five seeds of SAC on both rewards fit in half an hour on two shared cores."""
 
     episodes: int = 150
-    env_steps: int = 20000
+    env_steps: int = 5000
     time_limit: int = 200
     eval_episodes: int = FINAL_EPISODES
 
