@@ -16,7 +16,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rosgraph import RosGraph, next_domain_id
+from rosgraph import Inbox, Probe, RosGraph, next_domain_id
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -44,6 +44,18 @@ def positions(msg: JointState, names: list[str]) -> np.ndarray:
 
 def stamp(msg: JointState) -> float:
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def move_to(probe: Probe, states: Inbox, goal: np.ndarray, timeout: float) -> bool:
+    """Command the right arm to ``goal``; ``states`` then holds the joint states from the
+    command until the arm is there (True) or ``timeout`` s passed (False)."""
+    commands = probe.publisher(Float64MultiArray, COMMANDS)
+    assert probe.wait_for_subscribers(commands)
+    states.clear()
+    commands.publish(Float64MultiArray(data=goal.tolist()))
+    return probe.spin_until(
+        lambda: len(states) and np.allclose(positions(states.last, RIGHT), goal, atol=1e-12),
+        timeout)
 
 
 def test_states_commands_clamping_and_bad_commands(graph: RosGraph) -> None:
@@ -125,13 +137,7 @@ def test_parameters_at_startup_and_run_time(graph: RosGraph) -> None:
     assert all(r.successful for r in results), [r.reason for r in results]
     start = positions(states.last, RIGHT)
     goal = start + np.array([0.0, 0.0, 0.0, -0.5, 0.0, 0.0, 0.0])
-    commands = probe.publisher(Float64MultiArray, COMMANDS)
-    assert probe.wait_for_subscribers(commands)
-    states.clear()
-    commands.publish(Float64MultiArray(data=goal.tolist()))
-    assert probe.spin_until(
-        lambda: len(states) and np.allclose(positions(states.last, RIGHT), goal, atol=1e-12),
-        3.0)
+    assert move_to(probe, states, goal, 3.0)
     trace = [(stamp(m), positions(m, RIGHT)[3]) for m in states.messages]
     moving = [t for t, q in trace if start[3] - 1e-9 > q > goal[3] + 1e-9]
     assert len(moving) >= 20, "the elbow should take about 0.5 s at 1 rad/s"
@@ -162,13 +168,7 @@ def test_fast_simulation_publishes_clock_and_moves_within_the_limits_in_sim_time
     start = positions(states.last, RIGHT)
     goal = np.clip(start + np.array([0.6, -0.6, 0.6, -0.9, 0.0, 0.0, 0.0]),
                    [LIMITS[n][0] for n in RIGHT], [LIMITS[n][1] for n in RIGHT])
-    commands = probe.publisher(Float64MultiArray, COMMANDS)
-    assert probe.wait_for_subscribers(commands)
-    states.clear()
-    commands.publish(Float64MultiArray(data=goal.tolist()))
-    assert probe.spin_until(
-        lambda: len(states) and np.allclose(positions(states.last, RIGHT), goal, atol=1e-12),
-        5.0), sim.describe()
+    assert move_to(probe, states, goal, 5.0), sim.describe()
     trace = [(stamp(m), positions(m, RIGHT)) for m in states.messages]
     limits = np.array([velocity[n] for n in RIGHT])
     for (t0, q0), (t1, q1) in itertools.pairwise(trace):
