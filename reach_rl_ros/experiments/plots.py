@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import textwrap
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -131,7 +132,11 @@ def plot_sweep(index: dict[str, Any], out: str) -> None:
     b.set_ylim(0, 100)
     b.set_ylabel("test trials reaching the goal (%)")
     b.set_xticks(x, labels, rotation=30, fontsize=8)
-    fig.suptitle(f"{index['figure']}: {index['caption']}", fontsize=9)
+    # Captions are longer than the figure is wide: wrap to about as many characters as fit at
+    # 9 pt (≈ 0.075 in. each), so tight_layout makes room for every line.
+    width = fig.get_size_inches()[0]
+    title = textwrap.fill(f"{index['figure']}: {index['caption']}", int(width / 0.075))
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)

@@ -1,0 +1,53 @@
+"""reach_rl_ros.experiments.plots: the figures' titles, labels and ticks (issue 15)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+pytest.importorskip("matplotlib")
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from reach_rl_ros.experiments import plots
+from reach_rl_ros.experiments.figures import FIGURES
+
+
+@pytest.fixture
+def saved(monkeypatch: pytest.MonkeyPatch) -> list[Figure]:
+    """The figures the plot functions save, kept for inspection after they are written."""
+    figures: list[Figure] = []
+    original = Figure.savefig
+
+    def keep(self: Figure, *args: Any, **kwargs: Any) -> None:
+        figures.append(self)
+        original(self, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    return figures
+
+
+def _summary(mean: float = 12.0) -> dict[str, float]:
+    return {"test_mean_steps": mean, "test_steps_sd": 5.0, "test_success_rate": 0.97,
+            "optimal_steps": 6.7}
+
+
+def test_sweep_title_fits_inside_the_figure(saved: list[Figure], tmp_path: Path) -> None:
+    # fig6ab's caption is the longest; it ran off both sides of the figure before.
+    index = {"figure": "fig6ab", "caption": FIGURES["fig6ab"]["caption"],
+             "conditions": [{"label": s, "summary": _summary()}
+                            for s in ("E", "D", "D_const", "D_away")]}
+    plots.plot_sweep(index, str(tmp_path / "fig6ab.png"))
+    (fig,) = saved
+    renderer = FigureCanvasAgg(fig).get_renderer()  # pyplot closed its own canvas
+    title = fig.get_suptitle()
+    assert title.replace("\n", " ") == f"fig6ab: {FIGURES['fig6ab']['caption']}"
+    box = fig._suptitle.get_window_extent(renderer)  # type: ignore[union-attr]
+    frame = fig.bbox
+    assert frame.x0 <= box.x0 and box.x1 <= frame.x1, (box, frame)
+    assert frame.y0 <= box.y0 and box.y1 <= frame.y1, (box, frame)
+    for ax in fig.axes:  # and the panels do not run into it
+        assert ax.get_tightbbox(renderer).y1 <= box.y0 + 1
