@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 pytest.importorskip("matplotlib")
@@ -51,3 +52,17 @@ def test_sweep_title_fits_inside_the_figure(saved: list[Figure], tmp_path: Path)
     assert frame.y0 <= box.y0 and box.y1 <= frame.y1, (box, frame)
     for ax in fig.axes:  # and the panels do not run into it
         assert ax.get_tightbbox(renderer).y1 <= box.y0 + 1
+
+
+def test_gallery_labels_its_panels_a_to_e(saved: list[Figure], tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    runs = [{"trials": [{"steps": int(s), "reached": bool(s < 200)}
+                        for s in rng.integers(8, 300, 30)]} for _ in range(6)]
+    result = {"runs": runs, "config": {"protocol": {"train_trials": 10}},
+              "summary": _summary()}
+    plots.plot_gallery(result, str(tmp_path / "gallery.png"), [5, 0, 3, 1, 2])
+    (fig,) = saved
+    letters = [[t.get_text() for t in ax.texts if t.get_text() in "ABCDE" and t.get_text()]
+               for ax in fig.axes]
+    assert letters == [["A"], ["B"], ["C"], ["D"], ["E"]]
+    assert [plots.panel_letter(i) for i in (0, 4, 25, 26, 27)] == ["A", "E", "Z", "AA", "AB"]

@@ -80,6 +80,16 @@ def plot_experiment(result: dict[str, Any], out: str, repeat: int = 0) -> None:
     plt.close(fig)
 
 
+def panel_letter(i: int) -> str:
+    """A, B, …, Z, then AA, AB, …: the paper's panel labels."""
+    letters = ""
+    i += 1
+    while i:
+        i, r = divmod(i - 1, 26)
+        letters = chr(ord("A") + r) + letters
+    return letters
+
+
 def plot_gallery(result: dict[str, Any], out: str, repeats: list[int]) -> None:
     """Fig. 4: per-trial bars of several repeats of one condition, one panel each."""
     plt = pyplot()
@@ -87,7 +97,7 @@ def plot_gallery(result: dict[str, Any], out: str, repeats: list[int]) -> None:
     train = result["config"]["protocol"]["train_trials"]
     fig, axes = plt.subplots(len(repeats), 1, figsize=(10, 1.9 * len(repeats)), sharex=True,
                              squeeze=False)
-    for ax, repeat in zip(axes[:, 0], repeats):
+    for i, (ax, repeat) in enumerate(zip(axes[:, 0], repeats)):
         if not 0 <= repeat < len(runs):
             raise ValueError(f"repeat {repeat} not in the file (it has {len(runs)})")
         trials = runs[repeat]["trials"]
@@ -100,6 +110,8 @@ def plot_gallery(result: dict[str, Any], out: str, repeats: list[int]) -> None:
                    else f"repeat {repeat}: no test trial reached")
         ax.axhline(result["summary"]["optimal_steps"], color="tab:blue", ls=":", lw=1)
         ax.set_xlabel("")
+        ax.text(-0.07, 1.02, panel_letter(i), transform=ax.transAxes, fontsize=12,
+                fontweight="bold", va="bottom", ha="left")
     axes[-1, 0].set_xlabel("trial")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
