@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -66,3 +67,19 @@ def test_gallery_labels_its_panels_a_to_e(saved: list[Figure], tmp_path: Path) -
                for ax in fig.axes]
     assert letters == [["A"], ["B"], ["C"], ["D"], ["E"]]
     assert [plots.panel_letter(i) for i in (0, 4, 25, 26, 27)] == ["A", "E", "Z", "AA", "AB"]
+
+
+def test_coaching_field_has_axis_labels() -> None:
+    plt = plots.pyplot()
+    fig, ax = plt.subplots()
+    arena = SimpleNamespace(goal_centre=(7500.0, 7500.0), goal_side=1000.0,
+                            start=(1000.0, 5000.0))
+
+    def deltas(centers: Any, weights: Any, states: np.ndarray,
+               kernels: Any) -> tuple[np.ndarray, np.ndarray]:
+        return np.ones_like(states), np.arange(len(states)) % 2 == 0
+
+    plots._field(ax, np.zeros((1, 2)), np.zeros((1, 4)), None, arena, "field", deltas)
+    assert ax.get_xlabel() == "x (arena units)"
+    assert ax.get_ylabel() == "y (arena units)"
+    plt.close(fig)

@@ -269,6 +269,8 @@ def _field(ax: Any, centers: np.ndarray, weights: np.ndarray, kernels: Any, aren
     ax.set_aspect("equal")
     ax.set_xticks([0, 5000, 10000])
     ax.set_yticks([0, 5000, 10000])
+    ax.set_xlabel("x (arena units)", fontsize=8)
+    ax.set_ylabel("y (arena units)", fontsize=8)
     ax.set_title(title, fontsize=9)
 
 
