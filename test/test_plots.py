@@ -83,3 +83,22 @@ def test_coaching_field_has_axis_labels() -> None:
     assert ax.get_xlabel() == "x (arena units)"
     assert ax.get_ylabel() == "y (arena units)"
     plt.close(fig)
+
+
+@pytest.mark.parametrize("trials", [3, 7, 20, 40])
+def test_coach_summary_ticks_whole_trials(saved: list[Figure], tmp_path: Path,
+                                          trials: int) -> None:
+    variants = ["euclidean", "none"]
+    summary: dict[str, Any] = {v: {"success_per_trial": list(np.linspace(0.5, 1.0, trials)),
+                                   "median_steps_per_trial": list(np.linspace(60, 20, trials)),
+                                   "converged_within_2": 0.8, "repeats": 50}
+                               for v in variants}
+    summary["optimal_steps"] = 15.8
+    plots.plot_coach_summary({"variants": variants, "summary": summary},
+                             str(tmp_path / "summary.png"))
+    (fig,) = saved
+    for ax in fig.axes:
+        lo, hi = ax.get_xlim()
+        ticks = [t for t in ax.get_xticks() if lo <= t <= hi]
+        assert ticks, ax.get_xlabel()
+        assert all(float(t).is_integer() for t in ticks), ticks

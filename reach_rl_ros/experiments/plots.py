@@ -334,8 +334,11 @@ def plot_coach_summary(result: dict[str, Any], out: str) -> None:
     a.set_ylabel("repeats reaching the goal (%)")
     b.set_ylabel("median steps (failed trials at 300)")
     b.set_yscale("log")
+    from matplotlib.ticker import MaxNLocator
+
     for ax in (a, b):
         ax.set_xlabel("coach-free trial")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True, steps=[1, 2, 5, 10]))
     a.legend(fontsize=8)
     n = summary[result["variants"][0]]["repeats"]
     fig.suptitle(f"Coaching in the 2-D arena, {n} repeats: after the release", fontsize=10)
