@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import textwrap
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -79,6 +80,16 @@ def plot_experiment(result: dict[str, Any], out: str, repeat: int = 0) -> None:
     plt.close(fig)
 
 
+def panel_letter(i: int) -> str:
+    """A, B, …, Z, then AA, AB, …: the paper's panel labels."""
+    letters = ""
+    i += 1
+    while i:
+        i, r = divmod(i - 1, 26)
+        letters = chr(ord("A") + r) + letters
+    return letters
+
+
 def plot_gallery(result: dict[str, Any], out: str, repeats: list[int]) -> None:
     """Fig. 4: per-trial bars of several repeats of one condition, one panel each."""
     plt = pyplot()
@@ -86,7 +97,7 @@ def plot_gallery(result: dict[str, Any], out: str, repeats: list[int]) -> None:
     train = result["config"]["protocol"]["train_trials"]
     fig, axes = plt.subplots(len(repeats), 1, figsize=(10, 1.9 * len(repeats)), sharex=True,
                              squeeze=False)
-    for ax, repeat in zip(axes[:, 0], repeats):
+    for i, (ax, repeat) in enumerate(zip(axes[:, 0], repeats)):
         if not 0 <= repeat < len(runs):
             raise ValueError(f"repeat {repeat} not in the file (it has {len(runs)})")
         trials = runs[repeat]["trials"]
@@ -99,6 +110,8 @@ def plot_gallery(result: dict[str, Any], out: str, repeats: list[int]) -> None:
                    else f"repeat {repeat}: no test trial reached")
         ax.axhline(result["summary"]["optimal_steps"], color="tab:blue", ls=":", lw=1)
         ax.set_xlabel("")
+        ax.text(-0.07, 1.02, panel_letter(i), transform=ax.transAxes, fontsize=12,
+                fontweight="bold", va="bottom", ha="left")
     axes[-1, 0].set_xlabel("trial")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
@@ -131,7 +144,11 @@ def plot_sweep(index: dict[str, Any], out: str) -> None:
     b.set_ylim(0, 100)
     b.set_ylabel("test trials reaching the goal (%)")
     b.set_xticks(x, labels, rotation=30, fontsize=8)
-    fig.suptitle(f"{index['figure']}: {index['caption']}", fontsize=9)
+    # Captions are longer than the figure is wide: wrap to about as many characters as fit at
+    # 9 pt (≈ 0.075 in. each), so tight_layout makes room for every line.
+    width = fig.get_size_inches()[0]
+    title = textwrap.fill(f"{index['figure']}: {index['caption']}", int(width / 0.075))
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
@@ -252,6 +269,8 @@ def _field(ax: Any, centers: np.ndarray, weights: np.ndarray, kernels: Any, aren
     ax.set_aspect("equal")
     ax.set_xticks([0, 5000, 10000])
     ax.set_yticks([0, 5000, 10000])
+    ax.set_xlabel("x (arena units)", fontsize=8)
+    ax.set_ylabel("y (arena units)", fontsize=8)
     ax.set_title(title, fontsize=9)
 
 
@@ -315,8 +334,11 @@ def plot_coach_summary(result: dict[str, Any], out: str) -> None:
     a.set_ylabel("repeats reaching the goal (%)")
     b.set_ylabel("median steps (failed trials at 300)")
     b.set_yscale("log")
+    from matplotlib.ticker import MaxNLocator
+
     for ax in (a, b):
         ax.set_xlabel("coach-free trial")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True, steps=[1, 2, 5, 10]))
     a.legend(fontsize=8)
     n = summary[result["variants"][0]]["repeats"]
     fig.suptitle(f"Coaching in the 2-D arena, {n} repeats: after the release", fontsize=10)
