@@ -40,8 +40,9 @@
     # in motion does not time out; range [0.01, 600.0]
     step_timeout_s: 2.0
     # An arm that moved and then stood still for this long (s, in its states' stamps) stopped short
-    # of the command; the kinematics node's refusal echo is faster, this is for arms that stall;
-    # range [0.0, 60.0]
+    # of the command (once the kinematics node has echoed an arrival: step_timeout_s, as a pause of
+    # its stream is no stall); the refusal echo is faster, this is for arms that stall; range [0.0,
+    # 60.0]
     settle_time_s: 0.5
     # A command counts as reached within this (degrees, every parameter), once the arm is at rest
     # there; range [1e-06, 90.0]

@@ -53,7 +53,7 @@ events = st.one_of(
     st.tuples(st.just("states"), joint_names, arrays, stamps),
     st.tuples(st.just("coach"), arrays, st.one_of(st.none(), stamps)),
     st.tuples(st.just("refused"), arrays),
-    st.tuples(st.just("reached"), arrays),
+    st.tuples(st.just("reached"), arrays, st.one_of(st.none(), stamps)),
     st.tuples(st.just("tick"), st.floats(0.0, 3.0)),
     st.tuples(st.just("arm"), st.floats(0.0, 1.0)),
     st.tuples(st.just("mode"), st.sampled_from(["learn", "exploit", "coached", "idle"])),
@@ -121,7 +121,7 @@ class Harness:
                 self.state = wanted
                 self.now += 0.001
                 self.measure()
-                self.call(self.topics.reached, list(wanted), self.now)  # the arrival echo
+                self.call(self.topics.reached, list(wanted), self.stamp(), self.now)  # echo
         self.now += 0.001
         self.measure()
 
@@ -139,7 +139,7 @@ class Harness:
         elif kind == "refused":
             self.call(self.topics.refused, args[0], self.now)
         elif kind == "reached":
-            self.call(self.topics.reached, args[0], self.now)
+            self.call(self.topics.reached, args[0], args[1], self.now)
         elif kind == "tick":
             self.now += args[0]
             self.loop.on_tick(self.now)

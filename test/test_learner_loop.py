@@ -84,6 +84,18 @@ def _in_trial(rec: Recorder) -> np.ndarray:
     return start
 
 
+def _in_trial_without_echoes(rec: Recorder) -> tuple[np.ndarray, float]:
+    """A trial begun at the start posture by stillness alone (a kinematics node that sends
+    no arrival echoes); returns the start and the time the trial began."""
+    start = np.radians(SMALL.start_deg)
+    rec.loop.set_target(TARGET, 0.0)
+    began = SMALL.settle_time_s
+    for t in (0.0, began):
+        rec.loop.on_measurement(start, np.array([0.5, -0.3, 1.1]), t, _stamp(t))
+    assert rec.loop.agent.in_trial
+    return start, began
+
+
 def test_an_unmoved_arm_means_a_retry_and_a_refusal_retries_at_once() -> None:
     rec = Recorder()
     start = _in_trial(rec)
@@ -113,18 +125,18 @@ def test_an_arm_that_stopped_short_settles_by_its_own_stamps() -> None:
     """Stillness counts in the states' stamps and only once the arm has moved: a pipeline
     that stalls (no states for a while, however long by the node's clock) ends no step."""
     rec = Recorder()
-    start = _in_trial(rec)
+    start, t0 = _in_trial_without_echoes(rec)
     first = rec.commands[-1]
     hand = np.array([0.5, -0.3, 1.1])
     short = start + 0.5 * (first - start)  # on the way, then stuck there
-    rec.loop.on_measurement(short, hand, 0.05, _stamp(0.05))
-    rec.loop.on_tick(SMALL.step_timeout_s - 0.01)  # no state since: a stalled pipeline
+    rec.loop.on_measurement(short, hand, t0 + 0.05, _stamp(t0 + 0.05))
+    rec.loop.on_tick(t0 + SMALL.step_timeout_s - 0.01)  # no state since: a stalled pipeline
     assert rec.commands[-1] is first and rec.loop.agent.steps == 0
-    late = SMALL.step_timeout_s - 0.005  # a burst of late states, stamped close together
-    rec.loop.on_measurement(short, hand, late, _stamp(0.06))
-    rec.loop.on_measurement(short, hand, late, _stamp(0.05 + SMALL.settle_time_s - 0.01))
+    late = t0 + SMALL.step_timeout_s - 0.005  # a burst of late states, stamped close together
+    rec.loop.on_measurement(short, hand, late, _stamp(t0 + 0.06))
+    rec.loop.on_measurement(short, hand, late, _stamp(t0 + 0.05 + SMALL.settle_time_s - 0.01))
     assert rec.commands[-1] is first and rec.loop.agent.steps == 0
-    rec.loop.on_measurement(short, hand, late, _stamp(0.05 + SMALL.settle_time_s))
+    rec.loop.on_measurement(short, hand, late, _stamp(t0 + 0.05 + SMALL.settle_time_s))
     assert rec.loop.agent.steps == 1  # still for settle_time_s of the arm's time: observed
     assert rec.commands[-1] is not first
 
@@ -132,7 +144,7 @@ def test_an_arm_that_stopped_short_settles_by_its_own_stamps() -> None:
 def test_a_command_counts_as_reached_once_the_arm_has_arrived_there() -> None:
     """Within reach_tolerance_deg but still moving: the step is the whole movement, so the
     learner waits for the kinematics node's arrival echo (or, without one, for the arm to
-    stand still for settle_time_s)."""
+    stand still for step_timeout_s, since echoes have come)."""
     rec = Recorder()
     start = _in_trial(rec)
     first = rec.commands[-1]
@@ -151,7 +163,45 @@ def test_a_command_counts_as_reached_once_the_arm_has_arrived_there() -> None:
     second = rec.commands[-1]
     rec.loop.on_measurement(second + close, hand, 0.05, _stamp(0.05))  # no echo comes
     rec.loop.on_measurement(second + close, hand, 0.06, _stamp(0.05 + SMALL.settle_time_s))
-    assert rec.loop.agent.steps == 2  # at rest for settle_time_s within the tolerance
+    assert rec.loop.agent.steps == 1  # echoes have come: a pause is no arrival yet
+    rec.loop.on_measurement(second + close, hand, 0.07,
+                            _stamp(0.05 + SMALL.step_timeout_s + 0.001))
+    assert rec.loop.agent.steps == 2  # still for step_timeout_s within the tolerance
+
+
+def test_a_state_from_before_the_one_the_echo_names_ends_no_step() -> None:
+    """The echo names the state that showed the arm at its goal; a state stamped before it,
+    still on its way over another topic, is not the step's end."""
+    rec = Recorder()
+    start = _in_trial(rec)
+    first = rec.commands[-1]
+    hand = np.array([0.5, -0.3, 1.1])
+    rec.loop.on_reached(first, 0.05, _stamp(0.05))  # overtook the states it speaks of
+    rec.loop.on_measurement(start + 0.9 * (first - start), hand, 0.05, _stamp(0.04))
+    assert rec.loop.agent.steps == 0
+    rec.loop.on_measurement(first, hand, 0.05, _stamp(0.05))
+    assert rec.loop.agent.steps == 1
+
+
+def test_once_arrivals_are_echoed_a_pause_short_of_the_goal_is_no_stop() -> None:
+    """After a first arrival echo, standing still for settle_time_s short of the goal is a
+    pause of the stream (a busy kinematics node), not a stall: only step_timeout_s counts."""
+    rec = Recorder()
+    start = _in_trial(rec)
+    first = rec.commands[-1]
+    hand = np.array([0.5, -0.3, 1.1])
+    rec.loop.on_reached(first, 0.01, _stamp(0.01))
+    rec.loop.on_measurement(first, hand, 0.01, _stamp(0.01))
+    assert rec.loop.agent.steps == 1
+    second = rec.commands[-1]
+    paused = first + 0.5 * (second - first)
+    for t in (0.02, 0.03, 0.03 + SMALL.settle_time_s):
+        rec.loop.on_measurement(paused, hand, t, _stamp(t))
+    assert rec.loop.agent.steps == 1 and rec.commands[-1] is second
+    late = 0.03 + SMALL.step_timeout_s
+    rec.loop.on_measurement(paused, hand, late, _stamp(late))
+    assert rec.loop.agent.steps == 2  # stopped short after all: observed where it is
+    del start
 
 
 def test_a_slow_arm_in_motion_does_not_time_out() -> None:

@@ -11,7 +11,8 @@ posture (:class:`~reach_rl_ros.learners.agent.ReachingAgent`), command it, and w
 reflects it — the arm within ``reach_tolerance_deg`` of the command and done moving: the
 first state after the kinematics node's ``arm_parameter_command_reached`` echo of that
 command (:meth:`LearnerLoop.on_reached`), or, without an echo, still for ``settle_time_s``
-(two states within ``still_tolerance_deg`` count as still); so the step learned from is the
+(two states within ``still_tolerance_deg`` count as still; once echoes have come,
+``step_timeout_s``); so the step learned from is the
 whole movement, as with an arm that jumps, not a pause at a setpoint on the way; or the arm
 moved and then stood still for ``settle_time_s`` (it stopped short); or no state changed for
 ``step_timeout_s`` (after the command or the last motion). Stillness and the timeout are
@@ -98,8 +99,10 @@ class _Motion:
     moved: bool = False
     echoed: bool = False
     """The kinematics node said the arm arrived at this command's goal."""
+    echo_time: float | None = None
+    """The stamp of the state the echo names (None: unnamed, the next state counts)."""
     arrived: bool = False
-    """A state came after that echo: the arm is at its goal."""
+    """A state came after that echo (stamped at or after the one it names): at the goal."""
     still_since: float | None = None
     """State time of the first state of the current still run."""
     still_for: float = 0.0
@@ -108,7 +111,7 @@ class _Motion:
                 still_rad: float) -> None:
         if self.start is None:
             self.start = radians
-        self.arrived = self.echoed
+        self.arrived = self.echoed and (self.echo_time is None or state_time >= self.echo_time)
         if changed:
             self.changed_at = now
         if not self.moved and np.max(np.abs(radians - self.start)) > still_rad:
@@ -161,6 +164,7 @@ class LearnerLoop:
         self._command: _Command | None = None
         self._latest: tuple[np.ndarray, np.ndarray, float] | None = None
         self._motion = _Motion(None, 0.0)
+        self._echoes_seen = False  # the kinematics echoes arrivals: a pause is no arrival
         self._state_seen_at = -np.inf  # when the latest state's value first arrived
         self._state_seen_stamp: Any = None  # and the stamp it arrived with
         self._coach_step: np.ndarray | None = None
@@ -331,15 +335,19 @@ class LearnerLoop:
             return
         self._send(self._to_radians(self.agent.retry()), now, to_start=False)
 
-    def on_reached(self, radians: np.ndarray, now: float) -> None:
-        """The kinematics node's echo: the arm is at the goal of this command. If it is the
-        one we wait for, the next state is the step's end. InputError for anything but 4
-        finite radians within ±4π."""
+    def on_reached(self, radians: np.ndarray, now: float, stamp: Any = None) -> None:
+        """The kinematics node's echo: the arm is at the goal of this command, as the state
+        with ``stamp`` shows (None: the next state). If it is the one we wait for, that state
+        (or a later one) ends the step; one from before it, still on its way, does not.
+        InputError for anything but 4 finite radians within ±4π, or a stamp that is no time."""
         reached = inputs.angles("arm_parameter_command_reached", radians,
                                 what="a reached command", field="data")
+        stamp = inputs.stamp("arm_parameter_command_reached", stamp, now)
+        self._echoes_seen = True
         command = self._command
         if command is not None and np.array_equal(reached, command.radians):
             self._motion.echoed = True
+            self._motion.echo_time = None if stamp is None else stamp[0] + stamp[1] * 1e-9
 
     def on_tick(self, now: float) -> None:
         """Clock tick: settling and timeouts are decided here too."""
@@ -396,7 +404,11 @@ class LearnerLoop:
         cfg = self.config
         tolerance = np.radians(cfg.reach_tolerance_deg)
         motion = self._motion
-        still = motion.still_for >= cfg.settle_time_s
+        # with arrival echoes, stillness short of an echo is a pause of the stream (a busy
+        # kinematics node), not a stall: only step_timeout_s of it counts as stopped
+        settle = cfg.settle_time_s if not self._echoes_seen else max(cfg.settle_time_s,
+                                                                       cfg.step_timeout_s)
+        still = motion.still_for >= settle
         settled = motion.moved and still
         # at the start posture, an arm that was there already is as good as one that came
         reached = ((motion.arrived or settled or (command.to_start and still))
@@ -632,8 +644,9 @@ class LearnerTopics:
     def refused(self, data: Sequence[float], now: float) -> None:
         self.loop.on_refused(data, now)
 
-    def reached(self, data: Sequence[float], now: float) -> None:
-        self.loop.on_reached(data, now)
+    def reached(self, data: Sequence[float], stamp: tuple[int, int] | None,
+                now: float) -> None:
+        self.loop.on_reached(data, now, stamp)
 
 
 def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,

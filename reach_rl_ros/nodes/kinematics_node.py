@@ -17,7 +17,8 @@ echoed on ``arm_parameter_command_refused``, and the current arm_parameter_state
 republished at once, so that a waiting learner knows at once that the arm will not move. A
 command whose goal the arm has reached (the whole stream sent, every joint within
 ``arrival_tolerance_deg``) is echoed once on ``arm_parameter_command_reached``, after the
-states of that joint state, so a learner takes the whole movement as the step
+states of that joint state and labelled with its stamp (``stamp <sec>.<nanosec>``, as the
+coach labels its steps), so a learner takes the whole movement as the step
 (:class:`~reach_rl_ros.node_logic.command_stream.ArrivalWatch`).
 
 Inputs are checked before they reach Pinocchio (:mod:`reach_rl_ros.node_logic.kinematics`):
@@ -39,11 +40,12 @@ import numpy as np
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from reach_rl_ros.config.nodes import KinematicsNodeConfig
 from reach_rl_ros.config.validation import ConfigError
+from reach_rl_ros.node_logic.coach import stamp_label
 from reach_rl_ros.node_logic.command_stream import (
     ArrivalWatch,
     CommandStream,
@@ -175,8 +177,11 @@ class KinematicsNode(GuardedNode):
         streaming = (self.params.config.command_interface == "forward_position"
                      and self.stream.active)
         arrived = self.arrival.arrived(self.logic.joints, streaming)
-        if arrived is not None:
-            self._reached_pub.publish(Float64MultiArray(data=arrived.tolist()))
+        if arrived is not None:  # labelled with the stamp of the state that shows it
+            reached = Float64MultiArray(data=arrived.tolist())
+            reached.layout.dim = [MultiArrayDimension(label=stamp_label(out.stamp), size=4,
+                                                      stride=4)]
+            self._reached_pub.publish(reached)
 
     def status_values(self) -> dict[str, str]:
         return {"joint commands": str(self._commanded), "IK refusals": str(self._refusals)}

@@ -375,7 +375,7 @@ class LearnerNode(GuardedLifecycleNode):
         self._take(self.topics.refused, msg.data, self._now())
 
     def _on_reached(self, msg: Float64MultiArray) -> None:
-        self._take(self.topics.reached, msg.data, self._now())
+        self._take(self.topics.reached, msg.data, coach_stamp(msg), self._now())
 
     def _on_tick(self) -> None:
         assert self.loop is not None
