@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from recording_log import Log
 
 from reach_rl_ros.config.components import armar3_joint_names
 from reach_rl_ros.node_logic.arm_sim import COMMAND_BOUND, COMMAND_TOPIC, ArmSimLogic
@@ -31,16 +32,6 @@ UPPER = np.array([j.upper for j in JOINTS])
 GOAL = [0.3, 0.2, -0.3, -0.5, 0.4, 0.1, -0.1]
 NASTY = [math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, -5e-324, 2.2e-308, 0.0, -0.0,
          COMMAND_BOUND, math.nextafter(COMMAND_BOUND, math.inf), 3.0, -3.0, 1e9]
-
-
-class Log:
-    def __init__(self) -> None:
-        self.lines: list[str] = []
-
-    def warning(self, text: str) -> None:
-        self.lines.append(text)
-
-    error = info = warning
 
 
 def new_logic(max_speed: float = 0.0) -> tuple[ArmSimLogic, Log]:

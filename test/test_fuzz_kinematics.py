@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from recording_log import Log
 
 from reach_rl_ros.config.components import IK_MAX_ITERATIONS, ArmKinematicsConfig
 from reach_rl_ros.node_logic.kinematics import (
@@ -41,18 +42,6 @@ NASTY = [math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, -5e-324, 2.2e-308
          PARAMETER_BOUND_RAD, math.nextafter(PARAMETER_BOUND_RAD, math.inf), 3.0, -3.0, 1e9]
 URDF = build_urdf()
 KIN = ArmKinematics(URDF)
-
-
-class Log:
-    """A logger for FaultLog: keeps every line."""
-
-    def __init__(self) -> None:
-        self.lines: list[str] = []
-
-    def warning(self, text: str) -> None:
-        self.lines.append(text)
-
-    error = info = warning
 
 
 def new_logic(kinematics: ArmKinematics = KIN) -> tuple[KinematicsLogic, Log]:
