@@ -214,16 +214,16 @@ def test_bad_coach_configs_and_files_are_clear_errors(tmp_path: Path) -> None:
 def test_the_stamp_label_names_the_state_answered() -> None:
     from types import SimpleNamespace
 
-    from reach_rl_ros.node_logic.coach import coach_stamp, stamp_label
+    from reach_rl_ros.node_logic.inputs import labelled_stamp, stamp_label
 
     def message(label: str | None) -> SimpleNamespace:
         dims = [] if label is None else [SimpleNamespace(label=label)]
         return SimpleNamespace(layout=SimpleNamespace(dim=dims))
 
     assert stamp_label((12, 5)) == "stamp 12.000000005"
-    assert coach_stamp(message(stamp_label((1797150752, 565867382)))) == (1797150752, 565867382)
+    assert labelled_stamp(message(stamp_label((1797150752, 565867382)))) == (1797150752, 565867382)
     for label in (None, "", "step", "stamp 12", "stamp 12.5", "stamp x.000000005"):
-        assert coach_stamp(message(label)) is None, label  # matched by arrival time instead
+        assert labelled_stamp(message(label)) is None, label  # matched by arrival time instead
     sent = Sent()
     loop = CoachLoop(DEFAULT, lambda step, stamp: sent.steps.append(stamp))
     loop.set_target(TARGET)

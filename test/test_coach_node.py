@@ -23,7 +23,8 @@ from reach_rl_ros.envs import Armar3Arm
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials
 from reach_rl_ros.learners.weights import target_key
-from reach_rl_ros.node_logic.coach import CoachLoop, coach_stamp
+from reach_rl_ros.node_logic.coach import CoachLoop
+from reach_rl_ros.node_logic.inputs import labelled_stamp
 from reach_rl_ros.node_logic.learner_loop import drive_in_process
 from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
 
@@ -84,7 +85,7 @@ def test_the_coach_answers_each_new_state_with_the_teachers_step(graph: RosGraph
     first.header.stamp.sec, first.header.stamp.nanosec = 7, 250
     assert stream_until_answered(probe, states, first, commands), coach.log()
     np.testing.assert_allclose(commands.last.data, expected_step(CoachNodeConfig(), START))
-    assert coach_stamp(commands.last) == (7, 250)  # names the state it answers
+    assert labelled_stamp(commands.last) == (7, 250)  # names the state it answers
     moved = START + np.radians([3.0, -2.0, 0.0, 1.0])
     assert stream_until_answered(probe, states, parameter_states(moved), commands)
     np.testing.assert_allclose(commands.last.data, expected_step(CoachNodeConfig(), moved))

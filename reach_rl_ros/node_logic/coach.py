@@ -47,8 +47,6 @@ from reach_rl_ros.node_logic import inputs
 from reach_rl_ros.node_logic.robust import readable
 from reach_rl_ros.robot.sf_params import AT_SHOULDER_M, directions, natural_posture, points_at
 
-STAMP_PREFIX = "stamp "
-"""coach_command's layout label: ``stamp <sec>.<nanosec>`` of the state a step answers."""
 SCALES = np.geomspace(0.25, 4.0, 241)
 """Arm scales tried when fitting the natural posture (then refined around the best)."""
 
@@ -286,23 +284,4 @@ class CoachTopics:
                              stamp: tuple[int, int] | None, now: float) -> np.ndarray | None:
         radians = inputs.parameter_state(names, positions)
         return self.loop.on_state(radians, now, stamp)
-
-
-def stamp_label(stamp: tuple[int, int]) -> str:
-    """The coach_command layout label naming the state message (sec, nanosec) answered."""
-    sec, nanosec = stamp
-    return f"{STAMP_PREFIX}{int(sec)}.{int(nanosec):09d}"
-
-
-def coach_stamp(message: Any) -> tuple[int, int] | None:
-    """The (sec, nanosec) a coach_command answers, from its layout label; None when it has
-    none (e.g. another coach), so that the learner matches it by arrival time instead."""
-    dims = getattr(getattr(message, "layout", None), "dim", None) or []
-    label = getattr(dims[0], "label", "") if dims else ""
-    if not label.startswith(STAMP_PREFIX):
-        return None
-    sec, _, nanosec = label[len(STAMP_PREFIX):].partition(".")
-    if not (sec.isdigit() and nanosec.isdigit() and len(nanosec) == 9):
-        return None
-    return int(sec), int(nanosec)
 

@@ -187,3 +187,28 @@ def beyond_reach(point: np.ndarray, shoulder: Sequence[float], reach_m: float) -
     0 or less inside."""
     return float(np.linalg.norm(np.asarray(point, dtype=float)
                                 - np.asarray(shoulder, dtype=float))) - reach_m
+
+
+STAMP_PREFIX = "stamp "
+"""A Float64MultiArray's layout label ``stamp <sec>.<nanosec>``: the state message a message
+speaks of (coach_command: the state a step answers; arm_parameter_command_reached: the state
+that showed the arrival)."""
+
+
+def stamp_label(stamp: tuple[int, int]) -> str:
+    """The layout label naming the state message (sec, nanosec)."""
+    sec, nanosec = stamp
+    return f"{STAMP_PREFIX}{int(sec)}.{int(nanosec):09d}"
+
+
+def labelled_stamp(message: Any) -> tuple[int, int] | None:
+    """The (sec, nanosec) a message's layout label names; None when it has none (e.g. another
+    coach), so that the learner matches it by arrival time instead."""
+    dims = getattr(getattr(message, "layout", None), "dim", None) or []
+    label = getattr(dims[0], "label", "") if dims else ""
+    if not label.startswith(STAMP_PREFIX):
+        return None
+    sec, _, nanosec = label[len(STAMP_PREFIX):].partition(".")
+    if not (sec.isdigit() and nanosec.isdigit() and len(nanosec) == 9):
+        return None
+    return int(sec), int(nanosec)

@@ -29,8 +29,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from reach_rl_ros.config.nodes import CoachNodeConfig
-from reach_rl_ros.node_logic.coach import CoachLoop, CoachTopics, stamp_label
-from reach_rl_ros.node_logic.inputs import InputError
+from reach_rl_ros.node_logic.coach import CoachLoop, CoachTopics
+from reach_rl_ros.node_logic.inputs import InputError, stamp_label
 from reach_rl_ros.nodes import STATE_QOS, header_stamp, run
 from reach_rl_ros.nodes.guarded import GuardedNode
 from reach_rl_ros.nodes.parameters import ConfigParameters, warn_unknown_parameters

@@ -45,13 +45,13 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from reach_rl_ros.config.nodes import KinematicsNodeConfig
 from reach_rl_ros.config.validation import ConfigError
-from reach_rl_ros.node_logic.coach import stamp_label
 from reach_rl_ros.node_logic.command_stream import (
     ArrivalWatch,
     CommandStream,
     checked_limits,
     trajectory_time,
 )
+from reach_rl_ros.node_logic.inputs import stamp_label
 from reach_rl_ros.node_logic.kinematics import KinematicsLogic, quaternion_of
 from reach_rl_ros.nodes import DESCRIPTION_QOS, STATE_QOS, header_stamp, run
 from reach_rl_ros.nodes.guarded import GuardedNode

@@ -62,8 +62,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from reach_rl_ros.config.nodes import LearnerNodeConfig
 from reach_rl_ros.learners.records import TrialResult
-from reach_rl_ros.node_logic.coach import coach_stamp
-from reach_rl_ros.node_logic.inputs import InputError
+from reach_rl_ros.node_logic.inputs import InputError, labelled_stamp
 from reach_rl_ros.node_logic.learner_loop import LearnerLoop, LearnerTopics
 from reach_rl_ros.nodes import STATE_QOS, header_stamp, run
 from reach_rl_ros.nodes.guarded import GuardedLifecycleNode
@@ -369,13 +368,13 @@ class LearnerNode(GuardedLifecycleNode):
         self._publish_target()
 
     def _on_coach(self, msg: Float64MultiArray) -> None:
-        self._take(self.topics.coach_command, msg.data, coach_stamp(msg), self._now())
+        self._take(self.topics.coach_command, msg.data, labelled_stamp(msg), self._now())
 
     def _on_refused(self, msg: Float64MultiArray) -> None:
         self._take(self.topics.refused, msg.data, self._now())
 
     def _on_reached(self, msg: Float64MultiArray) -> None:
-        self._take(self.topics.reached, msg.data, coach_stamp(msg), self._now())
+        self._take(self.topics.reached, msg.data, labelled_stamp(msg), self._now())
 
     def _on_tick(self) -> None:
         assert self.loop is not None
