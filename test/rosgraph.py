@@ -16,7 +16,8 @@ each node gets SIGINT and must exit with 0 (unless the test body failed already)
 ``graph.fast_simulation()`` before starting nodes runs the graph in sim time: arm_sim
 publishes /clock at :data:`FAST_REAL_TIME_FACTOR` × wall time and every node gets
 ``use_sim_time:=true``, so the arm moves at its URDF velocity limits (in sim time) and the
-learning still runs fast.
+learning still runs fast; the learner's timeouts are scaled by the same factor, so that in
+wall time they leave the other processes as long a turn as at 1x.
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
+
+from reach_rl_ros.config.nodes import LearnerNodeConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
@@ -311,6 +314,15 @@ class RosGraph:
                          rate_hz=FAST_STATE_RATE_HZ)
         elif name == "kinematics":
             extra.update(command_rate_hz=FAST_STATE_RATE_HZ)
+        elif name == "learner":
+            # the learner's timeouts are margins for the other processes' turns on the CPU,
+            # which take wall time: scaled with the clock, a descheduled node is as late by
+            # them as at 1x (at 5x, the defaults would give a stalled kinematics node 0.4 s)
+            timeouts = LearnerNodeConfig()
+            extra.update({
+                "step_timeout_s": timeouts.step_timeout_s * self.real_time_factor,
+                "coaching.coach_timeout_s":
+                    timeouts.coaching.coach_timeout_s * self.real_time_factor})
         return extra
 
     def __enter__(self) -> RosGraph:

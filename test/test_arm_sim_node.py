@@ -23,6 +23,7 @@ from std_msgs.msg import Float64MultiArray
 
 from reach_rl_ros.config import ConfigError, armar3_joint_names
 from reach_rl_ros.config.ros_parameters import param
+from reach_rl_ros.node_logic.arm_sim import MAX_CLOCK_TICK_NS, sim_clock_advance
 from reach_rl_ros.nodes.parameters import ConfigParameters, ParameterStartupError
 from reach_rl_ros.robot.joint_motion import parse_urdf_joints
 
@@ -176,6 +177,17 @@ def test_fast_simulation_publishes_clock_and_moves_within_the_limits_in_sim_time
     slowest = float(np.max(np.abs(goal - start) / limits))
     assert trace[-1][0] - trace[0][0] >= 0.9 * slowest  # in sim time, the URDF's pace
     assert sim.running
+
+
+def test_a_late_clock_tick_slows_sim_time_rather_than_jumping_it() -> None:
+    """Ticks on time advance sim time by real_time_factor × the wall time; a tick after a
+    stall counts MAX_CLOCK_TICK_NS of it at most (and a clock going back, none)."""
+    millisecond = 1_000_000
+    assert sim_clock_advance(millisecond, 5.0) == 5 * millisecond
+    assert sim_clock_advance(MAX_CLOCK_TICK_NS, 10.0) == 10 * MAX_CLOCK_TICK_NS
+    stalled = 700 * millisecond
+    assert sim_clock_advance(stalled, 5.0) == 5 * MAX_CLOCK_TICK_NS < 5 * stalled
+    assert sim_clock_advance(-millisecond, 5.0) == 0
 
 
 def test_an_invalid_startup_parameter_exits_with_an_error(graph: RosGraph) -> None:

@@ -177,10 +177,11 @@ def test_coached_trials_over_topics_are_the_in_process_ones_and_speed_up_learnin
     its second trial parts from the in-process one, over DDS as before the velocity limits.)"""
     graph.fast_simulation()
     alone = _learn(graph, tmp_path / "alone.npz", 6, seed=seed)
-    # the coach's first answer for a new target (its IK) may take 100 ms of wall time, 0.5 s
-    # of sim time at 5x: a wider answer window keeps the first trial coached, as in-process
+    # the coach's first answer for a new target (its IK) takes 100 ms of wall time, and on a
+    # loaded machine several times that: a wide answer window (3 s of wall time at 5x) keeps
+    # every coached step coached, as in-process, where the coach answers at once
     coached = _learn(graph, tmp_path / "coached.npz", 11, seed=seed, mode="coached",
-                     **{"coaching.trials": 5, "coaching.coach_timeout_s": 3.0})
+                     **{"coaching.trials": 5, "coaching.coach_timeout_s": 15.0})
     config = LearnerNodeConfig(seed=seed, autosave=False, load_on_start=False)
     five = dataclasses.replace(config.coaching, trials=5)
     env = Armar3Arm(Armar3Config())

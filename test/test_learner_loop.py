@@ -70,10 +70,42 @@ def test_a_trial_starts_at_the_start_posture() -> None:
     np.testing.assert_array_equal(rec.commands[-1], start)
     at_rest(loop, np.zeros(4), np.zeros(3), 0.1)  # not there yet
     assert len(rec.commands) == 1 and not loop.agent.in_trial
-    loop.on_tick(SMALL.step_timeout_s + 0.2)  # the start was not reached in time: again
+    loop.on_tick(SMALL.step_timeout_s + 0.2)  # a late tick: the states have the say
+    assert len(rec.commands) == 1
+    at_rest(loop, np.zeros(4), np.zeros(3), SMALL.step_timeout_s + 0.2)
+    loop.on_tick(SMALL.step_timeout_s + 0.2)  # still away for step_timeout_s: again
     assert len(rec.commands) == 2
     at_rest(loop, start, np.zeros(3), 2.5)
     assert loop.agent.in_trial and len(rec.commands) == 3  # the first step
+
+
+def test_the_start_is_commanded_again_only_when_it_looks_lost() -> None:
+    """A late callback (the node's clock far on, states that show the arm just started on
+    its way) re-commands nothing; a start command with no state after it, by the node's
+    clock; an arm on its way, however slowly, never."""
+    rec = Recorder()
+    loop = rec.loop
+    start = np.radians(SMALL.start_deg)
+    far = start + np.radians([20.0, -20.0, 10.0, 5.0])
+    hand = np.zeros(3)
+    loop.on_measurement(far, hand, 0.0, _stamp(0.0))
+    loop.set_target(TARGET, 0.0)
+    assert len(rec.commands) == 1
+    loop.on_measurement(far, hand, 0.3, _stamp(0.3))
+    loop.on_tick(0.3 + 3 * SMALL.step_timeout_s)  # the tick of a stalled node
+    assert len(rec.commands) == 1, rec.logs
+    for i in range(1, 40):  # slowly, 0.1 s of the arm's time a state
+        t = 0.3 + 0.1 * i
+        loop.on_measurement(far + (start - far) * i / 40, hand, t, _stamp(t))
+        loop.on_tick(t)
+    assert len(rec.commands) == 1, rec.logs
+    silent = Recorder()
+    silent.loop.set_target(TARGET, 0.0)  # no state at all
+    silent.loop.on_tick(SMALL.step_timeout_s / 2)
+    assert len(silent.commands) == 1
+    silent.loop.on_tick(SMALL.step_timeout_s + 0.01)
+    assert len(silent.commands) == 2
+    assert any("commanding it again" in text for _, text in silent.logs)
 
 
 def _in_trial(rec: Recorder) -> np.ndarray:

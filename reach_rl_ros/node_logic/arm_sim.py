@@ -27,6 +27,19 @@ COMMAND_BOUND = MAX_ANGLE_RAD
 """Largest |value| of a command (rad, or m for a prismatic joint): two turns either way."""
 
 
+MAX_CLOCK_TICK_NS = 20_000_000
+"""Most wall time (ns) one /clock tick turns into sim time: see :func:`sim_clock_advance`."""
+
+
+def sim_clock_advance(wall_elapsed_ns: int, real_time_factor: float) -> int:
+    """Sim nanoseconds for the wall time since the previous /clock tick: real_time_factor ×
+    that time, but at most :data:`MAX_CLOCK_TICK_NS` of it. A simulator that was descheduled
+    or stalled (a loaded machine) slows its sim time down instead of jumping it, as a physics
+    simulator that cannot keep up does; a jump would look to every node like the arm standing
+    still for that long, and end steps and wait for coaches that never were late in sim time."""
+    return int(min(max(0, wall_elapsed_ns), MAX_CLOCK_TICK_NS) * real_time_factor)
+
+
 class ArmSimLogic:
     """Commands checked into a :class:`JointMotion`, states checked out of it."""
 

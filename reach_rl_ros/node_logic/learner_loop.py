@@ -356,13 +356,26 @@ class LearnerLoop:
             return
         if self._command is None:
             return
-        if (self._command.to_start
-                and now - self._motion.changed_at > self.config.step_timeout_s):
+        if self._command.to_start and self._start_overdue(now):
             self._warn("arm_parameter_states.start",
                        "the arm has not reached the start posture: commanding it again")
             self._command_start(now)
             return
         self._decide(now)
+
+    def _start_overdue(self, now: float) -> bool:
+        """Whether the start command looks lost: states show the arm away from the start
+        and still for step_timeout_s of their own time (a moving arm, however slow, is on
+        its way); with no state since the command, step_timeout_s of the node's clock. The
+        node's clock alone would mistake a late callback (a loaded machine) for a lost
+        command whenever states arrive."""
+        assert self._command is not None
+        cfg, motion, latest = self.config, self._motion, self._latest
+        if motion.still_since is None or latest is None:
+            return now - motion.changed_at > cfg.step_timeout_s
+        away = np.max(np.abs(latest[0] - self._command.radians)) > np.radians(
+            cfg.reach_tolerance_deg)
+        return bool(away) and motion.still_for >= cfg.step_timeout_s
 
     @property
     def awaited(self) -> np.ndarray | None:

@@ -13,7 +13,9 @@ faster than its URDF velocity limit (or ``max_joint_speed`` when lower); only
 
 Time is the node's clock (sim time under ``use_sim_time``). With ``publish_clock`` the node
 is the graph's clock: a wall-clock timer at ``clock_rate_hz`` advances sim time by
-``real_time_factor`` × the wall time passed, publishes it on ``/clock``, moves the arm in it
+``real_time_factor`` × the wall time passed (a late tick counts at most
+:data:`~reach_rl_ros.node_logic.arm_sim.MAX_CLOCK_TICK_NS` of it, so a loaded machine slows
+sim time down rather than jumping it), publishes it on ``/clock``, moves the arm in it
 and publishes joint_states every 1 / ``rate_hz`` sim seconds; give every node
 ``use_sim_time:=true`` and the whole graph runs ``real_time_factor`` times faster than wall
 time, with the same velocity limits in sim time.
@@ -38,7 +40,7 @@ from std_msgs.msg import Float64MultiArray
 
 from reach_rl_ros.config.nodes import ArmSimConfig
 from reach_rl_ros.config.validation import ConfigError
-from reach_rl_ros.node_logic.arm_sim import COMMAND_TOPIC, ArmSimLogic
+from reach_rl_ros.node_logic.arm_sim import COMMAND_TOPIC, ArmSimLogic, sim_clock_advance
 from reach_rl_ros.nodes import STATE_QOS, run
 from reach_rl_ros.nodes.guarded import GuardedNode
 from reach_rl_ros.nodes.parameters import ConfigParameters, warn_unknown_parameters
@@ -132,10 +134,11 @@ class ArmSimNode(GuardedNode):
                 clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_clock(self) -> None:
-        """Advance sim time by real_time_factor × the wall time since the last tick."""
+        """Advance sim time by real_time_factor × the wall time since the last tick (at
+        most MAX_CLOCK_TICK_NS of it: a late tick slows sim time, never jumps it)."""
         assert self._sim_ns is not None
         wall = time.monotonic_ns()
-        self._sim_ns += int((wall - self._wall) * self.params.config.real_time_factor)
+        self._sim_ns += sim_clock_advance(wall - self._wall, self.params.config.real_time_factor)
         self._wall = wall
         msg = ClockMsg()
         msg.clock.sec, msg.clock.nanosec = divmod(self._sim_ns, NANOSECONDS)
