@@ -99,7 +99,7 @@ def _add_condition_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env", choices=list(ENVIRONMENTS), default=None,
                    help="paper-arm: the paper's abstract arm; armar3: the ARMAR-III arm (IK)")
     p.add_argument("--reward", default=None,
-                   help="reward structure: A, B, C, D, D_const, D_away, E")
+                   help="reward structure: A, B, C (= C2), C1, C2, D, D_const, D_away, E")
     p.add_argument("--punishment", type=float, default=None,
                    help="maximal constraint punishment (0 = none)")
     p.add_argument("--train-trials", dest="train_trials", type=int, default=None)

@@ -32,6 +32,8 @@ CONFIGS = {
     "A touch only, gamma 0.3": {"reward.structure": "A", "learning.discount": 0.3},
     "B": {"reward.structure": "B", "reward.punishment_max": 0.0},
     "C": {"reward.structure": "C"},
+    "C1": {"reward.structure": "C1"},
+    "C2": {"reward.structure": "C2", "reward.slope": 0.2},
     "D_const": {"reward.structure": "D_const"},
     "D_away threshold": {"reward.structure": "D_away", "reward.away_threshold": 0.05},
     "D_away": {"reward.structure": "D_away"},

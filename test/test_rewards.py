@@ -9,6 +9,7 @@ from reach_rl_ros.config import RewardConfig
 from reach_rl_ros.core.rewards import (
     constraint_punishment,
     distance_reward,
+    resolve_reward,
     step_reward,
     unit_rewards,
 )
@@ -134,3 +135,55 @@ def test_unit_rewards_per_angle_vs_shared():
     shared = unit_rewards(r, p, RewardConfig(punishment_mode="shared"))
     np.testing.assert_allclose(per_angle, [[0.5, -17.0, -3.0, 0.5], [1.0, 1.0, 1.0, 1.0]])
     np.testing.assert_allclose(shared, [[-17.0] * 4, [1.0] * 4])
+
+
+# -- C1 and C2 (Fig. 3's two distance + touch combinations; docs/DECISIONS.md, point 6) ----------
+RADIUS = 0.42  # the paper arm's target radius: where touching begins
+
+
+def test_c1_ramp_reaches_the_touch_reward_at_the_target_boundary():
+    cfg = resolve_reward(RewardConfig(structure="C1", slope=0.25), RADIUS)
+    assert cfg.structure == "C"
+    assert cfg.slope == pytest.approx(1.0 / 2.58)
+    r = step_reward(PREVIOUS, CURRENT, TOUCHED, START, cfg)
+    # (3 − x) / (3 − 0.42), whatever the configured slope; touching pays 1
+    np.testing.assert_allclose(r, [2.0 / 2.58, 1.5 / 2.58, 2.0 / 2.58, 1.98 / 2.58, 1.0, 0.0,
+                                   2.2 / 2.58], rtol=0, atol=1e-12)
+    # continuous at the boundary: the untouched step just outside earns ≈ the touch reward
+    edge = step_reward(np.array([1.0]), np.array([RADIUS]), np.array([False]),
+                       np.array([2.0]), cfg)
+    assert edge[0] == pytest.approx(1.0)
+
+
+def test_c1_follows_the_touch_reward_and_the_radius():
+    cfg = resolve_reward(RewardConfig(structure="C1", touch_reward=2.0), 1.0)
+    assert cfg.slope == pytest.approx(1.0)  # 2 / (3 − 1)
+    with pytest.raises(ValueError, match="target radius"):
+        resolve_reward(RewardConfig(structure="C1"), None)
+    with pytest.raises(ValueError, match="distance_offset"):
+        resolve_reward(RewardConfig(structure="C1", distance_offset=0.4), RADIUS)
+
+
+def test_c2_keeps_its_slope_and_jumps_to_the_touch_reward():
+    cfg = resolve_reward(RewardConfig(structure="C2", slope=0.25), RADIUS)
+    r = step_reward(PREVIOUS, CURRENT, TOUCHED, START, cfg)
+    np.testing.assert_allclose(r, [0.5, 0.375, 0.5, 0.495, 1.0, 0.0, 0.55], rtol=0, atol=1e-12)
+    edge = step_reward(np.array([1.0]), np.array([RADIUS]), np.array([False]),
+                       np.array([2.0]), cfg)
+    assert edge[0] == pytest.approx(0.25 * 2.58)  # 0.645 just outside, 1 on touching
+
+
+def test_c_is_c2_and_other_structures_pass_unchanged():
+    c = RewardConfig(structure="C", slope=0.2)
+    c2 = resolve_reward(RewardConfig(structure="C2", slope=0.2), RADIUS)
+    assert c2 == c
+    for structure in ("A", "B", "C", "D", "D_const", "D_away", "E"):
+        cfg = RewardConfig(structure=structure)
+        assert resolve_reward(cfg, RADIUS) is cfg
+        assert resolve_reward(cfg, None) is cfg
+
+
+@pytest.mark.parametrize("structure", ["C1", "C2"])
+def test_unresolved_c1_c2_are_refused(structure):
+    with pytest.raises(ValueError, match="resolve_reward"):
+        step_reward(PREVIOUS, CURRENT, TOUCHED, START, RewardConfig(structure=structure))

@@ -129,7 +129,9 @@ class LearningConfig:
                               f"{self.bootstrap_at_touch!r}")
 
 
-REWARD_STRUCTURES = ("A", "B", "C", "D", "D_const", "D_away", "E")
+REWARD_STRUCTURES = ("A", "B", "C", "D", "D_const", "D_away", "E", "C1", "C2")
+"""C1 and C2 last: the compiled engine indexes the others (core.rewards.resolve_reward maps
+both to C before a learner runs)."""
 
 
 @dataclass(frozen=True)

@@ -1,12 +1,16 @@
 """Reward structures A–E and the constraint punishment, vectorised over learners.
 
 Labels follow the paper's results section (and Fig. 6): A touch only, B distance, C distance
-plus touch, D approach-only distance, D_const approach-only with a constant 0.3, D_away D with
-punishment for moving away, E differential (relative) approach. The distance reward's form,
-r = slope·max(0, 3 − x), is the one Fig. 5's caption values fix (see docs/DECISIONS.md).
+plus touch (C1 and C2, Fig. 3's two combinations, and C, an alias of C2; see
+:func:`resolve_reward`), D approach-only distance, D_const approach-only with a constant 0.3,
+D_away D with punishment for moving away, E differential (relative) approach. The distance
+reward's form, r = slope·max(0, 3 − x), is the one Fig. 5's caption values fix
+(see docs/DECISIONS.md).
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -17,10 +21,40 @@ def distance_reward(distance: np.ndarray, config: RewardConfig) -> np.ndarray:
     return config.slope * np.maximum(0.0, config.distance_offset - distance)
 
 
+def resolve_reward(config: RewardConfig, touch_distance: float | None) -> RewardConfig:
+    """The reward configuration a learner computes with, ``touch_distance`` the hand–target
+    distance at which touching begins (the target radius; None: the environment has none,
+    which only C1 needs).
+
+    Fig. 3 shows two combinations of the distance ramp with the touch reward, C1 and C2, and
+    the text does not define them (docs/DECISIONS.md, point 6). Our reading, both normalised
+    to a maximum of ``touch_reward``: C1, the ramp rises to the touch reward at the target's
+    boundary, so the reward is continuous there (slope = touch_reward / (offset − radius));
+    C2, the ramp keeps ``slope`` (1/4: 0.65 at the boundary) and touching jumps to the touch
+    reward. Both compute as structure C (distance ramp, touch replaces it) with that slope; C
+    is C2. Other structures are returned unchanged.
+    """
+    if config.structure == "C1":
+        if touch_distance is None:
+            raise ValueError("reward C1 needs a target radius; this environment has none")
+        if config.distance_offset <= touch_distance:
+            raise ValueError(f"reward C1 needs distance_offset ({config.distance_offset}) "
+                             f"beyond the touch distance ({touch_distance})")
+        slope = config.touch_reward / (config.distance_offset - touch_distance)
+        return replace(config, structure="C", slope=slope)
+    if config.structure == "C2":
+        return replace(config, structure="C")
+    return config
+
+
 def step_reward(previous: np.ndarray, current: np.ndarray, touched: np.ndarray,
                 start: np.ndarray, config: RewardConfig) -> np.ndarray:
-    """Scalar reward per learner for a step from distance ``previous`` to ``current``."""
+    """Scalar reward per learner for a step from distance ``previous`` to ``current``
+    (``config`` after :func:`resolve_reward`, which needs the target's radius)."""
     s = config.structure
+    if s in ("C1", "C2"):
+        raise ValueError(f"reward {s} needs the target radius: pass resolve_reward(config, "
+                         "radius) to step_reward")
     approached = current < previous
     if s == "A":
         r = np.zeros_like(current)

@@ -50,7 +50,7 @@ from gymnasium import spaces
 from reach_rl_ros.config import ConfigError, ExperimentConfig
 from reach_rl_ros.config.gym_env import ReachEnvConfig
 from reach_rl_ros.core.actions import NormalStreams, motor_noise, retry_inside
-from reach_rl_ros.core.rewards import punished_rewards, step_reward
+from reach_rl_ros.core.rewards import punished_rewards, resolve_reward, step_reward
 from reach_rl_ros.experiments.protocol import make_env
 
 ENV_ROW = np.array([0])
@@ -82,7 +82,8 @@ class ReachEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         """The experiments' environment object (PaperArm, Armar3Arm or Arena2D)."""
         self.dims = int(self.task.dims)
         self.action_model = config.experiment.action
-        self.reward_model = config.experiment.reward
+        self.reward_model = resolve_reward(config.experiment.reward,
+                                           getattr(self.task, "radius", None))
         self.max_step = config.max_step_lengths * self.action_model.step_length
         self.action_scale = 2.0 ** math.ceil(math.log2(self.max_step))
         """Kernel units per action unit (a power of two, so conversions are exact)."""

@@ -56,7 +56,7 @@ from reach_rl_ros.core.kernels import (
 )
 from reach_rl_ros.core.learning import coach_update, end_trial, eq5_update
 from reach_rl_ros.core.qfield import QField
-from reach_rl_ros.core.rewards import punished_rewards, step_reward
+from reach_rl_ros.core.rewards import punished_rewards, resolve_reward, step_reward
 from reach_rl_ros.envs.base import Environment
 from reach_rl_ros.learners.records import TrialRecords
 
@@ -301,7 +301,8 @@ class LearnerBatch:
         self.kernels_config = kernels
         self.action = action
         self.learning = learning
-        self.reward = reward
+        # C1's slope depends on the target's radius (core.rewards.resolve_reward)
+        self.reward = resolve_reward(reward, getattr(env, "radius", None))
         self.limit_config = path_limit
         self.n = len(seeds)
         self.dims = env.dims
