@@ -336,6 +336,23 @@ def cmd_table(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_archetypes(args: argparse.Namespace) -> int:
+    """Fig. 4's archetypes counted over the repeats of result files (experiments.archetypes)."""
+    from reach_rl_ros.experiments.archetypes import archetype_table, count_files, plot_archetypes
+
+    labels = args.label or []
+    if len(labels) > len(args.files):
+        raise ValueError(f"{len(labels)} labels for {len(args.files)} files")
+    files = {(labels[i] if i < len(labels) else f"{Path(path).parent.name}/{Path(path).stem}"):
+             path for i, path in enumerate(args.files)}
+    counts = count_files(files, args.good_factor)
+    sys.stdout.write(archetype_table(counts))
+    if args.plot:
+        plot_archetypes(counts, args.plot, args.title)
+        print(f"wrote {args.plot}")
+    return 0
+
+
 def defaults_yaml() -> str:
     """The default configuration as YAML, one key per config field (config/experiment.yaml)."""
     import yaml
@@ -500,6 +517,18 @@ def build_parser() -> argparse.ArgumentParser:
     ta = sub.add_parser("table", help="Markdown table of sweep index files")
     ta.add_argument("files", nargs="+")
     ta.set_defaults(func=cmd_table)
+    ar = sub.add_parser("archetypes", help="count Fig. 4's archetypes (quick, delayed, "
+                        "intermittent, bad, falling back) over the repeats of result files")
+    ar.add_argument("files", nargs="+",
+                    help="experiment or per-condition sweep result files")
+    ar.add_argument("--label", action="append",
+                    help="a file's row label, in the files' order (repeatable; default: "
+                         "folder/name of the file)")
+    ar.add_argument("--good-factor", dest="good_factor", type=float, default=2.0,
+                    help="a good trial reaches the goal within this × optimal_steps")
+    ar.add_argument("--plot", help="also draw the counts as a bar chart (PNG)")
+    ar.add_argument("--title", default="", help="the chart's title")
+    ar.set_defaults(func=cmd_archetypes)
     ce = sub.add_parser("coach-experiment", help="the coaching report's protocol, with "
                         "statistics over repeats")
     ce.add_argument("--variant", action="append",

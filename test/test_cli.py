@@ -137,3 +137,21 @@ def test_coach_figures(tmp_path: Path) -> None:
     assert main(["coach-figures", "--out", str(tmp_path)]) == 0
     for name in ("coach_fig3_teacher.png", "coach_fig4.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_archetypes_counts_the_repeats_of_result_files(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]
+                                                       ) -> None:
+    out = tmp_path / "r.json"
+    assert main(["experiment", *TINY, "--out", str(out)]) == 0
+    capsys.readouterr()
+    png = tmp_path / "a.png"
+    assert main(["archetypes", str(out), str(out), "--label", "mine", "--plot", str(png)]) == 0
+    table = capsys.readouterr().out
+    rows = [line for line in table.splitlines() if line.startswith("| mine")
+            or line.startswith(f"| {tmp_path.name}/r ")]
+    assert len(rows) == 2
+    counts = [int(v) for v in rows[0].strip("|").split("|")[1:]]
+    assert counts[0] == 2 and sum(counts[1:]) == 2  # 2 repeats, each with one label
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["archetypes", str(out), "--label", "a", "--label", "b"]) == 2
