@@ -82,6 +82,24 @@ sweep --name seeds --repeats 50 --reward D --punishment 35 \
 sweep --name punishment_mu_seeds --repeats 50 --reward D \
     --grid learning.learning_rate=0.9,1.0 --grid reward.punishment_max=0,5,35,100 \
     --grid protocol.seed=0,1,2,3
+# "The paper's claims, tested": each with the default learner, then with μ 1, γ 0 (sweep).
+for run in faithful_sweep sweep; do
+    tag=$([[ $run == sweep ]] && echo _mu1 || echo _default)
+    $run --name "claims_variance${tag}" --repeats 50 --reward D --grid reward.punishment_max=0,35
+    $run --name "claims_variance${tag}_seeds" --repeats 50 --reward D \
+        --grid reward.punishment_max=0,35 --grid protocol.seed=1,2,3
+    $run --name "claims_fig6ab${tag}" --repeats 50 --set reward.slope=0.25 \
+        --set reward.punishment_max=0 --grid reward.structure=E,D,D_const,D_away
+    $run --name "claims_c1c2${tag/_default/}" --repeats 50 --set reward.slope=0.25 \
+        --set reward.punishment_max=0 --grid reward.structure=A,B,C1,C2,D
+    $run --name "claims_e_gain${tag/_default/}" --repeats 50 --set reward.structure=E \
+        --set reward.slope=0.25 --set reward.punishment_max=0 \
+        --grid reward.differential_gain=1,2,5,10,20
+done
+faithful_sweep --name claims_a_gamma --repeats 50 --set reward.structure=A \
+    --set reward.punishment_max=0 --grid learning.discount=0,0.3,0.5,0.7,0.9
+sweep --name claims_a_gamma_mu1 --repeats 50 --set reward.structure=A \
+    --set reward.punishment_max=0 --grid learning.discount=0,0.3,0.5,0.7,0.9
 if [[ "${PAPER_ARM_ONLY:-0}" == 1 ]]; then
     echo "reproduce_results: paper-arm sweeps done, in $OUT (not copied to docs/sweeps)"
     exit 0
