@@ -50,6 +50,26 @@ def test_driving_the_agent_reproduces_the_batch_exactly(env_name: str, extra: di
         assert sum(r.retries for r in results) > 0  # the joint limits did come into play
 
 
+def test_a_c1_agent_with_the_target_radius_reproduces_the_batch() -> None:
+    """C1's slope follows the target radius: an agent told the radius learns as the batch
+    (which reads it off the environment); one without a radius refuses C1 when it is made,
+    and when its reward is set, rather than failing at a step."""
+    cfg = _config("paper-arm", **{"reward.structure": "C1"})
+    env = make_env(cfg)
+    rec = LearnerBatch(env, [(3, 1)], cfg.kernels, cfg.action, cfg.learning, cfg.reward,
+                       cfg.path_limit).run(4)
+    agent = ReachingAgent((3, 1), 4, cfg.kernels, cfg.action, cfg.learning, cfg.reward,
+                          cfg.path_limit, touch_distance=env.radius)
+    assert agent.reward.structure == "C"
+    assert agent.reward.slope == pytest.approx(1.0 / (3.0 - env.radius))
+    assert [r.steps for r in run_trials(agent, make_env(cfg), 4)] == rec.steps[0].tolist()
+    with pytest.raises(ValueError, match="C1 needs a target radius"):
+        _agent(cfg)
+    plain = _agent(_config("paper-arm"))
+    with pytest.raises(ValueError, match="C1 needs a target radius"):
+        plain.reward = cfg.reward
+
+
 def test_same_seed_same_run_other_seed_other_run() -> None:
     cfg = _config("paper-arm")
     env = make_env(cfg)

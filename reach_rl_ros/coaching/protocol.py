@@ -75,7 +75,8 @@ def arena_defaults() -> ExperimentConfig:
 
 def _agent(config: ExperimentConfig, env: Environment, seed: Any) -> ReachingAgent:
     return ReachingAgent(seed, env.dims, config.kernels, config.action, config.learning,
-                         config.reward, config.path_limit, env.low, env.high)
+                         config.reward, config.path_limit, env.low, env.high,
+                         touch_distance=getattr(env, "radius", None))
 
 
 def coached_trial(teacher: ReachingAgent, learner: ReachingAgent, env: Environment,

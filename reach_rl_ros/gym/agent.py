@@ -62,7 +62,8 @@ class KernelAgent:
         self.paper_stream = paper_stream
         c = self.config
         self.learner = ReachingAgent(seed, inner.dims, c.kernels, c.action, c.learning,
-                                     c.reward, c.path_limit, inner.low, inner.high)
+                                     c.reward, c.path_limit, inner.low, inner.high,
+                                     touch_distance=getattr(inner.task, "radius", None))
         self.action_scale = inner.action_scale
         self.explore_rng = np.random.default_rng(
             np.random.SeedSequence(seed, spawn_key=(3,)))

@@ -45,6 +45,7 @@ from reach_rl_ros.core.actions import NormalStreams, action_deltas, normalised_s
 from reach_rl_ros.core.kernels import GaussianIndex, KernelLayout, learner_streams, make_index
 from reach_rl_ros.core.learning import flip_negative
 from reach_rl_ros.core.qfield import QField
+from reach_rl_ros.core.rewards import resolve_reward
 from reach_rl_ros.envs.base import Environment
 from reach_rl_ros.learners.batch import TrialStepper
 from reach_rl_ros.learners.records import TrialResult
@@ -70,13 +71,17 @@ class ReachingAgent:
                  path_limit: PathLimitConfig, low: np.ndarray | None = None,
                  high: np.ndarray | None = None, *, max_targets: int | None = None,
                  weights_dir: str | Path | None = None,
-                 warn: Callable[[str], None] | None = None) -> None:
+                 warn: Callable[[str], None] | None = None,
+                 touch_distance: float | None = None) -> None:
         self.seed = seed
+        self.touch_distance = touch_distance
+        """Hand–target distance at which touching begins (the target radius), for the rewards
+        that depend on it (C1; core.rewards.resolve_reward); None: unknown."""
         self.dims = dims
         self.kernels = kernels
         self.action = action
         self.learning = learning
-        self.reward = reward
+        self.reward = reward  # resolved for the target radius (the property below)
         self.limit_config = path_limit
         self.low = np.zeros(dims) if low is None else np.asarray(low, dtype=float)
         self.high = (np.full(dims, kernels.space_size) if high is None
@@ -100,6 +105,18 @@ class ReachingAgent:
         self._coach: CoachRule | None = None
         self._learn = True
         self._phase = "learn"
+
+    @property
+    def reward(self) -> RewardConfig:
+        """The reward configuration steps are rewarded with, resolved for ``touch_distance``
+        (C1's slope follows the target radius; C2 is C): set it with any structure, and one
+        the agent cannot compute (C1 without a radius) is a ValueError when set, not at a
+        step."""
+        return self._reward
+
+    @reward.setter
+    def reward(self, config: RewardConfig) -> None:
+        self._reward = resolve_reward(config, self.touch_distance)
 
     # -- trials ------------------------------------------------------------------------------
     @property

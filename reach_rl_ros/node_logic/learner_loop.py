@@ -157,7 +157,8 @@ class LearnerLoop:
         self.agent = ReachingAgent(config.seed, 4, config.kernels, config.action,
                                    config.learning, config.reward, config.path_limit,
                                    max_targets=config.max_targets, weights_dir=self.weights_dir,
-                                   warn=lambda text: self._log("warn", text))
+                                   warn=lambda text: self._log("warn", text),
+                                   touch_distance=config.target_radius)
         self.target: np.ndarray | None = None
         self.trials_for_target = 0
         self.coached_for_target = 0
