@@ -24,6 +24,7 @@ from reach_rl_ros.config import (
     BackendConfig,
     ConfigError,
     ExperimentConfig,
+    GeneralizeConfig,
     parse_value,
 )
 from reach_rl_ros.experiments.figures import FIGURES, figure_conditions
@@ -447,6 +448,58 @@ def cmd_coach_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_generalize(args: argparse.Namespace) -> int:
+    """Learn some targets on one field over posture and target, then held-out ones."""
+    from reach_rl_ros.config import KernelConfig
+    from reach_rl_ros.experiments.generalize import run_generalization
+
+    overrides: dict[str, Any] = {"env": args.env}
+    for item in args.set or []:
+        if "=" not in item:
+            raise ConfigError(f"--set takes key=value, got {item!r}")
+        key, value = (part.strip() for part in item.split("=", 1))
+        overrides[key] = parse_value(value)
+    config = ExperimentConfig().with_overrides(overrides)
+    if args.seeds < 1:
+        raise ConfigError(f"--seeds must be at least 1, got {args.seeds}")
+    field = KernelConfig(count=args.field_kernels,
+                         diameter_min=args.field_diameters[0],
+                         diameter_max=args.field_diameters[1])
+    gen = GeneralizeConfig(train_targets=args.train_targets,
+                           trials_per_target=args.trials_per_target,
+                           test_targets=args.test_targets, test_trials=args.test_trials,
+                           field=field)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    bar = _progress(len(seeds), "seeds", args.quiet)
+    result = run_generalization(config, gen, seeds, backend_from_args(args),
+                                bar.update if bar else None)
+    if bar:
+        bar.close()
+    s = result["summary"]
+
+    def line(label: str, part: dict[str, Any]) -> str:
+        ratio = part["first_trial_steps_over_optimal"]
+        return (f"{label}: first trial reached {100 * part['first_trial_success']:.1f} %, "
+                f"{'n/a' if ratio is None else f'{ratio:.2f}'} x the shortest path on average "
+                f"(within 1.5 x: {100 * part['first_trial_within_1_5_optimal']:.1f} %); "
+                f"all {gen.test_trials} test trials {100 * part['test_success']:.1f} %")
+
+    print(f"{args.env}: {len(seeds)} seeds x {gen.test_targets} held-out targets, after "
+          f"{gen.train_targets} training targets x {gen.trials_per_target} trials; field of "
+          f"{field.count} kernels, {s['memory_bytes'] / 1e6:.1f} MB")
+    print(line("field over posture and target", s))
+    print(line("per-target learner, from zero", s["per_target"]))
+    if args.out:
+        write_json(args.out, result)
+        print(f"wrote {args.out}")
+    if args.plot:
+        from reach_rl_ros.experiments.plots import plot_generalization
+
+        plot_generalization(result, args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
 def cmd_coach_figures(args: argparse.Namespace) -> int:
     """The report's Figs. 3 and 4 for one repeat (seeded), from a fresh run with weights."""
     from reach_rl_ros.coaching.protocol import (
@@ -474,6 +527,10 @@ def cmd_coach_figures(args: argparse.Namespace) -> int:
 def cmd_defaults(args: argparse.Namespace) -> int:
     sys.stdout.write(defaults_yaml())
     return 0
+
+
+GENERALIZE = GeneralizeConfig()
+"""`reach-rl generalize`'s defaults."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -547,6 +604,35 @@ def build_parser() -> argparse.ArgumentParser:
     ce.add_argument("--out", help="write the JSON result here")
     ce.add_argument("--quiet", action="store_true", help="no progress bar")
     ce.set_defaults(func=cmd_coach_experiment)
+    ge = sub.add_parser("generalize", help="learn some targets, then reach held-out ones "
+                        "never trained on (a field over posture and target)")
+    ge.add_argument("--env", choices=["paper-arm", "armar3"], default="armar3")
+    ge.add_argument("--seed", type=int, default=0, help="the first seed")
+    ge.add_argument("--seeds", type=int, default=20, help="how many seeds (runs)")
+    ge.add_argument("--train-targets", dest="train_targets", type=int,
+                    default=GENERALIZE.train_targets)
+    ge.add_argument("--trials-per-target", dest="trials_per_target", type=int,
+                    default=GENERALIZE.trials_per_target)
+    ge.add_argument("--test-targets", dest="test_targets", type=int,
+                    default=GENERALIZE.test_targets, help="held-out targets per seed")
+    ge.add_argument("--test-trials", dest="test_trials", type=int,
+                    default=GENERALIZE.test_trials,
+                    help="trials on each held-out target (the first is the one that counts)")
+    ge.add_argument("--field-kernels", dest="field_kernels", type=int,
+                    default=GENERALIZE.field.count)
+    ge.add_argument("--field-diameters", dest="field_diameters", type=float, nargs=2,
+                    metavar=("MIN", "MAX"),
+                    default=[GENERALIZE.field.diameter_min, GENERALIZE.field.diameter_max],
+                    help="kernel diameters of the field (units)")
+    ge.add_argument("--jobs", type=int, default=None, help="worker processes (default: this "
+                    "machine's cores, at most 8)")
+    _add_backend_options(ge)
+    ge.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="any experiment config field (the learner's, e.g. learning.discount=0)")
+    ge.add_argument("--out", help="write the JSON result here")
+    ge.add_argument("--plot", help="draw the held-out targets in the workspace (PNG)")
+    ge.add_argument("--quiet", action="store_true", help="no progress bar")
+    ge.set_defaults(func=cmd_generalize)
     cf = sub.add_parser("coach-figures", help="the report's Figs. 3 and 4 (vector fields) "
                         "for one seeded repeat in the arena")
     cf.add_argument("--seed", type=int, default=0)

@@ -16,6 +16,7 @@ from reach_rl_ros.core.kernels import (
     KernelLayout,
     brute_force_active,
     measure_coverage,
+    slice_layout,
     squared_distances,
 )
 
@@ -368,3 +369,36 @@ def test_gaussian_draws_differ_between_seeds_and_depend_only_on_the_own_seed() -
         np.testing.assert_array_equal(second, alone.active(np.array([0]), state).ids)
         differed += not np.array_equal(first, second)
     assert differed >= 10
+
+
+@given(st.integers(0, 2**31 - 1), st.integers(1, 3))
+def test_a_slice_fires_where_the_whole_field_does(seed: int, fixed_dims: int) -> None:
+    """On the slice where the last coordinates are fixed, the sliced layout's kernels fire
+    exactly where the whole field's do (away from rounding at a ball's surface), and no
+    kernel outside the slice fires there."""
+    rng = np.random.default_rng(seed)
+    dims = 4 + fixed_dims
+    layout = KernelLayout.sample(KernelConfig(count=3000, diameter_min=3000.0,
+                                              diameter_max=7000.0), dims, rng)
+    fixed = rng.uniform(0.0, 10000.0, fixed_dims)
+    sliced, ids = slice_layout(layout, fixed)
+    assert sliced.dims == 4 and sliced.count == ids.size > 0
+    postures = rng.uniform(0.0, 10000.0, (200, 4))
+    whole = brute_force_active(layout, np.hstack([postures, np.tile(fixed, (200, 1))]))
+    part = brute_force_active(sliced, postures)
+    d2 = squared_distances(layout.centers.T, np.hstack([postures, np.tile(fixed, (200, 1))]))
+    clear = np.abs(d2 - layout.radii**2) > 1e-6 * layout.radii**2  # not on a surface
+    assert np.array_equal(whole[:, ids][clear[:, ids]], part[clear[:, ids]])
+    outside = np.setdiff1d(np.arange(layout.count), ids)
+    assert not whole[:, outside].any()
+
+
+def test_a_slice_of_a_kernel_shrinks_it_and_a_bad_slice_is_refused() -> None:
+    layout = KernelLayout(centers=np.array([[0.0, 0.0, 3.0], [0.0, 0.0, 9.0]]),
+                          radii=np.array([5.0, 1.0]))
+    sliced, ids = slice_layout(layout, np.array([0.0]))
+    assert ids.tolist() == [0] and sliced.radii.tolist() == [4.0]  # √(5² − 3²)
+    np.testing.assert_array_equal(sliced.centers, [[0.0, 0.0]])
+    for bad in (np.array([]), np.zeros(3)):
+        with pytest.raises(ValueError, match="a slice fixes"):
+            slice_layout(layout, bad)

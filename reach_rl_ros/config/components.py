@@ -465,6 +465,35 @@ class ProtocolConfig:
         choice("protocol.engine", self.engine, ENGINES)
 
 
+def _field_kernels() -> KernelConfig:
+    return KernelConfig(count=100_000, diameter_min=4000.0, diameter_max=7000.0)
+
+
+@dataclass(frozen=True)
+class GeneralizeConfig:
+    """``reach-rl generalize``: learn some targets on one field over (posture, target), then
+    meet held-out targets never trained on (learners.target_field)."""
+
+    train_targets: int = 20
+    trials_per_target: int = 20
+    test_targets: int = 20
+    test_trials: int = 5
+    """Trials on each held-out target, the first of which is the one that counts."""
+    field: KernelConfig = field(default_factory=_field_kernels)
+    """The field's kernels, in 4 + 3 dimensions: 100 000 of diameter 4000–7000 units, so
+    that one target's slice holds about as many kernels as the paper's posture field."""
+    min_start_distance: float = 0.25
+    """Targets closer than this (metres) to the hand at the start are not drawn: reached
+    before a step is taken, they would say nothing."""
+
+    def __post_init__(self) -> None:
+        positive_int("generalize.train_targets", self.train_targets, minimum=0)
+        positive_int("generalize.trials_per_target", self.trials_per_target)
+        positive_int("generalize.test_targets", self.test_targets)
+        positive_int("generalize.test_trials", self.test_trials)
+        in_range("generalize.min_start_distance", self.min_start_distance, 0.0, DISTANCE_MAX)
+
+
 BACKENDS = ("pool", "ray")
 
 

@@ -42,6 +42,27 @@ class KernelLayout:
         return int(self.centers.shape[1])
 
 
+def slice_layout(layout: KernelLayout, fixed: np.ndarray) -> tuple[KernelLayout, np.ndarray]:
+    """The kernels that fire anywhere on the slice where the layout's last ``len(fixed)``
+    coordinates equal ``fixed``, as a layout over the other coordinates, and their ids.
+
+    A ball ‖x − c‖ ≤ r meets that slice in the ball of radius √(r² − ‖fixed − c_fixed‖²)
+    around c's free part, so on the slice Φ is exactly this smaller layout's (up to rounding):
+    a field over (posture, target) is, for one target, a posture field of the usual kind that
+    the grid index serves at the usual cost, whatever the kernel count of the whole field.
+    """
+    fixed = np.asarray(fixed, dtype=float).reshape(-1)
+    free = layout.dims - fixed.size
+    if fixed.size < 1 or free < 1:
+        raise ValueError(f"a slice fixes 1 to {layout.dims - 1} of the layout's {layout.dims} "
+                         f"coordinates, got {fixed.size}")
+    offset = layout.centers[:, free:] - fixed
+    remaining = layout.radii**2 - np.einsum("kd,kd->k", offset, offset)
+    ids = np.flatnonzero(remaining > 0.0)
+    return KernelLayout(centers=layout.centers[ids, :free].copy(),
+                        radii=np.sqrt(remaining[ids])), ids
+
+
 _FUSED_MAX = 32768
 """Above this many candidates per axis, squared_distances loops over axes (less memory)."""
 

@@ -345,3 +345,52 @@ def plot_coach_summary(result: dict[str, Any], out: str) -> None:
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
+
+
+RATIO_CAP = 3.0
+"""Path ratios above this share the last colour of the generalisation figure."""
+
+
+def plot_generalization(result: dict[str, Any], out: str, learner: str = "field") -> None:
+    """The held-out targets of a ``reach-rl generalize`` run in the workspace, seen from
+    above (x, y) and from the side (x, z): a first trial that reached its target is a dot
+    coloured by its path over the shortest, one that did not is a red cross; the training
+    targets are small grey dots, the hand at the start a black star."""
+    from reach_rl_ros.config import ExperimentConfig
+    from reach_rl_ros.experiments.protocol import make_env
+
+    config = ExperimentConfig.from_dict(result["config"]["experiment"])
+    env: Any = make_env(config)
+    start = env.hand(np.asarray(env.start, dtype=float)[None])[0]
+    rows = [row for run in result["runs"] for row in run["test"]]
+    targets = np.array([row["target"] for row in rows]).reshape(-1, 3)
+    reached = np.array([row[learner]["first_reached"] for row in rows], dtype=bool)
+    ratio = np.array([row[learner]["first_over_optimal"] for row in rows])
+    train = np.array([t for run in result["runs"] for t in run["train_targets"]]).reshape(-1, 3)
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.8))
+    shown = None
+    for ax, (i, j, names) in zip(axes, ((0, 1, ("x (m, forward)", "y (m, left)")),
+                                        (0, 2, ("x (m, forward)", "z (m, up)")))):
+        ax.scatter(train[:, i], train[:, j], s=6, color="0.75", label="training targets")
+        shown = ax.scatter(targets[reached, i], targets[reached, j], s=22,
+                           c=np.minimum(ratio[reached], RATIO_CAP), cmap="viridis",
+                           vmin=1.0, vmax=RATIO_CAP, label="held out: reached in trial 1")
+        ax.scatter(targets[~reached, i], targets[~reached, j], s=26, marker="x",
+                   color="tab:red", label="held out: not reached in trial 1")
+        ax.scatter([start[i]], [start[j]], s=90, marker="*", color="k", label="hand at start")
+        ax.set_xlabel(names[0])
+        ax.set_ylabel(names[1])
+        ax.set_aspect("equal", adjustable="datalim")
+    axes[0].legend(fontsize=7, loc="best")
+    if shown is not None:
+        bar = fig.colorbar(shown, ax=list(axes), shrink=0.85)
+        bar.set_label(f"first trial's steps / shortest path (capped at {RATIO_CAP:g})")
+    s = result["summary"] if learner == "field" else result["summary"]["per_target"]
+    gen = result["config"]["generalize"]
+    fig.suptitle(textwrap.fill(
+        f"{config.env}: {len(rows)} held-out targets ({len(result['runs'])} seeds) after "
+        f"{gen['train_targets']} training targets × {gen['trials_per_target']} trials; first "
+        f"trial reached {100 * s['first_trial_success']:.0f} %", 110), fontsize=9)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)

@@ -63,7 +63,9 @@ class ReachingAgent:
     included); the least recently used others are written to ``weights_dir``/evicted and come
     back when their target does (:class:`~reach_rl_ros.learners.target_memory.TargetMemory`).
     Without ``weights_dir`` every target stays in memory. ``warn`` hears of evictions that
-    failed (the target then stays in memory).
+    failed (the target then stays in memory). ``layout`` replaces the layout the seed would
+    draw (and ``kernels.count`` with its count): a slice of a field over posture and target
+    (:mod:`~reach_rl_ros.learners.target_field`).
     """
 
     def __init__(self, seed: int | tuple[int, ...], dims: int, kernels: KernelConfig,
@@ -72,7 +74,8 @@ class ReachingAgent:
                  high: np.ndarray | None = None, *, max_targets: int | None = None,
                  weights_dir: str | Path | None = None,
                  warn: Callable[[str], None] | None = None,
-                 touch_distance: float | None = None) -> None:
+                 touch_distance: float | None = None,
+                 layout: KernelLayout | None = None) -> None:
         self.seed = seed
         self.touch_distance = touch_distance
         """Hand–target distance at which touching begins (the target radius), for the rewards
@@ -87,7 +90,14 @@ class ReachingAgent:
         self.high = (np.full(dims, kernels.space_size) if high is None
                      else np.asarray(high, dtype=float))
         layout_rng, step_rng, fire_rng = learner_streams(seed)
-        self.layout = KernelLayout.sample(kernels, dims, layout_rng)
+        if layout is None:
+            self.layout = KernelLayout.sample(kernels, dims, layout_rng)
+        else:  # a given layout (a slice of a field over posture and target): its own count
+            if layout.dims != dims or layout.count < 1:
+                raise ValueError(f"layout must have {dims} dimensions and a kernel, got "
+                                 f"{layout.count} kernels in {layout.dims}")
+            self.layout = layout
+            self.kernels = kernels = dataclasses.replace(kernels, count=layout.count)
         self.index = make_index([self.layout], kernels, [fire_rng])
         self.q = QField(1, kernels.count, dims)
         self.streams = NormalStreams([step_rng], dims)

@@ -1,0 +1,159 @@
+"""``reach-rl generalize``: learn some targets, then reach targets never trained on.
+
+One run (a seed): draw training and held-out targets from the seed over the reachable
+workspace (the hand of postures drawn uniformly from the kernel box that the arm realises);
+learn each training target for ``trials_per_target`` trials on one
+:class:`~reach_rl_ros.learners.target_field.TargetField`; then, for each held-out target,
+start from the field (its learning is not kept, so held-out targets do not teach each
+other) and run ``test_trials`` trials, the first of which is the one the goal is about. The
+per-target learner (the paper's, from zero) meets the same held-out targets with the same
+random streams, as the comparison.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from reach_rl_ros.config import BackendConfig, ExperimentConfig, GeneralizeConfig
+from reach_rl_ros.envs.base import Environment
+from reach_rl_ros.experiments.backends import Progress, run_calls
+from reach_rl_ros.experiments.optimal import (
+    nearest_touching_posture,
+    nearest_touching_posture_joints,
+)
+from reach_rl_ros.experiments.protocol import make_env
+from reach_rl_ros.learners.agent import ReachingAgent, run_trials
+from reach_rl_ros.learners.records import TrialResult
+from reach_rl_ros.learners.target_field import TargetBox, TargetField
+
+BOX_SAMPLES = 4096
+"""Postures drawn (from a fixed stream) to find the box of reachable targets."""
+TARGET_STREAM, FIELD_STREAM, TEST_SEED_OFFSET = 7, 8, 100_000
+
+
+def aim(env: Environment, target: np.ndarray) -> None:
+    """Point the environment at another target (its measurements read ``target``; the
+    posture caches of the robot arm stay valid, which a new environment would lose)."""
+    env.target = np.asarray(target, dtype=float).copy()  # type: ignore[attr-defined]
+
+
+def reachable_hands(env: Environment, count: int, rng: np.random.Generator,
+                    min_start_distance: float = 0.0) -> np.ndarray:
+    """``count`` hand positions (metres) of postures drawn uniformly from the kernel box that
+    the arm realises (inside its joint limits), at least ``min_start_distance`` from the
+    hand at the start."""
+    feasible = getattr(env, "feasible", None)
+    start_hand = env.hand(np.asarray(env.start, dtype=float)[None])[0]
+    found: list[np.ndarray] = []
+    for _ in range(10_000):
+        postures = rng.uniform(env.low, env.high, size=(64, env.dims))
+        if feasible is not None:
+            postures = postures[feasible(postures)]
+        if not postures.size:
+            continue
+        hands = env.hand(postures)
+        far = np.linalg.norm(hands - start_hand, axis=1) >= min_start_distance
+        found.extend(hands[far])
+        if len(found) >= count:
+            return np.array(found[:count])
+    raise ValueError(f"found only {len(found)} of {count} reachable targets")
+
+
+def target_box(env: Environment) -> TargetBox:
+    """The box around the reachable targets (from a fixed stream: the same for every seed)."""
+    hands = reachable_hands(env, BOX_SAMPLES, np.random.default_rng(0))
+    low, high = hands.min(axis=0), hands.max(axis=0)
+    margin = 0.02 * (high - low)
+    return TargetBox(low - margin, high + margin)
+
+
+def optimal_steps(env: Environment, config: ExperimentConfig) -> float:
+    """The shortest path to the current target, in steps (lower-cost search for the robot
+    arm: 6 SLSQP starts from 1500 samples give its default target's 7.8975 steps too)."""
+    if config.env == "armar3":
+        path = nearest_touching_posture_joints(env, starts=6, samples=1500)
+    else:
+        path = nearest_touching_posture(env, env.target, env.radius)  # type: ignore[attr-defined]
+    return path.steps(config.action.step_length)
+
+
+def _agent_kwargs(config: ExperimentConfig, env: Environment) -> dict[str, Any]:
+    return {"action": config.action, "learning": config.learning, "reward": config.reward,
+            "path_limit": config.path_limit, "low": env.low, "high": env.high,
+            "touch_distance": getattr(env, "radius", None)}
+
+
+def _rows(results: list[TrialResult], optimal: float) -> dict[str, Any]:
+    first = results[0]
+    return {"first_reached": bool(first.reached), "first_steps": int(first.steps),
+            "first_over_optimal": first.steps / optimal if optimal > 0 else float("nan"),
+            "reached": [bool(r.reached) for r in results],
+            "steps": [int(r.steps) for r in results]}
+
+
+def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int) -> dict[str, Any]:
+    """One run of the protocol (see the module doc): the held-out targets' rows."""
+    env = make_env(config)
+    box = target_box(env)
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(TARGET_STREAM,)))
+    train = reachable_hands(env, gen.train_targets, rng, gen.min_start_distance) \
+        if gen.train_targets else np.zeros((0, 3))
+    test = reachable_hands(env, gen.test_targets, rng, gen.min_start_distance)
+    field = TargetField(gen.field, env.dims, box, np.random.default_rng(
+        np.random.SeedSequence(seed, spawn_key=(FIELD_STREAM,))))
+    kwargs = _agent_kwargs(config, env)
+    train_trials = 0
+    for i, target in enumerate(train):
+        aim(env, target)
+        sliced = field.agent_for(target, (seed, i), **kwargs)
+        train_trials += len(run_trials(sliced.agent, env, gen.trials_per_target))
+        field.keep(sliced)
+    rows = []
+    for j, target in enumerate(test):
+        aim(env, target)
+        optimal = optimal_steps(env, config)
+        agent_seed = (seed, TEST_SEED_OFFSET + j)
+        sliced = field.agent_for(target, agent_seed, **kwargs)
+        fresh = ReachingAgent(agent_seed, env.dims, config.kernels, **kwargs)
+        rows.append({"target": target.tolist(), "optimal_steps": optimal,
+                     "field_kernels": int(sliced.ids.size),
+                     "field": _rows(run_trials(sliced.agent, env, gen.test_trials), optimal),
+                     "per_target": _rows(run_trials(fresh, env, gen.test_trials), optimal)})
+    return {"seed": seed, "train_targets": train.tolist(), "train_trials": train_trials,
+            "memory_bytes": field.memory_bytes, "test": rows}
+
+
+def summarise(runs: list[dict[str, Any]], learner: str = "field") -> dict[str, Any]:
+    """The contract's summary of ``learner`` ("field" or "per_target") over all seeds."""
+    rows = [row[learner] for run in runs for row in run["test"]]
+    first = np.array([r["first_reached"] for r in rows], dtype=bool)
+    ratios = np.array([r["first_over_optimal"] for r in rows])[first]
+    every = np.concatenate([r["reached"] for r in rows])
+    return {"first_trial_success": float(first.mean()),
+            "first_trial_steps_over_optimal": float(ratios.mean()) if ratios.size else None,
+            "first_trial_steps_over_optimal_median":
+                float(np.median(ratios)) if ratios.size else None,
+            "first_trial_within_1_5_optimal": float(np.mean(
+                [r["first_reached"] and r["first_over_optimal"] <= 1.5 for r in rows])),
+            "test_success": float(every.mean()),
+            "held_out_targets": len(rows), "seeds": len(runs)}
+
+
+def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: list[int],
+                       backend: BackendConfig, progress: Progress | None = None
+                       ) -> dict[str, Any]:
+    """Every seed's run (on the backend), and the contract's summary: the field's, and the
+    per-target learner's beside it."""
+    runs = run_calls(run_seed, [(config, gen, seed) for seed in seeds], backend, progress)
+    summary = {**summarise(runs), "train_trials_total": int(runs[0]["train_trials"]),
+               "memory_bytes": int(runs[0]["memory_bytes"]),
+               "per_target": summarise(runs, "per_target")}
+    return {"summary": summary, "runs": runs,
+            "config": {"experiment": config.to_dict(), "generalize": {
+                "train_targets": gen.train_targets, "trials_per_target": gen.trials_per_target,
+                "test_targets": gen.test_targets, "test_trials": gen.test_trials,
+                "field_kernels": gen.field.count, "field_diameters": [
+                    gen.field.diameter_min, gen.field.diameter_max],
+                "min_start_distance": gen.min_start_distance}, "seeds": seeds}}
