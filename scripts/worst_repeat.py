@@ -5,6 +5,10 @@ The paper's mean counts every successful trial, so a single learner that wanders
 of steps per trial can move a 50-repeat mean by several steps; this says whether it did.
 
     .venv/bin/python scripts/worst_repeat.py results/sweeps/faithful_heldout/*seed=6.json
+
+With ``--long N`` it also says how the long trials (more than N steps) are spread: their share
+of the successful test trials and of their steps, how many repeats have one, and the mean
+without them, which tells one stuck learner from a tail that every repeat shares.
 """
 
 from __future__ import annotations
@@ -33,12 +37,30 @@ def describe(path: Path) -> str:
             f"(mean {np.mean(per_repeat[worst]):.0f}); without it {np.mean(others):.1f}")
 
 
+def describe_long(path: Path, longer_than: int) -> str:
+    """The successful test trials longer than ``longer_than`` steps: how many, how much of
+    the steps they take, in how many repeats, and the mean of the others."""
+    per_repeat = successful_test_steps(json.loads(path.read_text()))
+    every = np.array([s for steps in per_repeat for s in steps])
+    long = every > longer_than
+    repeats = sum(1 for steps in per_repeat if max(steps, default=0) > longer_than)
+    return (f"{path.name}: trials over {longer_than} steps: {100 * long.mean():.1f} % of the "
+            f"successful test trials, {100 * every[long].sum() / every.sum():.0f} % of their "
+            f"steps, in {repeats} of {len(per_repeat)} repeats; median {np.median(every):.0f}; "
+            f"mean without them {every[~long].mean():.1f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("conditions", nargs="+", type=Path,
                         help="per-condition result files (results/sweeps/<name>/<label>.json)")
-    for path in parser.parse_args().conditions:
+    parser.add_argument("--long", type=int, default=None, metavar="N",
+                        help="also describe the successful test trials longer than N steps")
+    args = parser.parse_args()
+    for path in args.conditions:
         print(describe(path))
+        if args.long is not None:
+            print(describe_long(path, args.long))
 
 
 if __name__ == "__main__":
