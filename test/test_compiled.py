@@ -46,6 +46,7 @@ CONFIGS = {
     "swept touch": {"paper_arm.touch_detection": "swept"},
     "fixed limit": {"path_limit.fixed": True, "path_limit.initial": 60},
     "no undo": {"path_limit.undo_failed": False},
+    "undo keeps decreases": {"path_limit.undo_keeps_decreases": True},
     "frozen test phase": {"protocol.learn_during_test": False},
     "per-component noise": {"action.noise_model": "per_component"},
     "no noise, smooth intended": {"action.noise_fraction": 0.0,

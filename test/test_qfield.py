@@ -217,6 +217,23 @@ def test_learner_journal_views_one_learners_rows_in_place():
         q.learner_journal(3)
 
 
+def test_rollback_keeping_decreases_restores_only_the_raised_weights():
+    rng = np.random.default_rng(5)
+    q = QField(n_learners=2, n_kernels=8, dims=4)
+    for b in range(2):
+        q.set_learner_weights(b, rng.normal(size=(8, 4, 2)) / 3.0)
+    start = q.weights.copy()
+    _random_updates(q, rng, [0, 1], n=6)
+    after = q.weights.copy()
+    lowered = after[:8] < start[:8]
+    assert lowered.any() and (after[:8] > start[:8]).any()
+    q.rollback(0, keep_decreases=True)
+    assert np.array_equal(q.weights[:8][lowered], after[:8][lowered])
+    assert np.array_equal(q.weights[:8][~lowered], start[:8][~lowered])
+    assert np.array_equal(q.weights[8:], after[8:]), "other learners must keep their writes"
+    assert q.rollback(0) == 0, "the rollback clears the journal as the full one does"
+
+
 def test_a_port_keeping_the_journal_invariant_matches_update_commit_and_rollback():
     """Writing through learner_journal as the invariant says leaves the field as update and
     rollback/commit do (what the compiled engine relies on)."""

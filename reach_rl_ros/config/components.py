@@ -182,6 +182,10 @@ class PathLimitConfig:
     success_factor: float = 2.5
     failure_increment: int = 20
     undo_failed: bool = True
+    undo_keeps_decreases: bool = False
+    """Ours, not the paper's: the undo of a failed trial restores only the weights the trial
+    raised and keeps those it lowered, so a failure still remembers which steps did not pay
+    (a loop's units are not raised for good). Acts only with ``undo_failed``."""
     fixed: bool = False
     """Keep the limit at ``initial`` (the coaching report's 300-step trials) instead of eq. 7."""
 
@@ -192,6 +196,8 @@ class PathLimitConfig:
                      maximum=COUNT_MAX)
         if not isinstance(self.undo_failed, bool):
             raise ConfigError("path_limit.undo_failed must be true or false")
+        if not isinstance(self.undo_keeps_decreases, bool):
+            raise ConfigError("path_limit.undo_keeps_decreases must be true or false")
         if not isinstance(self.fixed, bool):
             raise ConfigError("path_limit.fixed must be true or false")
 

@@ -114,10 +114,11 @@ def eq5_update(q_field: QField, active: ActiveSet, q: np.ndarray, executed: np.n
 def end_trial(q_field: QField, learner: int, reached: bool, learned: bool, steps: int,
               limit: int, config: PathLimitConfig) -> int:
     """The end of an ordinary trial: its learning is kept after a success (or always, without
-    ``undo_failed``) and undone after a failure; returns the next limit (eq. 7)."""
+    ``undo_failed``) and undone after a failure (but for the lowered weights, with
+    ``undo_keeps_decreases``); returns the next limit (eq. 7)."""
     if learned:
         if reached or not config.undo_failed:
             q_field.commit(learner)
         else:
-            q_field.rollback(learner)
+            q_field.rollback(learner, config.undo_keeps_decreases)
     return next_path_limit(limit, reached, steps, config)

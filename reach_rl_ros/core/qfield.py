@@ -120,11 +120,15 @@ class QField:
         """Keep what this learner learned in its trial."""
         self._dirty[self._range(learner)] = False
 
-    def rollback(self, learner: int) -> int:
-        """Undo every write of this learner since its last commit; returns rows restored."""
+    def rollback(self, learner: int, keep_decreases: bool = False) -> int:
+        """Undo every write of this learner since its last commit; returns rows restored.
+
+        With ``keep_decreases`` a weight the trial lowered keeps its new value and only the
+        raised ones are restored (``path_limit.undo_keeps_decreases``, ours)."""
         span = self._range(learner)
         rows = np.flatnonzero(self._dirty[span]) + span.start
-        self.weights[rows] = self._backup[rows]
+        self.weights[rows] = (np.minimum(self.weights[rows], self._backup[rows])
+                              if keep_decreases else self._backup[rows])
         self._dirty[rows] = False
         return int(rows.size)
 

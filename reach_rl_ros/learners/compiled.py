@@ -119,6 +119,7 @@ class _Limit(NamedTuple):
     success_factor: float
     failure_increment: int
     undo_failed: bool
+    undo_keeps_decreases: bool
     fixed: bool
 
 
@@ -154,7 +155,7 @@ def run(batch: EngineBatch, trials: int, learn: np.ndarray, rec: TrialRecords) -
                      float(rew.differential_gain), float(rew.punishment_max),
                      rew.punishment_zone * (high - low), rew.punishment_mode == "shared")
     limit = _Limit(int(lim.initial), float(lim.success_factor), int(lim.failure_increment),
-                   bool(lim.undo_failed), bool(lim.fixed))
+                   bool(lim.undo_failed), bool(lim.undo_keeps_decreases), bool(lim.fixed))
     start = np.asarray(env.start, dtype=float)
     start_hand, start_distance, _ = env.measure(start[None, :], env.hand(start[None, :]))
     learn = np.ascontiguousarray(learn, dtype=np.bool_)
@@ -662,7 +663,9 @@ def _run_learner(trials, learn, centers, radii2, weights, backup, dirty, rng, bu
             undo = not touched and limit.undo_failed
             for i in range(journaled):
                 row = journal[i]
-                if undo:
+                if undo and limit.undo_keeps_decreases:
+                    weights[row, :] = np.minimum(weights[row, :], backup[row, :])
+                elif undo:
                     weights[row, :] = backup[row, :]
                 dirty[row] = False
             journaled = 0
