@@ -44,6 +44,52 @@ for reading in learning.bootstrap_at_touch=true learning.update_rule=mean \
         --punishment 35 --grid "$reading" --grid protocol.seed=0,1,2,3,4,5,6,7
 done
 
+# Issue 15, the long tail and the path ratio (RESULTS.md, "The long tail and the path ratio"):
+# the limit rule with the default learner, then the paper's other mechanisms at μ 1, γ 0, and
+# the best setting on five more goals (seeds 0-3 each).
+D35=(--repeats 50 --reward D --punishment 35)
+SEEDS=(--grid protocol.seed=0,1,2,3)
+MU1=(--set learning.learning_rate=1.0 --set learning.discount=0)
+BEST=(--repeats 50 --reward D --punishment 100 "${MU1[@]}" --set action.step_length=150
+      --set action.smoothing=1.0)
+GOALS='paper_arm.target=-0.6,-1.0,-1.2|1.2,-0.8,0.6|-1.0,0.8,0.8|-1.2,-0.6,0.6|0.0,-1.4,0.4'
+faithful_sweep --name tail_undo "${D35[@]}" --grid path_limit.undo_failed=true,false "${SEEDS[@]}"
+faithful_sweep --name tail_success_factor "${D35[@]}" --grid path_limit.success_factor=1.5,2.0,3.0 \
+    "${SEEDS[@]}"
+faithful_sweep --name tail_failure_increment "${D35[@]}" \
+    --grid path_limit.failure_increment=0,5,100 "${SEEDS[@]}"
+faithful_sweep --name tail_keep_decreases "${D35[@]}" \
+    --grid path_limit.undo_keeps_decreases=false,true "${SEEDS[@]}"
+faithful_sweep --name tail_mu1_undo "${D35[@]}" "${MU1[@]}" --grid path_limit.undo_failed=true,false \
+    "${SEEDS[@]}"
+faithful_sweep --name tail_keep_decreases_mu1 "${D35[@]}" "${MU1[@]}" \
+    --grid path_limit.undo_keeps_decreases=false,true "${SEEDS[@]}"
+faithful_sweep --name tail_mu1_mech --repeats 50 --reward D "${MU1[@]}" \
+    --set path_limit.undo_failed=false --grid action.step_length=150,400 \
+    --grid reward.punishment_max=35,100 --grid action.smoothing=0.6,1.0 "${SEEDS[@]}"
+faithful_sweep --name tail_best_undo "${BEST[@]}" --grid path_limit.undo_failed=true "${SEEDS[@]}"
+faithful_sweep --name tail_best_faithful --repeats 50 --reward D --punishment 100 \
+    --set action.step_length=150 --set action.smoothing=1.0 --set path_limit.undo_failed=false \
+    --grid learning.learning_rate=0.97 --grid learning.discount=0.4 "${SEEDS[@]}"
+faithful_sweep --name tail_default_goals "${D35[@]}" --grid "$GOALS" "${SEEDS[@]}"
+faithful_sweep --name tail_keep_decreases_goals "${D35[@]}" \
+    --set path_limit.undo_keeps_decreases=true --grid "$GOALS" "${SEEDS[@]}"
+faithful_sweep --name tail_best_goals "${BEST[@]}" --set path_limit.undo_failed=false \
+    --grid "$GOALS" "${SEEDS[@]}"
+faithful_sweep --name tail_best_undo_goals "${BEST[@]}" --grid "$GOALS" "${SEEDS[@]}"
+faithful_sweep --name tail_keep_decreases_best "${BEST[@]}" \
+    --grid path_limit.undo_keeps_decreases=true --grid "paper_arm.target=0.3,1.2,0.9|${GOALS#*=}" \
+    "${SEEDS[@]}"
+faithful_sweep --name tail_best400_goals --repeats 50 --reward D --punishment 100 "${MU1[@]}" \
+    --set action.smoothing=1.0 --set path_limit.undo_failed=false --grid "$GOALS" "${SEEDS[@]}"
+faithful_sweep --name tail_best_gamma "${BEST[@]}" --set path_limit.undo_failed=false \
+    --set learning.learning_rate=1.0 --grid learning.discount=0.2,0.5 \
+    --grid 'paper_arm.target=-1.0,0.8,0.8|-1.2,-0.6,0.6' "${SEEDS[@]}"
+faithful_sweep --name tail_far_factors --repeats 50 --reward D "${MU1[@]}" \
+    --set action.step_length=150 --set paper_arm.target=-1.2,-0.6,0.6 \
+    --grid reward.punishment_max=35,100 --grid action.smoothing=0.6,1.0 \
+    --grid path_limit.undo_failed=true,false --grid protocol.seed=0,1
+
 # The paper's figures, 50 repeats each, on the default task, with the beyond-paper learner.
 for fig in fig6cd combined fig5ab fig6ab fig5cd; do
     sweep --figure "$fig" --repeats 50
