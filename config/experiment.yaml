@@ -41,6 +41,7 @@ path_limit:
   success_factor: 2.5
   failure_increment: 20
   undo_failed: true
+  undo_keeps_decreases: false
   fixed: false
 paper_arm:
   segment_lengths:

@@ -145,6 +145,10 @@
     # range [0, 1000000]
     path_limit.failure_increment: 20
     path_limit.undo_failed: true
+    # Ours, not the paper's: the undo of a failed trial restores only the weights the trial raised
+    # and keeps those it lowered, so a failure still remembers which steps did not pay (a loop's
+    # units are not raised for good). Acts only with ``undo_failed``
+    path_limit.undo_keeps_decreases: false
     # Keep the limit at ``initial`` (the coaching report's 300-step trials) instead of eq. 7
     path_limit.fixed: false
     # euclidean | directional | no_recurrence: the report's coaching rules (eq. 8 with one p for all
