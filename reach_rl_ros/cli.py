@@ -489,6 +489,8 @@ def cmd_generalize(args: argparse.Namespace) -> int:
           f"{field.count} kernels, {s['memory_bytes'] / 1e6:.1f} MB")
     print(line("field over posture and target", s))
     print(line("per-target learner, from zero", s["per_target"]))
+    if "coach_alone" in s:
+        print(line("natural-posture coach alone", s["coach_alone"]))
     if args.out:
         write_json(args.out, result)
         print(f"wrote {args.out}")

@@ -13,7 +13,8 @@ from reach_rl_ros.core.actions import action_deltas
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import LEARNER, ReachingAgent, run_trials
 from reach_rl_ros.learners.weights import target_key
-from reach_rl_ros.node_logic.coach import CoachLoop, NaturalPostureTeacher, PolicyTeacher
+from reach_rl_ros.node_logic.coach import CoachLoop, PolicyTeacher
+from reach_rl_ros.robot.natural_teacher import NaturalPostureTeacher
 from reach_rl_ros.robot.sf_params import natural_posture
 
 TARGET = np.array(Armar3Config().target)

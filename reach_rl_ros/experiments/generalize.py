@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from reach_rl_ros.config import BackendConfig, ExperimentConfig, GeneralizeConfig
+from reach_rl_ros.config.nodes import CoachNodeConfig
 from reach_rl_ros.envs.base import Environment
 from reach_rl_ros.experiments.backends import Progress, run_calls
 from reach_rl_ros.experiments.optimal import (
@@ -27,10 +28,13 @@ from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.learners.target_field import TargetBox, TargetField
+from reach_rl_ros.robot.natural_teacher import NaturalPostureTeacher
 
 BOX_SAMPLES = 4096
 """Postures drawn (from a fixed stream) to find the box of reachable targets."""
-TARGET_STREAM, FIELD_STREAM, TEST_SEED_OFFSET = 7, 8, 100_000
+TRAIN_STREAM, FIELD_STREAM, TEST_STREAM, TEST_SEED_OFFSET = 7, 8, 9, 100_000
+"""Spawn keys of the seed's streams: the held-out targets have their own, so that they are
+the same however many training targets a run has (and with none: the coach alone)."""
 
 
 def aim(env: Environment, target: np.ndarray) -> None:
@@ -79,6 +83,38 @@ def optimal_steps(env: Environment, config: ExperimentConfig) -> float:
     return path.steps(config.action.step_length)
 
 
+def coach_alone(env: Environment, config: ExperimentConfig, target: np.ndarray
+                ) -> TrialResult | None:
+    """The natural-posture coach leading the arm on its own, as a trial: its straight steps
+    (the learner's step length; no learner, no noise) from the start until the hand touches
+    the target, the coach arrives at its posture, a step is refused (the arm's joint limits;
+    the coach would repeat it for ever) or the path-length limit runs out. None where there is
+    no such coach (it is ARMAR-III's: the human regression on the robot's shoulder frame)."""
+    if config.env != "armar3":
+        return None
+    teacher = NaturalPostureTeacher(CoachNodeConfig(step_length=config.action.step_length))
+    limit = config.path_limit.initial
+    state = np.asarray(env.start, dtype=float)
+    hand = env.hand(state[None])[0]
+    feasible = getattr(env, "feasible", None)
+    steps, reached = 0, False
+    if teacher.knows(target):
+        while steps < limit:
+            move = teacher.step_units(state, target)
+            new = np.clip(state + move, env.low, env.high)
+            if float(np.linalg.norm(new - state)) < 1e-9:
+                break  # at its posture without touching
+            if feasible is not None and not feasible(new[None], state[None])[0]:
+                break
+            hands, _, touched = env.measure(new[None], hand[None])
+            state, hand, steps = new, hands[0], steps + 1
+            if touched[0]:
+                reached = True
+                break
+    return TrialResult(trial=1, phase="coach", steps=steps, reached=reached,
+                       path_limit=limit, retries=0, returns=0.0)
+
+
 def _agent_kwargs(config: ExperimentConfig, env: Environment) -> dict[str, Any]:
     return {"action": config.action, "learning": config.learning, "reward": config.reward,
             "path_limit": config.path_limit, "low": env.low, "high": env.high,
@@ -97,12 +133,14 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int) -> dict
     """One run of the protocol (see the module doc): the held-out targets' rows."""
     env = make_env(config)
     box = target_box(env)
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(TARGET_STREAM,)))
-    train = reachable_hands(env, gen.train_targets, rng, gen.min_start_distance) \
-        if gen.train_targets else np.zeros((0, 3))
-    test = reachable_hands(env, gen.test_targets, rng, gen.min_start_distance)
-    field = TargetField(gen.field, env.dims, box, np.random.default_rng(
-        np.random.SeedSequence(seed, spawn_key=(FIELD_STREAM,))))
+    def stream(key: int) -> np.random.Generator:
+        return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(key,)))
+
+    train = (reachable_hands(env, gen.train_targets, stream(TRAIN_STREAM),
+                             gen.min_start_distance)
+             if gen.train_targets else np.zeros((0, 3)))
+    test = reachable_hands(env, gen.test_targets, stream(TEST_STREAM), gen.min_start_distance)
+    field = TargetField(gen.field, env.dims, box, stream(FIELD_STREAM))
     kwargs = _agent_kwargs(config, env)
     train_trials = 0
     for i, target in enumerate(train):
@@ -117,10 +155,14 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int) -> dict
         agent_seed = (seed, TEST_SEED_OFFSET + j)
         sliced = field.agent_for(target, agent_seed, **kwargs)
         fresh = ReachingAgent(agent_seed, env.dims, config.kernels, **kwargs)
-        rows.append({"target": target.tolist(), "optimal_steps": optimal,
-                     "field_kernels": int(sliced.ids.size),
-                     "field": _rows(run_trials(sliced.agent, env, gen.test_trials), optimal),
-                     "per_target": _rows(run_trials(fresh, env, gen.test_trials), optimal)})
+        row = {"target": target.tolist(), "optimal_steps": optimal,
+               "field_kernels": int(sliced.ids.size),
+               "field": _rows(run_trials(sliced.agent, env, gen.test_trials), optimal),
+               "per_target": _rows(run_trials(fresh, env, gen.test_trials), optimal)}
+        coach = coach_alone(env, config, target)
+        if coach is not None:
+            row["coach_alone"] = _rows([coach], optimal)
+        rows.append(row)
     return {"seed": seed, "train_targets": train.tolist(), "train_trials": train_trials,
             "memory_bytes": field.memory_bytes, "test": rows}
 
@@ -150,6 +192,8 @@ def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: l
     summary = {**summarise(runs), "train_trials_total": int(runs[0]["train_trials"]),
                "memory_bytes": int(runs[0]["memory_bytes"]),
                "per_target": summarise(runs, "per_target")}
+    if all("coach_alone" in row for run in runs for row in run["test"]):
+        summary["coach_alone"] = summarise(runs, "coach_alone")
     return {"summary": summary, "runs": runs,
             "config": {"experiment": config.to_dict(), "generalize": {
                 "train_targets": gen.train_targets, "trials_per_target": gen.trials_per_target,
