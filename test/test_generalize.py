@@ -67,3 +67,19 @@ def test_the_command_writes_the_contract_summary_and_the_figure(tmp_path: Path) 
     assert summary["per_target"]["held_out_targets"] == 4
     assert figure.stat().st_size > 10_000
     assert main(["generalize", "--env", "paper-arm", "--seeds", "0"]) == 2
+
+
+def test_the_coach_alone_walks_to_the_natural_posture_on_the_robot_arm() -> None:
+    """On ARMAR-III the natural-posture coach alone reaches the demo's target in a few more
+    steps than the shortest path (it steps straight in kernel units toward a posture that
+    is not the nearest touching one); on the paper arm there is no such coach."""
+    from reach_rl_ros.experiments.generalize import coach_alone, optimal_steps
+
+    assert coach_alone(make_env(CONFIG), CONFIG, np.zeros(3)) is None
+    robot = ExperimentConfig(env="armar3")
+    env = make_env(robot)
+    result = coach_alone(env, robot, np.asarray(env.target))
+    assert result is not None and result.reached
+    assert optimal_steps(env, robot) <= result.steps <= 3 * optimal_steps(env, robot)
+    unreachable = coach_alone(env, robot, np.array([3.0, 0.0, 1.4]))  # 2.4 m from the shoulder
+    assert unreachable is not None and not unreachable.reached

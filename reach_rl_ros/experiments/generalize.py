@@ -92,6 +92,7 @@ def coach_alone(env: Environment, config: ExperimentConfig, target: np.ndarray
     no such coach (it is ARMAR-III's: the human regression on the robot's shoulder frame)."""
     if config.env != "armar3":
         return None
+    aim(env, target)
     teacher = NaturalPostureTeacher(CoachNodeConfig(step_length=config.action.step_length))
     limit = config.path_limit.initial
     state = np.asarray(env.start, dtype=float)
