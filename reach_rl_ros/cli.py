@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
 import math
@@ -19,6 +20,7 @@ from typing import Any
 from reach_rl_ros.config import (
     BACKENDS,
     ENVIRONMENTS,
+    REWARD_STRUCTURES,
     UNITS_PER_TURN,
     Armar3Config,
     BackendConfig,
@@ -398,6 +400,8 @@ def cmd_coach_experiment(args: argparse.Namespace) -> int:
                                                  name: parse_value(value)})
         else:
             overrides[key] = parse_value(value)
+    if args.release_reward is not None:  # the option wins over --set coaching.release_reward
+        coaching = dataclasses.replace(coaching, release_reward=args.release_reward)
     for name in ("repeats", "seed"):
         if getattr(args, name) is not None:
             overrides[f"protocol.{name}"] = getattr(args, name)
@@ -414,7 +418,8 @@ def cmd_coach_experiment(args: argparse.Namespace) -> int:
     print(f"{args.env}, {config.protocol.repeats} repeats; teacher (last 10 of "
           f"{coaching.teacher_trials} trials): {100 * teacher['success_last_10']:.0f} % reached, "
           f"{teacher['steps_last_10_mean']:.1f} steps; shortest path "
-          f"{summary['optimal_steps']:.1f} steps")
+          f"{summary['optimal_steps']:.1f} steps; reward: teacher {config.reward.structure}, "
+          f"learner {coaching.learner_reward(config.reward).structure}")
     for v in variants:
         s = summary[v]
         print(f"{v:14s} convergence trial median {s['convergence_trial_median']:.0f} "
@@ -515,6 +520,12 @@ def build_parser() -> argparse.ArgumentParser:
     ce.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="any config field, or coaching.<field> (e.g. coaching.punish_units="
                          "teacher)")
+    ce.add_argument("--release-reward", dest="release_reward", choices=list(REWARD_STRUCTURES),
+                    default=None, metavar="STRUCTURE",
+                    help="the reward structure the learner learns by, coached and after the "
+                         "release (coaching.release_reward; one of "
+                         f"{', '.join(REWARD_STRUCTURES)}); the teacher learns with "
+                         "reward.structure (default: the same for both)")
     ce.add_argument("--out", help="write the JSON result here")
     ce.add_argument("--quiet", action="store_true", help="no progress bar")
     ce.set_defaults(func=cmd_coach_experiment)

@@ -132,6 +132,25 @@ def test_coach_experiment_and_its_figures(tmp_path: Path,
     assert "coaching.nope" in capsys.readouterr().err
 
 
+def test_coach_experiment_release_reward(tmp_path: Path,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "c.json"
+    tiny = ["coach-experiment", "--repeats", "1", "--jobs", "1", "--quiet", "--variant", "none",
+            "--set", "coaching.teacher_trials=2", "--set", "coaching.coached_trials=1",
+            "--set", "coaching.free_trials=2", "--out", str(out)]
+    assert main([*tiny, "--release-reward", "A"]) == 0
+    assert "reward: teacher D, learner A" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert data["coaching"]["release_reward"] == "A"
+    assert data["config"]["reward"]["structure"] == "D"  # the teacher's
+    assert main([*tiny, "--set", "coaching.release_reward=E"]) == 0
+    assert json.loads(out.read_text())["coaching"]["release_reward"] == "E"
+    assert main([*tiny, "--set", "coaching.release_reward=Q"]) == 2
+    assert "coaching.release_reward must be one of" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main([*tiny, "--release-reward", "Q"])
+
+
 @pytest.mark.slow
 def test_coach_figures(tmp_path: Path) -> None:
     assert main(["coach-figures", "--out", str(tmp_path)]) == 0

@@ -184,7 +184,8 @@ def test_coaching_settings_are_flat_as_in_the_result_files() -> None:
     # coached_discount there (and on the command line: --set coaching.coached_discount=0.9).
     assert CoachingConfig().to_dict() == {
         "teacher_trials": 40, "coached_trials": 20, "free_trials": 20, "coached_discount": 0.5,
-        "no_recurrence_p": "euclidean", "punish_units": "virtual", "flip_at_release": True}
+        "no_recurrence_p": "euclidean", "punish_units": "virtual", "flip_at_release": True,
+        "release_reward": None}
     custom = CoachingConfig.from_dict({"coached_discount": 0.9, "punish_units": "teacher",
                                        "no_recurrence_p": "directional", "free_trials": 3})
     assert custom.coach_rule == CoachRule(discount=0.9, punish_units="teacher",
@@ -194,6 +195,34 @@ def test_coaching_settings_are_flat_as_in_the_result_files() -> None:
     assert custom.rule("euclidean") == CoachRule("euclidean", 0.9, "directional", "teacher")
     with pytest.raises(ConfigError, match=r"unknown setting 'coaching\.discount'"):
         CoachingConfig.from_dict({"discount": 0.9})
+
+
+def test_release_reward_is_the_learners_structure_only() -> None:
+    # The teacher keeps the experiment's reward; the learner's differs only in its structure.
+    reward = arena_defaults().reward
+    assert CoachingConfig().learner_reward(reward) is reward
+    touch = CoachingConfig.from_dict({"release_reward": "A"}).learner_reward(reward)
+    assert touch == dataclasses.replace(reward, structure="A")
+    assert touch.punishment_max == reward.punishment_max == 35.0
+    with pytest.raises(ConfigError, match=r"coaching\.release_reward must be one of A, B"):
+        CoachingConfig(release_reward="F")
+    with pytest.raises(ConfigError, match=r"coaching\.release_reward"):
+        CoachingConfig.from_dict({"release_reward": "touch"})
+
+
+def test_a_repeat_with_a_release_reward_trains_the_learner_by_it(arena) -> None:
+    # Same seeds: the teacher learns the same (the experiment's reward D), the learner does
+    # not, and a touch-only learner gets no reward before the touch (D pays approaching steps).
+    cfg, _, _ = arena
+    cfg = cfg.with_overrides({"protocol.seed": 5})
+    coaching = CoachingConfig(teacher_trials=3, coached_trials=2, free_trials=3)
+    plain = run_repeat(cfg, coaching, 0, ("directional", "none"))
+    touch = run_repeat(cfg, dataclasses.replace(coaching, release_reward="A"), 0,
+                       ("directional", "none"))
+    assert touch["teacher"] == plain["teacher"]
+    assert touch["variants"]["directional"]["coached"] == plain["variants"]["directional"][
+        "coached"]  # coached learning is the coach's punishment alone, whatever the reward
+    assert touch["variants"] != plain["variants"]
 
 
 def test_the_coaching_learner_is_the_measured_preset() -> None:

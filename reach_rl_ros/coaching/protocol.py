@@ -14,7 +14,9 @@ One repeat of the report's protocol:
 3. at the **release**, negative weights are turned positive by swapping each kernel's
    increase/decrease weights and changing their sign (which leaves Δ, and so the policy, as it
    was: SEED_NOTES point 8);
-4. **coach-free phase** (``free_trials``) with the ordinary rule.
+4. **coach-free phase** (``free_trials``) with the ordinary rule, by the learner's reward
+   (``coaching.release_reward``: e.g. touch only, while the teacher learned with the
+   experiment's reward).
 
 ``none`` skips 2 and 3: the same learner (same seed) learns alone, the baseline.
 """
@@ -25,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from reach_rl_ros.config import BackendConfig, ExperimentConfig
+from reach_rl_ros.config import BackendConfig, ExperimentConfig, RewardConfig
 from reach_rl_ros.config.coaching import COACH_VARIANTS, CoachingConfig
 from reach_rl_ros.config.presets import MEASURED_LEARNER
 from reach_rl_ros.config.validation import ConfigError
@@ -73,9 +75,12 @@ def arena_defaults() -> ExperimentConfig:
         "learning.discount": SLOW_LEARNER["learning.discount"]})
 
 
-def _agent(config: ExperimentConfig, env: Environment, seed: Any) -> ReachingAgent:
+def _agent(config: ExperimentConfig, env: Environment, seed: Any,
+           reward: RewardConfig | None = None) -> ReachingAgent:
+    """An agent of ``config`` that learns by ``reward`` (None: the config's)."""
     return ReachingAgent(seed, env.dims, config.kernels, config.action, config.learning,
-                         config.reward, config.path_limit, env.low, env.high)
+                         config.reward if reward is None else reward, config.path_limit,
+                         env.low, env.high)
 
 
 def coached_trial(teacher: ReachingAgent, learner: ReachingAgent, env: Environment,
@@ -112,7 +117,7 @@ def run_repeat(config: ExperimentConfig, coaching: CoachingConfig, repeat: int,
                            "variants": {}}
     weights: dict[str, Any] = {"teacher": (teacher.layout.centers, teacher.weights())}
     for variant in variants:
-        learner = _agent(config, env, (*base, 2))
+        learner = _agent(config, env, (*base, 2), coaching.learner_reward(config.reward))
         coached = []
         if variant != "none":
             for _ in range(coaching.coached_trials):

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from reach_rl_ros.config.components import REWARD_STRUCTURES, RewardConfig
 from reach_rl_ros.config.validation import ConfigError, choice, in_range, positive_int
 
 COACH_VARIANTS = ("euclidean", "directional", "no_recurrence")
@@ -72,9 +73,18 @@ class CoachingConfig:
     learning.discount), with its no_recurrence_p and punish_units. The experiment runs several
     variants, each with this rule's settings (:meth:`rule`): the rule's own variant is unused."""
     flip_at_release: bool = True
+    release_reward: str | None = None
+    """The reward structure the learner learns by (``reward.structure`` for it alone), the
+    task it is coached for and then learns alone; None: the experiment's. The teacher always
+    learns with the experiment's reward, so a sparse release reward (A, touch only) measures
+    coaching where learning alone is hard. The rest of the reward config (touch reward,
+    constraint punishment) is the experiment's for both. While coached the learner learns
+    only from the coach's punishment, so this reward acts in the coach-free phase."""
 
     def __post_init__(self) -> None:
         positive_int("coaching.teacher_trials", self.teacher_trials)
+        if self.release_reward is not None:
+            choice("coaching.release_reward", self.release_reward, REWARD_STRUCTURES)
         positive_int("coaching.coached_trials", self.coached_trials, minimum=0)
         positive_int("coaching.free_trials", self.free_trials)
         if not isinstance(self.coach_rule, CoachRule):
@@ -86,6 +96,13 @@ class CoachingConfig:
         """The learning rule of ``variant`` with this protocol's settings."""
         return dataclasses.replace(self.coach_rule, variant=variant)
 
+    def learner_reward(self, reward: RewardConfig) -> RewardConfig:
+        """The reward config the learner learns by: the experiment's ``reward`` (the
+        teacher's) with :attr:`release_reward` as its structure, if set."""
+        if self.release_reward is None:
+            return reward
+        return dataclasses.replace(reward, structure=self.release_reward)
+
     def to_dict(self) -> dict[str, Any]:
         """The flat settings (the ``coaching`` section of a coach-experiment result file)."""
         out: dict[str, Any] = {"teacher_trials": self.teacher_trials,
@@ -94,6 +111,7 @@ class CoachingConfig:
         for setting, name in COACH_RULE_SETTINGS.items():
             out[setting] = getattr(self.coach_rule, name)
         out["flip_at_release"] = self.flip_at_release
+        out["release_reward"] = self.release_reward
         return out
 
     @classmethod
