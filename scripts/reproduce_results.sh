@@ -114,6 +114,17 @@ sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment
     --out results/coach_arena_norec_directional.json
 "${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet --set coaching.coached_discount=0.9 \
     --variant euclidean --variant directional --out results/coach_arena_gamma09.json
+# The learner by touch only (reward A) after the release, the teacher by reward D as above.
+"${RL[@]}" coach-experiment --repeats 20 --jobs "$JOBS" --quiet --release-reward A \
+    --out results/coach_arena_releaseA.json
+"${RL[@]}" coach-experiment --env paper-arm --repeats 10 --jobs "$JOBS" --quiet --release-reward A \
+    --out results/coach_paper_arm_releaseA.json
+"${RL[@]}" coach-experiment --env armar3 --repeats 5 --jobs "$JOBS" --quiet --release-reward A \
+    --out results/coach_armar3_releaseA.json
+"${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet --release-reward A \
+    --set learning.discount=0.9 --out results/coach_arena_releaseA_gamma09.json
+"${RL[@]}" coach-experiment --env paper-arm --repeats 10 --jobs "$JOBS" --quiet --release-reward A \
+    --set learning.discount=0.9 --out results/coach_paper_arm_releaseA_gamma09.json
 # (docs/sweeps/coach_*.json hold these results' config and summary, without the runs.)
 "${RL[@]}" plot results/coach_arena.json --out docs/figures/coach_summary.png
 "${RL[@]}" coach-figures --seed 0 --out docs/figures/
