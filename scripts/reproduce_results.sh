@@ -125,6 +125,8 @@ sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment
     --set learning.discount=0.9 --out results/coach_arena_releaseA_gamma09.json
 "${RL[@]}" coach-experiment --env paper-arm --repeats 10 --jobs "$JOBS" --quiet --release-reward A \
     --set learning.discount=0.9 --out results/coach_paper_arm_releaseA_gamma09.json
+"${RL[@]}" coach-experiment --env armar3 --repeats 5 --jobs "$JOBS" --quiet --release-reward A \
+    --set learning.discount=0.9 --out results/coach_armar3_releaseA_gamma09.json
 # (docs/sweeps/coach_*.json hold these results' config and summary, without the runs.)
 "${RL[@]}" plot results/coach_arena.json --out docs/figures/coach_summary.png
 "${RL[@]}" coach-figures --seed 0 --out docs/figures/
