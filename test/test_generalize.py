@@ -48,6 +48,8 @@ def test_targets_are_reachable_and_away_from_the_start() -> None:
     start = env.hand(np.asarray(env.start, dtype=float)[None])[0]
     assert hands.shape == (200, 3)
     assert np.all(np.linalg.norm(hands - start, axis=1) >= 0.5)
+    close = reachable_hands(env, 200, np.random.default_rng(0), min_start_distance=0.0)
+    assert np.all(np.linalg.norm(close - start, axis=1) > env.radius)  # none touched at once
     assert np.all(np.linalg.norm(hands, axis=1) <= 2.0 + 1e-9)  # the arm's two unit segments
 
 

@@ -489,8 +489,8 @@ class GeneralizeConfig:
     """The field's kernels, in 4 + 3 dimensions: 100 000 of diameter 4000–7000 units, so
     that one target's slice holds about as many kernels as the paper's posture field."""
     min_start_distance: float = 0.25
-    """Targets closer than this (metres) to the hand at the start are not drawn: reached
-    before a step is taken, they would say nothing."""
+    """Targets closer than this (metres) to the hand at the start are not drawn, nor any that
+    the hand at the start touches (within the target radius): they would say nothing."""
 
     def __post_init__(self) -> None:
         positive_int("generalize.train_targets", self.train_targets, minimum=0)

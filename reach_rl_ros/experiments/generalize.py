@@ -47,7 +47,7 @@ def reachable_hands(env: Environment, count: int, rng: np.random.Generator,
                     min_start_distance: float = 0.0) -> np.ndarray:
     """``count`` hand positions (metres) of postures drawn uniformly from the kernel box that
     the arm realises (inside its joint limits), at least ``min_start_distance`` from the
-    hand at the start."""
+    hand at the start and not touched by it (beyond the target radius)."""
     feasible = getattr(env, "feasible", None)
     start_hand = env.hand(np.asarray(env.start, dtype=float)[None])[0]
     found: list[np.ndarray] = []
@@ -58,7 +58,8 @@ def reachable_hands(env: Environment, count: int, rng: np.random.Generator,
         if not postures.size:
             continue
         hands = env.hand(postures)
-        far = np.linalg.norm(hands - start_hand, axis=1) >= min_start_distance
+        away = np.linalg.norm(hands - start_hand, axis=1)
+        far = (away >= min_start_distance) & (away > getattr(env, "radius", 0.0))
         found.extend(hands[far])
         if len(found) >= count:
             return np.array(found[:count])
