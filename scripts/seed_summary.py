@@ -21,6 +21,17 @@ from pathlib import Path
 SEED = re.compile(r"_?seed=\d+")
 
 
+def seed_values(rows: list[dict], ratio_key: str | None = None) -> dict[str, object]:
+    """The per-seed values a row averages: test steps, path ratio (``ratio_key`` of the
+    summary, or mean steps / optimal_steps), success (%), and the diverged repeats."""
+    return {"steps": [r["test_mean_steps"] for r in rows],
+            "ratio": [r[ratio_key] if ratio_key else r["test_mean_steps"] / r["optimal_steps"]
+                      for r in rows],
+            "success": [100 * r["test_success_rate"] for r in rows],
+            "diverged": sum(r["diverged_repeats"] for r in rows),
+            "repeats": sum(r["repeats"] for r in rows)}
+
+
 def print_ratio_rows(groups: dict[str, list[dict]]) -> None:
     """One row per condition: shortest path, mean test steps, their ratio and success, each
     averaged over the seeds; the ratio is what a goal of another length compares by."""
@@ -28,11 +39,9 @@ def print_ratio_rows(groups: dict[str, list[dict]]) -> None:
           "(range) | test success %: mean (min) | diverged repeats |")
     print("|---|---|---|---|---|---|---|")
     for label, rows in groups.items():
-        steps = [r["test_mean_steps"] for r in rows]
-        ratio = [r["test_mean_steps"] / r["optimal_steps"] for r in rows]
-        success = [100 * r["test_success_rate"] for r in rows]
-        diverged = sum(r["diverged_repeats"] for r in rows)
-        repeats = sum(r["repeats"] for r in rows)
+        v = seed_values(rows)
+        steps, ratio, success = v["steps"], v["ratio"], v["success"]
+        diverged, repeats = v["diverged"], v["repeats"]
         print(f"| {label} | {len(rows)} | {rows[0]['optimal_steps']:.1f} | "
               f"{sum(steps) / len(steps):.1f} | {sum(ratio) / len(ratio):.2f} "
               f"({min(ratio):.2f}–{max(ratio):.2f}) | {sum(success) / len(success):.1f} "
@@ -58,11 +67,9 @@ def main() -> None:
           "test success %: mean (range) | diverged repeats |")
     print("|---|---|---|---|---|---|")
     for label, rows in groups.items():
-        steps = [r["test_mean_steps"] for r in rows]
-        ratio = [r["steps_over_optimal"] for r in rows]
-        success = [100 * r["test_success_rate"] for r in rows]
-        diverged = sum(r["diverged_repeats"] for r in rows)
-        repeats = sum(r["repeats"] for r in rows)
+        v = seed_values(rows, "steps_over_optimal")
+        steps, ratio, success = v["steps"], v["ratio"], v["success"]
+        diverged, repeats = v["diverged"], v["repeats"]
         print(f"| {label} | {len(rows)} | {sum(steps) / len(steps):.1f} ({min(steps):.1f}–"
               f"{max(steps):.1f}) | {min(ratio):.2f}–{max(ratio):.2f} | "
               f"{sum(success) / len(success):.1f} ({min(success):.1f}–{max(success):.1f}) | "
