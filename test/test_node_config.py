@@ -187,3 +187,15 @@ def test_learner_coaching_parameters_are_the_rule_fields_in_the_old_order() -> N
     assert cfg.coaching.trials == 3
     with pytest.raises(ConfigError, match=re.escape("coaching.no_recurrence_p")):
         apply_values(LearnerNodeConfig(), specs, {"coaching.no_recurrence_p": "both"})
+
+
+def test_a_learner_with_reward_c1_needs_the_ramp_to_reach_past_the_target() -> None:
+    """C1's ramp rises to the touch reward at the target's surface: a distance offset inside
+    the target radius is refused with the two fields named, before any agent is made."""
+    from reach_rl_ros.config import RewardConfig
+    from reach_rl_ros.config.nodes import LearnerNodeConfig
+
+    LearnerNodeConfig(reward=RewardConfig(structure="C1"))
+    with pytest.raises(ConfigError, match=r"distance_offset .* must exceed target_radius"):
+        LearnerNodeConfig(reward=RewardConfig(structure="C1", distance_offset=0.05),
+                          target_radius=0.08)

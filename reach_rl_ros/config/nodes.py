@@ -445,6 +445,10 @@ class LearnerNodeConfig:
         object.__setattr__(self, "high_deg", bounds.high_deg)
         object.__setattr__(self, "start_deg", bounds.start_deg)
         in_range("learner.target_radius", self.target_radius, 1e-4, 10.0)
+        if self.reward.structure == "C1" and self.reward.distance_offset <= self.target_radius:
+            # C1's ramp rises to the touch reward at the target's surface (core.rewards)
+            raise ConfigError(f"learner.reward.distance_offset ({self.reward.distance_offset}) "
+                              f"must exceed target_radius ({self.target_radius}) for reward C1")
         in_range("learner.target_resolution", self.target_resolution, 1e-6, 10.0)
         positive_int("learner.max_trials", self.max_trials, *COUNT_RANGE)
         in_range("learner.step_timeout_s", self.step_timeout_s, 0.01, 600.0)
