@@ -370,8 +370,10 @@ def plot_generalization(result: dict[str, Any], out: str, learner: str = "field"
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.8))
     shown = None
-    for ax, (i, j, names) in zip(axes, ((0, 1, ("x (m, forward)", "y (m, left)")),
-                                        (0, 2, ("x (m, forward)", "z (m, up)")))):
+    # REP 103 on the robot arm; the paper arm's frame is its own
+    x, y, z = (("x (m, forward)", "y (m, left)", "z (m, up)") if config.env == "armar3"
+               else ("x (m)", "y (m)", "z (m)"))
+    for ax, (i, j, names) in zip(axes, ((0, 1, (x, y)), (0, 2, (x, z)))):
         ax.scatter(train[:, i], train[:, j], s=6, color="0.75", label="training targets")
         shown = ax.scatter(targets[reached, i], targets[reached, j], s=22,
                            c=np.minimum(ratio[reached], RATIO_CAP), cmap="viridis",
