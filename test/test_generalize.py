@@ -10,7 +10,12 @@ import numpy as np
 
 from reach_rl_ros.cli import main
 from reach_rl_ros.config import ExperimentConfig, GeneralizeConfig, KernelConfig
-from reach_rl_ros.experiments.generalize import reachable_hands, run_seed, summarise
+from reach_rl_ros.experiments.generalize import (
+    reachable_hands,
+    run_seed,
+    summarise,
+    target_box,
+)
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.target_field import TargetField
 
@@ -29,6 +34,7 @@ def test_a_run_is_the_seeds_and_held_out_targets_keep_nothing(monkeypatch) -> No
     # only training targets go back into the field: held-out ones do not teach each other
     assert len(kept) == 3 * SMALL.train_targets
     assert first == again
+    assert run_seed(CONFIG, SMALL, 3, target_box(make_env(CONFIG))) == first  # box given once
     assert first["test"] != other["test"] and first["train_targets"] != other["train_targets"]
     assert first["train_trials"] == 4
     held_out = [row["target"] for row in first["test"]]

@@ -131,10 +131,13 @@ def _rows(results: list[TrialResult], optimal: float) -> dict[str, Any]:
             "steps": [int(r.steps) for r in results]}
 
 
-def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int) -> dict[str, Any]:
-    """One run of the protocol (see the module doc): the held-out targets' rows."""
+def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
+             box: TargetBox | None = None) -> dict[str, Any]:
+    """One run of the protocol (see the module doc): the held-out targets' rows. ``box``:
+    :func:`target_box` of the environment, if known (it is the same for every seed, and on
+    the robot arm it costs thousands of inverse kinematics solves)."""
     env = make_env(config)
-    box = target_box(env)
+    box = target_box(env) if box is None else box
     def stream(key: int) -> np.random.Generator:
         return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(key,)))
 
@@ -190,7 +193,8 @@ def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: l
                        ) -> dict[str, Any]:
     """Every seed's run (on the backend), and the contract's summary: the field's, and the
     per-target learner's beside it."""
-    runs = run_calls(run_seed, [(config, gen, seed) for seed in seeds], backend, progress)
+    box = target_box(make_env(config))
+    runs = run_calls(run_seed, [(config, gen, seed, box) for seed in seeds], backend, progress)
     summary = {**summarise(runs), "train_trials_total": int(runs[0]["train_trials"]),
                "memory_bytes": int(runs[0]["memory_bytes"]),
                "per_target": summarise(runs, "per_target")}
