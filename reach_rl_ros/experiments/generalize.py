@@ -138,6 +138,7 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
     the robot arm it costs thousands of inverse kinematics solves)."""
     env = make_env(config)
     box = target_box(env) if box is None else box
+
     def stream(key: int) -> np.random.Generator:
         return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(key,)))
 
@@ -173,7 +174,8 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
 
 
 def summarise(runs: list[dict[str, Any]], learner: str = "field") -> dict[str, Any]:
-    """The contract's summary of ``learner`` ("field" or "per_target") over all seeds."""
+    """The contract's summary of ``learner`` ("field", "per_target" or "coach_alone") over
+    all seeds."""
     rows = [row[learner] for run in runs for row in run["test"]]
     first = np.array([r["first_reached"] for r in rows], dtype=bool)
     ratios = np.array([r["first_over_optimal"] for r in rows])[first]

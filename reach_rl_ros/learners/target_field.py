@@ -12,7 +12,6 @@ kernel count, however many targets it has seen.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,9 +88,9 @@ class TargetField:
         if ids.size == 0:
             raise ValueError(f"no kernel of the field reaches target {np.asarray(target)} "
                              f"(units {units}): it is far outside the target box")
-        kernels = dataclasses.replace(self.kernels, count=int(ids.size))
-        agent = ReachingAgent(seed, self.dims, kernels, action, learning, reward, path_limit,
-                              low, high, touch_distance=touch_distance, layout=layout)
+        agent = ReachingAgent(seed, self.dims, self.kernels, action, learning, reward,
+                              path_limit, low, high, touch_distance=touch_distance,
+                              layout=layout)  # the agent takes the slice's kernel count
         agent.q.set_learner_weights(0, self.weights[ids])
         return SlicedAgent(agent, ids)
 
