@@ -1,7 +1,6 @@
-"""Why some paper-arm goals are hard: the reward along the shortest path, the greedy descent,
-and where trained learners' test paths go.
+"""Why some paper-arm goals are hard: reward D on the shortest path, greedy descent, test paths.
 
-Three measurements per goal, at the learner's step length (default 150 units):
+Four measurements per goal, at the learner's step length (default 150 units):
 
 1. The straight angle-space line from the start to the nearest touching posture
    (:func:`~reach_rl_ros.experiments.optimal.nearest_touching_posture`), cut into steps: the
@@ -16,12 +15,20 @@ Three measurements per goal, at the learner's step length (default 150 units):
    0, 1, … of the seed): their first test trials' paths, the share of steps on the reward's
    zero plateau, in the constraint punishment zone, approaching, and the retries per step.
    The protocol's trials run in order, so the first N test trials here are the sweep's.
+4. The same learners' weights after those trials, at (a sample of) the postures they visited,
+   per hand-distance band: the cosine of the learned direction (Δ of eq. 2) with the greedy
+   step, and the share of postures where a Q value is negative (only the constraint
+   punishment makes one: D's rewards are ≥ 0); and the share of the kernels active at the
+   start and at the nearest touching posture whose sphere reaches into the punishment zone.
 
 The learner is the best setting of docs/RESULTS.md (μ 1, γ 0, D + punishment 100, step 150,
 c 1.0, with the undo); ``--set`` changes it as for reach-rl.
 
     .venv/bin/python scripts/far_goal_diagnosis.py
     .venv/bin/python scripts/far_goal_diagnosis.py --set reward.distance_offset=4
+    .venv/bin/python scripts/far_goal_diagnosis.py "--goals=-1.2,-0.6,0.6|0.3,1.2,0.9"
+
+About 90 s for the six goals with the defaults.
 """
 
 from __future__ import annotations
@@ -228,6 +235,8 @@ def traced(config: ExperimentConfig, repeats: int, test_trials: int,
         "end_from_nearest": float(np.mean(np.linalg.norm(end - shortest.posture, axis=1)))
         / step,
         "end_from_greedy": float(np.mean(np.linalg.norm(end - greedy_end, axis=1))) / step,
+        "end_border": float(np.mean(np.min(np.minimum(end - env.low, env.high - end),
+                                           axis=1))),
         "policy": policy, "kernels_near": float(np.mean(kernels_near)),
         "kernels_start": float(np.mean(kernels_start)),
     }
@@ -242,12 +251,12 @@ def main() -> None:
                         help="change the learner (on top of the best setting)")
     parser.add_argument("--directions", type=int, default=4000,
                         help="directions of the 4-D sphere sample (default 4000)")
-    parser.add_argument("--repeats", type=int, default=3,
-                        help="learners traced per goal: repeats 0.. of the seed (default 3)")
+    parser.add_argument("--repeats", type=int, default=5,
+                        help="learners traced per goal: repeats 0.. of the seed (default 5)")
     parser.add_argument("--seed", type=int, default=0, help="protocol seed (default 0)")
     parser.add_argument("--test-trials", type=int, default=20,
                         help="first test trials traced per learner (default 20)")
-    parser.add_argument("--no-trace", action="store_true", help="skip measurement 3")
+    parser.add_argument("--no-trace", action="store_true", help="skip measurements 3 and 4")
     args = parser.parse_args()
     args.goals = [g.strip() for g in args.goals.split("|")]
     overrides = dict(BEST, **{"protocol.seed": args.seed})
@@ -298,8 +307,9 @@ def main() -> None:
         print("| goal | success % | mean / shortest | at distance ≥ offset | in punishment "
               "zone | approaching | retries per step | "
               f"{bands}, per successful trial | end posture from start / from the nearest "
-              "touching posture / from the greedy end (steps) |")
-        print("|---|---|---|---|---|---|---|---|---|")
+              "touching posture / from the greedy end (steps) | end posture from a border "
+              "(units) |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         found = []
         for g, c, gr in zip(args.goals, configs, greedy):
             v = traced(c, args.repeats, args.test_trials, gr["end"], dirs)
@@ -309,7 +319,7 @@ def main() -> None:
                   f"{100 * v['approach']:.0f} % | {v['retries']:.3f} | "
                   f"{' / '.join(f'{b:.1f}' for b in v['bands'])} | "
                   f"{v['end_from_start']:.1f} / {v['end_from_nearest']:.1f} / "
-                  f"{v['end_from_greedy']:.1f} |")
+                  f"{v['end_from_greedy']:.1f} | {v['end_border']:.0f} |")
         print("\n4. The same learners' weights after those trials, at the postures they visited "
               "(per distance band: postures, mean cosine of Δ with the greedy step, % with a "
               "negative Q), and the share of kernels active at the start / at the nearest "
