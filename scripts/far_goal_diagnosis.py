@@ -43,9 +43,9 @@ from reach_rl_ros.core.rewards import distance_reward
 from reach_rl_ros.experiments.protocol import make_env, shortest_path_for
 from reach_rl_ros.learners.batch import LearnerBatch
 
-GOALS = ("0.3,1.2,0.9", "1.2,-0.8,0.6", "-0.6,-1.0,-1.2", "-1.0,0.8,0.8", "-1.2,-0.6,0.6",
+GOALS = ("0.3,1.2,0.9", "-0.6,-1.0,-1.2", "1.2,-0.8,0.6", "-1.0,0.8,0.8", "-1.2,-0.6,0.6",
          "0.0,-1.4,0.4")
-"""The default goal and the five of RESULTS.md's per-goal table."""
+"""The default goal and the five others, in the order of RESULTS.md's per-goal table."""
 BEST = {"reward.structure": "D", "reward.punishment_max": 100.0,
         "learning.learning_rate": 1.0, "learning.discount": 0.0,
         "action.step_length": 150.0, "action.smoothing": 1.0}
@@ -229,7 +229,7 @@ def traced(config: ExperimentConfig, repeats: int, test_trials: int,
         "ratio": float(np.mean(success_steps)) / (shortest.distance / step)
         if success_steps else float("nan"),
         "plateau": plateau / steps, "zone": zone / steps, "approach": approach / steps,
-        "retries": retries / steps,
+        "retries": retries, "steps": steps,
         "bands": np.mean(bands, axis=0) if bands else np.full(len(BANDS) + 1, np.nan),
         "end_from_start": float(np.mean(np.linalg.norm(end - env.start, axis=1))) / step,
         "end_from_nearest": float(np.mean(np.linalg.norm(end - shortest.posture, axis=1)))
@@ -305,7 +305,7 @@ def main() -> None:
               f"trials 1–{args.test_trials}; shares of all their steps, then per successful "
               "trial")
         print("| goal | success % | mean / shortest | at distance ≥ offset | in punishment "
-              "zone | approaching | retries per step | "
+              "zone | approaching | retries / steps | "
               f"{bands}, per successful trial | end posture from start / from the nearest "
               "touching posture / from the greedy end (steps) | end posture from a border "
               "(units) |")
@@ -316,7 +316,7 @@ def main() -> None:
             found.append(v)
             print(f"| ({g}) | {100 * v['success']:.0f} | {v['ratio']:.2f} | "
                   f"{100 * v['plateau']:.0f} % | {100 * v['zone']:.1f} % | "
-                  f"{100 * v['approach']:.0f} % | {v['retries']:.3f} | "
+                  f"{100 * v['approach']:.0f} % | {v['retries']} / {v['steps']} | "
                   f"{' / '.join(f'{b:.1f}' for b in v['bands'])} | "
                   f"{v['end_from_start']:.1f} / {v['end_from_nearest']:.1f} / "
                   f"{v['end_from_greedy']:.1f} | {v['end_border']:.0f} |")
