@@ -29,7 +29,7 @@
     high_deg: [120.0, 180.0, 180.0, 180.0]
     # Length of the coach's step in kernel units (the learner's action.step_length); range [0.0,
     # 10000.0]
-    step_length: 250.0
+    step_length: 400.0
     # The learner's target_resolution (m): the policy's weights for a target are looked up by the
     # same rounding; range [1e-06, 10.0]
     target_resolution: 0.01

@@ -91,7 +91,7 @@
     kernels.amplitude: 2.5
     # Length of the normalised step in kernel units (on the paper arm 400 units = 14.4°); range
     # [0.0, 10000.0]
-    action.step_length: 250.0
+    action.step_length: 400.0
     # c of eq. 4: weight of the current step against the previous one; range [0.0, 1.0]
     action.smoothing: 0.6
     # range [0.0, 1.0]
@@ -105,9 +105,9 @@
     action.max_retries: 1000
     # μ of eq. 5, which asks for μ < 1; at 1 each taken unit becomes its latest target; range [0.0,
     # 1.0]
-    learning.learning_rate: 0.9
+    learning.learning_rate: 0.97
     # γ of eq. 5 (γ < 1): the weight of Q(s′) of the unit that drove each angle; range [0.0, 1.0]
-    learning.discount: 0.0
+    learning.discount: 0.4
     # per_kernel: eq. 5 as printed (each active kernel moves by its own θᵏ); mean: every active
     # kernel moves by the error of the mean Q(s) (linear-FA gradient)
     learning.update_rule: "per_kernel"

@@ -12,12 +12,12 @@ seeds fit in a minute. The numbers in docs/RESULTS.md ("Coaching over topics") c
 
 With ``--source policy`` each seed's coach is a policy learned first: a learner of another
 seed (1000 + seed) learns alone for ``--teacher-trials`` trials and saves its weights, which the
-coach then reads, as the coach node would from a learner's weights file. ``--learner faithful``
+coach then reads, as the coach node would from a learner's weights file. ``--learner measured``
 (or ``beyond_paper``) gives the learner and the coach's step that preset of
-:mod:`reach_rl_ros.config.presets` instead of the nodes' own (``measured``), to see whether
-the nodes could take the experiment default:
+:mod:`reach_rl_ros.config.presets` instead of the nodes' own (``faithful``, the experiment
+default), e.g. the learner the nodes had until 2026-12-18:
 
-    .venv/bin/python scripts/coached_mode_stats.py --seeds 20 --coached-trials 5 --learner faithful
+    .venv/bin/python scripts/coached_mode_stats.py --seeds 20 --coached-trials 5 --learner measured
 """
 
 from __future__ import annotations
@@ -48,10 +48,11 @@ from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.node_logic.coach import CoachLoop
 from reach_rl_ros.node_logic.learner_loop import drive_in_process
 
-LEARNERS: dict[str, LearnerPreset] = {"measured": MEASURED_LEARNER,
-                                       "faithful": FAITHFUL_LEARNER,
+LEARNERS: dict[str, LearnerPreset] = {"faithful": FAITHFUL_LEARNER,
+                                       "measured": MEASURED_LEARNER,
                                        "beyond_paper": BEYOND_PAPER_LEARNER}
-"""``--learner`` names: the nodes' own learner and the two experiment presets."""
+"""``--learner`` names: the nodes' own learner (the experiment default) and the two other
+presets."""
 
 
 def with_learner(config: LearnerNodeConfig, preset: LearnerPreset) -> LearnerNodeConfig:
@@ -94,9 +95,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         default="natural_posture", help="the coach's teacher")
     parser.add_argument("--teacher-trials", type=int, default=20,
                         help="trials the policy teacher learns alone first (--source policy)")
-    parser.add_argument("--learner", choices=tuple(LEARNERS), default="measured",
+    parser.add_argument("--learner", choices=tuple(LEARNERS), default="faithful",
                         help="the learner's (and the coach's) step, μ and γ: the nodes' own "
-                             "(measured) or an experiment preset")
+                             "(faithful, the experiment default) or another preset")
     parser.add_argument("--out", type=Path, help="write the per-seed trials and summary here")
     args = parser.parse_args(argv)
     variants = args.variant or ["directional"]

@@ -28,18 +28,18 @@ STEP = 400.0
 
 
 @pytest.mark.parametrize("env", ["paper-arm", "armar3"])
-def test_coaching_keeps_the_learner_its_results_were_measured_with(env: str) -> None:
-    # The coaching tables were measured with step 250, μ 0.9 and γ 0; the experiment defaults
-    # moved on (the paper-faithful step 400, μ 0.97, γ 0.4), the coaching setup did not.
+def test_coaching_uses_the_experiment_defaults_learner(env: str) -> None:
+    # one learner for experiments, nodes and coaching: the paper-faithful step 400, μ 0.97,
+    # γ 0.4 (until 2026-12-18 coaching kept step 250, μ 0.9, γ 0)
     config = coaching_defaults(env)
+    assert config == ExperimentConfig(env=env)
     assert (config.action.step_length, config.learning.learning_rate,
-            config.learning.discount) == (250.0, 0.9, 0.0)
-    assert config.with_overrides({"action.step_length": 400.0, "learning.learning_rate": 0.97,
-                                  "learning.discount": 0.4}) == ExperimentConfig(env=env)
+            config.learning.discount) == (400.0, 0.97, 0.4)
     arena = coaching_defaults("arena2d")
     assert arena == arena_defaults()
-    assert (arena.action.step_length, arena.learning.learning_rate,
-            arena.learning.discount) == (400.0, 0.9, 0.0)
+    assert arena.learning == ExperimentConfig().learning
+    assert (arena.action.step_length, arena.action.smoothing, arena.kernels.count) == (
+        400.0, 0.9, 500)
 
 
 def test_euclidean_punishment_is_the_norm_of_the_difference_for_every_direction() -> None:
@@ -225,12 +225,24 @@ def test_a_repeat_with_a_release_reward_trains_the_learner_by_it(arena) -> None:
     assert touch["variants"] != plain["variants"]
 
 
-def test_the_coaching_learner_is_the_measured_preset() -> None:
-    from reach_rl_ros.coaching.protocol import SLOW_LEARNER
-    from reach_rl_ros.config.nodes import NODE_DISCOUNT, NODE_LEARNING_RATE, NODE_STEP_LENGTH
-    from reach_rl_ros.config.presets import MEASURED_LEARNER
+def test_the_nodes_learner_is_the_experiment_default() -> None:
+    from reach_rl_ros.config import ActionConfig, LearningConfig
+    from reach_rl_ros.config.nodes import (
+        NODE_DISCOUNT,
+        NODE_LEARNING_RATE,
+        NODE_STEP_LENGTH,
+        CoachNodeConfig,
+        LearnerNodeConfig,
+    )
+    from reach_rl_ros.config.presets import FAITHFUL_LEARNER, MEASURED_LEARNER
 
-    assert SLOW_LEARNER == MEASURED_LEARNER.overrides == {"action.step_length": 250.0,
-                                                          "learning.learning_rate": 0.9,
-                                                          "learning.discount": 0.0}
-    assert (NODE_STEP_LENGTH, NODE_LEARNING_RATE, NODE_DISCOUNT) == (250.0, 0.9, 0.0)
+    assert (NODE_STEP_LENGTH, NODE_LEARNING_RATE, NODE_DISCOUNT) == (400.0, 0.97, 0.4)
+    assert (FAITHFUL_LEARNER.step_length, FAITHFUL_LEARNER.learning_rate,
+            FAITHFUL_LEARNER.discount) == (NODE_STEP_LENGTH, NODE_LEARNING_RATE, NODE_DISCOUNT)
+    node = LearnerNodeConfig()
+    assert node.action == ActionConfig() and node.learning == LearningConfig()
+    assert CoachNodeConfig().step_length == node.action.step_length
+    # the earlier nodes' and coaching learner stays a named preset
+    assert MEASURED_LEARNER.overrides == {"action.step_length": 250.0,
+                                          "learning.learning_rate": 0.9,
+                                          "learning.discount": 0.0}

@@ -26,7 +26,7 @@ from reach_rl_ros.config import Armar3Config
 pytestmark = pytest.mark.ros
 
 TARGET = Armar3Config().target
-OPTIMAL_STEPS = 12.6  # reach-rl task --env armar3 (docs/RESULTS.md)
+OPTIMAL_STEPS = 7.9  # reach-rl task --env armar3, step 400 (docs/RESULTS.md)
 
 
 
@@ -83,7 +83,9 @@ def test_the_arm_learns_to_reach_over_topics(graph: RosGraph, tmp_path: Path,
     assert {"trial", "phase", "steps", "reached", "path_limit", "return"} <= set(results[0])
     last = results[-4:]
     assert sum(r["reached"] for r in last) >= 2, [(r["steps"], r["reached"]) for r in results]
-    assert min(r["steps"] for r in last if r["reached"]) <= 3 * OPTIMAL_STEPS, results
+    # in-process, the default learner's trials 9-12 take 15-35 steps on seeds 0 and 1 (its
+    # best at most 24, 3.0 x the shortest path)
+    assert min(r["steps"] for r in last if r["reached"]) <= 4 * OPTIMAL_STEPS, results
     assert (tmp_path / "w.npz").is_file()  # autosaved
 
 

@@ -29,7 +29,6 @@ import numpy as np
 
 from reach_rl_ros.config import BackendConfig, ExperimentConfig, RewardConfig
 from reach_rl_ros.config.coaching import COACH_VARIANTS, CoachingConfig
-from reach_rl_ros.config.presets import MEASURED_LEARNER
 from reach_rl_ros.config.validation import ConfigError
 from reach_rl_ros.core.learning import coach_punishment, flip_negative
 from reach_rl_ros.envs.base import Environment
@@ -47,32 +46,24 @@ RUN_OF = 3
 """Convergence: the first coach-free trial that starts a run of this many successes."""
 
 
-SLOW_LEARNER = MEASURED_LEARNER.overrides
-"""The learner the coaching results were measured with, as overrides:
-:data:`~reach_rl_ros.config.presets.MEASURED_LEARNER` (step 250 units, μ 0.9, γ 0). With a
-step of 400 the ARMAR-III learner alone reaches the target from its first trial, which leaves
-coaching little to show; docs/DECISIONS.md."""
-
-
 def coaching_defaults(env: str) -> ExperimentConfig:
     """The setup ``reach-rl coach-experiment --env env`` runs: the arena's, or the 4-D arm's
-    with :data:`SLOW_LEARNER`."""
+    experiment defaults (the one learner of experiments, nodes and coaching:
+    :data:`~reach_rl_ros.config.presets.FAITHFUL_LEARNER`)."""
     if env == "arena2d":
         return arena_defaults()
-    return ExperimentConfig(env=env).with_overrides(SLOW_LEARNER)
+    return ExperimentConfig(env=env)
 
 
 def arena_defaults() -> ExperimentConfig:
     """The report's arena setup: 500 gaussian kernels (σ 283, A 2.5), step 400, c = 0.9,
     7 % noise, trials of at most 300 steps; reward D + constraint punishment 35 for the
     ordinary learning (the report does not say which reward the teacher learned with).
-    μ stays 0.9 and γ 0 (the report gives neither): :data:`SLOW_LEARNER`'s."""
+    μ and γ are the experiment defaults' (the report gives neither)."""
     return ExperimentConfig(env="arena2d").with_overrides({
         "kernels.count": 500, "kernels.activation": "gaussian", "kernels.sigma": 283.0,
         "kernels.amplitude": 2.5, "action.step_length": 400.0, "action.smoothing": 0.9,
-        "path_limit.initial": 300, "path_limit.fixed": True,
-        "learning.learning_rate": SLOW_LEARNER["learning.learning_rate"],
-        "learning.discount": SLOW_LEARNER["learning.discount"]})
+        "path_limit.initial": 300, "path_limit.fixed": True})
 
 
 def _agent(config: ExperimentConfig, env: Environment, seed: Any,

@@ -37,7 +37,7 @@ from reach_rl_ros.config.components import (
     RewardConfig,
     armar3_joint_names,
 )
-from reach_rl_ros.config.presets import MEASURED_LEARNER
+from reach_rl_ros.config.presets import FAITHFUL_LEARNER
 from reach_rl_ros.config.ros_parameters import (
     DESCRIPTIONS,
     FIELD_CONSTRAINTS,
@@ -242,13 +242,12 @@ LEARNER_MODES = ("learn", "exploit", "idle", "coached")
 stays); idle: no trials (a running one is abandoned and undone); coached: trials that execute
 the coach's steps and learn from the difference to the learner's own (then learn)."""
 _ARMAR = Armar3Config()
-NODE_STEP_LENGTH = MEASURED_LEARNER.step_length
-NODE_LEARNING_RATE = MEASURED_LEARNER.learning_rate
-NODE_DISCOUNT = MEASURED_LEARNER.discount
-"""The nodes' learner: :data:`~reach_rl_ros.config.presets.MEASURED_LEARNER` (step 250 units,
-μ 0.9, γ 0), the one their integration tests, the demo and the coaching-over-topics results
-were measured with; the experiment defaults are the paper-faithful step 400, μ 0.97, γ 0.4
-(docs/DECISIONS.md, points 1 and 2)."""
+NODE_STEP_LENGTH = FAITHFUL_LEARNER.step_length
+NODE_LEARNING_RATE = FAITHFUL_LEARNER.learning_rate
+NODE_DISCOUNT = FAITHFUL_LEARNER.discount
+"""The nodes' learner: the experiment defaults,
+:data:`~reach_rl_ros.config.presets.FAITHFUL_LEARNER` (step 400 units, μ 0.97, γ 0.4), the
+one learner of experiments, nodes and coaching (docs/DECISIONS.md, points 1 and 2)."""
 
 
 WORKSPACE_RADIUS_M = 3.0

@@ -2,11 +2,10 @@
 
 The experiment defaults (:class:`ActionConfig`, :class:`LearningConfig`) are
 :data:`FAITHFUL_LEARNER`: step 400 units, μ 0.97 and γ 0.4, inside eq. 5's μ < 1 and γ < 1
-(docs/DECISIONS.md, point 2). :data:`BEYOND_PAPER_LEARNER` (μ = 1, γ = 0) was the default
-until 2026-12-15 and most tables in docs/RESULTS.md were measured with it. The ROS 2 nodes, the
-demo and the coaching experiments keep :data:`MEASURED_LEARNER`, the learner their tests and
-results were measured with; moving them is a separate decision (it needs a harder task for
-the coaching results).
+(docs/DECISIONS.md, point 2). It is the one learner of the experiments, the ROS 2 nodes, the
+demo and the coaching experiments (point 1). :data:`BEYOND_PAPER_LEARNER` (μ = 1, γ = 0) was
+the default until 2026-12-15 and most tables in docs/RESULTS.md were measured with it;
+:data:`MEASURED_LEARNER` was the nodes' and coaching's learner until 2026-12-18.
 """
 
 from __future__ import annotations
@@ -60,7 +59,6 @@ faithful learner measured: 10.5-11.5 steps and 97.1-98.6 % on seeds 0-3 (docs/DE
 point 2)."""
 
 MEASURED_LEARNER = LearnerPreset(step_length=250.0, learning_rate=0.9, discount=0.0)
-"""The learner the nodes' integration tests, the demo and the coaching results (over topics
-and in ``reach-rl coach-experiment``) were measured with: step 250 units, μ 0.9, γ 0, the
-experiment defaults until 2026-12-13. With a step of 400 the ARMAR-III learner alone reaches
-the target from its first trial, which leaves coaching little to show."""
+"""The learner of the nodes, the demo and the coaching experiments until 2026-12-18, and of the
+experiments until 2026-12-13: step 250 units, μ 0.9, γ 0 (``scripts/coached_mode_stats.py
+--learner measured``)."""
