@@ -157,19 +157,20 @@ sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment
     --out results/armar3_trace.json
 "${RL[@]}" plot results/armar3_trace.json --hand-paths --out docs/figures/armar3_paths.png
 
-# Coaching (the report's arena, then 4-D on the paper arm and ARMAR-III) and its figures.
+# Coaching (the report's arena, then 4-D on the paper arm and ARMAR-III) and its figures, with
+# the default learner (step 400, μ 0.97, γ 0.4), the learner by reward D and then by touch only.
 "${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet --out results/coach_arena.json
 "${RL[@]}" coach-experiment --env paper-arm --repeats 50 --jobs "$JOBS" --quiet \
     --out results/coach_paper_arm.json
 "${RL[@]}" coach-experiment --env armar3 --repeats 20 --jobs "$JOBS" --quiet \
     --out results/coach_armar3.json
-# The same on both arms with the fast learner beyond the paper (step 400, μ 1, γ 0).
-"${RL[@]}" coach-experiment --env paper-arm --repeats 50 --jobs "$JOBS" --quiet \
-    --set action.step_length=400 --set learning.learning_rate=1.0 \
-    --out results/coach_paper_arm_fast.json
-"${RL[@]}" coach-experiment --env armar3 --repeats 20 --jobs "$JOBS" --quiet \
-    --set action.step_length=400 --set learning.learning_rate=1.0 \
-    --out results/coach_armar3_fast.json
+"${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet --release-reward A \
+    --out results/coach_arena_releaseA.json
+"${RL[@]}" coach-experiment --env paper-arm --repeats 50 --jobs "$JOBS" --quiet --release-reward A \
+    --out results/coach_paper_arm_releaseA.json
+"${RL[@]}" coach-experiment --env armar3 --repeats 20 --jobs "$JOBS" --quiet --release-reward A \
+    --out results/coach_armar3_releaseA.json
+# The arena's open readings.
 "${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet --set coaching.punish_units=teacher \
     --variant euclidean --variant directional --variant no_recurrence \
     --out results/coach_arena_teacher_units.json
@@ -178,19 +179,27 @@ sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment
     --out results/coach_arena_norec_directional.json
 "${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet --set coaching.coached_discount=0.9 \
     --variant euclidean --variant directional --out results/coach_arena_gamma09.json
-# The learner by touch only (reward A) after the release, the teacher by reward D as above.
+# The same on both arms with the fast learner beyond the paper (step 400, μ 1, γ 0).
+"${RL[@]}" coach-experiment --env paper-arm --repeats 50 --jobs "$JOBS" --quiet \
+    "${BEYOND_PAPER[@]}" --out results/coach_paper_arm_fast.json
+"${RL[@]}" coach-experiment --env armar3 --repeats 20 --jobs "$JOBS" --quiet \
+    "${BEYOND_PAPER[@]}" --out results/coach_armar3_fast.json
+# Touch only after the release with the learner of the coaching results until 2026-12-18
+# (μ 0.9; γ 0, then γ 0.9; step 250 on the 4-D arms).
+SLOW_ARENA=(--set learning.learning_rate=0.9)
+SLOW_ARM=(--set action.step_length=250 --set learning.learning_rate=0.9)
 "${RL[@]}" coach-experiment --repeats 20 --jobs "$JOBS" --quiet --release-reward A \
-    --out results/coach_arena_releaseA.json
+    "${SLOW_ARENA[@]}" --set learning.discount=0 --out results/coach_arena_releaseA_gamma0.json
 "${RL[@]}" coach-experiment --env paper-arm --repeats 10 --jobs "$JOBS" --quiet --release-reward A \
-    --out results/coach_paper_arm_releaseA.json
+    "${SLOW_ARM[@]}" --set learning.discount=0 --out results/coach_paper_arm_releaseA_gamma0.json
 "${RL[@]}" coach-experiment --env armar3 --repeats 5 --jobs "$JOBS" --quiet --release-reward A \
-    --out results/coach_armar3_releaseA.json
+    "${SLOW_ARM[@]}" --set learning.discount=0 --out results/coach_armar3_releaseA_gamma0.json
 "${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet --release-reward A \
-    --set learning.discount=0.9 --out results/coach_arena_releaseA_gamma09.json
+    "${SLOW_ARENA[@]}" --set learning.discount=0.9 --out results/coach_arena_releaseA_gamma09.json
 "${RL[@]}" coach-experiment --env paper-arm --repeats 10 --jobs "$JOBS" --quiet --release-reward A \
-    --set learning.discount=0.9 --out results/coach_paper_arm_releaseA_gamma09.json
+    "${SLOW_ARM[@]}" --set learning.discount=0.9 --out results/coach_paper_arm_releaseA_gamma09.json
 "${RL[@]}" coach-experiment --env armar3 --repeats 5 --jobs "$JOBS" --quiet --release-reward A \
-    --set learning.discount=0.9 --out results/coach_armar3_releaseA_gamma09.json
+    "${SLOW_ARM[@]}" --set learning.discount=0.9 --out results/coach_armar3_releaseA_gamma09.json
 # (docs/sweeps/coach_*.json hold these results' config and summary, without the runs.)
 "${RL[@]}" plot results/coach_arena.json --out docs/figures/coach_summary.png
 "${RL[@]}" coach-figures --seed 0 --out docs/figures/

@@ -135,3 +135,23 @@ def test_touch_only_learns_clearly_worse_than_the_approach_reward() -> None:
     touch, approach = run("A"), run("D")
     assert touch["test_success_rate"] < approach["test_success_rate"] - 0.4
     assert touch["test_mean_steps"] > 5 * approach["test_mean_steps"]
+
+
+@pytest.mark.slow
+def test_the_short_path_setting_reaches_the_hardest_goal_near_the_shortest_path() -> None:
+    # Issue 15's path goal on the hardest of its six goals, (-1.2, -0.6, 0.6): μ 1, γ 0, c 1.0,
+    # step 30, punishment 35 and reward D's ramp to 4 (ours). Measured 2026-12-18, seed 0:
+    # 1.296 x the shortest, 99.1 %, no repeat diverged; with the paper's offset 3 (10 repeats
+    # here) the learners stall where D pays nothing: 22.6 x and 58 % over 50 repeats
+    # (docs/RESULTS.md, "The long tail and the path ratio"). About 6 s on the compiled engine.
+    setting = {"learning.learning_rate": 1.0, "learning.discount": 0.0,
+               "action.smoothing": 1.0, "action.step_length": 30.0,
+               "reward.punishment_max": 35.0, "reward.distance_offset": 4.0,
+               "paper_arm.target": [-1.2, -0.6, 0.6]}
+    ramp4 = run_condition(ExperimentConfig().with_overrides(setting), jobs=1)["summary"]
+    assert ramp4["test_mean_steps"] / ramp4["optimal_steps"] <= 1.3, ramp4["test_mean_steps"]
+    assert ramp4["test_success_rate"] >= 0.97, ramp4["test_success_rate"]
+    assert ramp4["diverged_repeats"] == 0
+    paper_ramp = run_condition(ExperimentConfig().with_overrides(
+        {**setting, "reward.distance_offset": 3.0, "protocol.repeats": 10}), jobs=1)["summary"]
+    assert paper_ramp["test_mean_steps"] > 3 * ramp4["test_mean_steps"], paper_ramp
