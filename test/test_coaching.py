@@ -227,19 +227,14 @@ def test_a_repeat_with_a_release_reward_trains_the_learner_by_it(arena) -> None:
 
 def test_the_nodes_learner_is_the_experiment_default() -> None:
     from reach_rl_ros.config import ActionConfig, LearningConfig
-    from reach_rl_ros.config.nodes import (
-        NODE_DISCOUNT,
-        NODE_LEARNING_RATE,
-        NODE_STEP_LENGTH,
-        CoachNodeConfig,
-        LearnerNodeConfig,
-    )
+    from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerNodeConfig
     from reach_rl_ros.config.presets import FAITHFUL_LEARNER, MEASURED_LEARNER
 
-    assert (NODE_STEP_LENGTH, NODE_LEARNING_RATE, NODE_DISCOUNT) == (400.0, 0.97, 0.4)
-    assert (FAITHFUL_LEARNER.step_length, FAITHFUL_LEARNER.learning_rate,
-            FAITHFUL_LEARNER.discount) == (NODE_STEP_LENGTH, NODE_LEARNING_RATE, NODE_DISCOUNT)
     node = LearnerNodeConfig()
+    assert (node.action.step_length, node.learning.learning_rate,
+            node.learning.discount) == (400.0, 0.97, 0.4)
+    assert (FAITHFUL_LEARNER.step_length, FAITHFUL_LEARNER.learning_rate,
+            FAITHFUL_LEARNER.discount) == (400.0, 0.97, 0.4)
     assert node.action == ActionConfig() and node.learning == LearningConfig()
     assert CoachNodeConfig().step_length == node.action.step_length
     # the earlier nodes' and coaching learner stays a named preset

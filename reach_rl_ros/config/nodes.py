@@ -37,7 +37,6 @@ from reach_rl_ros.config.components import (
     RewardConfig,
     armar3_joint_names,
 )
-from reach_rl_ros.config.presets import FAITHFUL_LEARNER
 from reach_rl_ros.config.ros_parameters import (
     DESCRIPTIONS,
     FIELD_CONSTRAINTS,
@@ -242,12 +241,6 @@ LEARNER_MODES = ("learn", "exploit", "idle", "coached")
 stays); idle: no trials (a running one is abandoned and undone); coached: trials that execute
 the coach's steps and learn from the difference to the learner's own (then learn)."""
 _ARMAR = Armar3Config()
-NODE_STEP_LENGTH = FAITHFUL_LEARNER.step_length
-NODE_LEARNING_RATE = FAITHFUL_LEARNER.learning_rate
-NODE_DISCOUNT = FAITHFUL_LEARNER.discount
-"""The nodes' learner: the experiment defaults,
-:data:`~reach_rl_ros.config.presets.FAITHFUL_LEARNER` (step 400 units, μ 0.97, γ 0.4), the
-one learner of experiments, nodes and coaching (docs/DECISIONS.md, points 1 and 2)."""
 
 
 WORKSPACE_RADIUS_M = 3.0
@@ -338,10 +331,10 @@ class LearnerNodeConfig:
     """The learner node: the paper's learner on a robot, over topics.
 
     The learning sections are the experiment's (parameters ``kernels.count``,
-    ``action.step_length``, ``learning.learning_rate``, ``reward.structure``, ...), with the
-    step, μ and γ of :data:`NODE_STEP_LENGTH`, :data:`NODE_LEARNING_RATE` and
-    :data:`NODE_DISCOUNT`; the kernel layout and the seed are fixed at startup, everything
-    else can change at run time.
+    ``action.step_length``, ``learning.learning_rate``, ``reward.structure``, ...), at the
+    experiment defaults: one learner for experiments, nodes and coaching (docs/DECISIONS.md,
+    point 1). The kernel layout and the seed are fixed at startup, everything else can change
+    at run time.
     """
 
     seed: int = param(0, "Seed of the kernel layout and the random stream", read_only=True,
@@ -412,13 +405,9 @@ class LearnerNodeConfig:
         metadata=_section("kernels", ("count", "diameter_min", "diameter_max", "space_size",
                                       "cell_size", "index", "activation", "sigma",
                                       "amplitude")))
-    action: ActionConfig = field(
-        default_factory=lambda: ActionConfig(step_length=NODE_STEP_LENGTH),
-        metadata=_section("action"))
-    learning: LearningConfig = field(
-        default_factory=lambda: LearningConfig(learning_rate=NODE_LEARNING_RATE,
-                                               discount=NODE_DISCOUNT),
-        metadata=_section("learning"))
+    action: ActionConfig = field(default_factory=ActionConfig, metadata=_section("action"))
+    learning: LearningConfig = field(default_factory=LearningConfig,
+                                     metadata=_section("learning"))
     reward: RewardConfig = field(default_factory=lambda: RewardConfig(punishment_max=35.0),
                                  metadata=_section("reward"))
     path_limit: PathLimitConfig = field(default_factory=PathLimitConfig,
@@ -512,8 +501,9 @@ class CoachNodeConfig:
     high_deg: tuple[float, float, float, float] = param(
         _ARMAR.high_deg, "The learner's upper parameter bounds (degrees; kernel unit 10000)",
         constraints="4 values", range=ANGLE_DEG_RANGE)
-    step_length: float = param(NODE_STEP_LENGTH, "Length of the coach's step in kernel units (the "
-                               "learner's action.step_length)", range=(0.0, UNITS_PER_TURN))
+    step_length: float = param(
+        ActionConfig().step_length, "Length of the coach's step in kernel units (the "
+        "learner's action.step_length)", range=(0.0, UNITS_PER_TURN))
     target_resolution: float = param(
         0.01, "The learner's target_resolution (m): the policy's weights for a target are "
         "looked up by the same rounding", range=(1e-6, 10.0))
