@@ -142,14 +142,16 @@ def test_a_coach_process_survives_a_burst_of_bad_messages(graph: rosgraph.RosGra
 
     probe = graph.probe
     coach = graph.start("coach")
-    (tmp_path / "twin").mkdir()
-    twin = rosgraph.NodeProcess("coach", graph.domain_id, tmp_path / "twin",
-                                params_file=rosgraph.CONFIG / "coach.yaml")  # the same name
     target = probe.publisher(PoseStamped, "target_pose")
     states = probe.publisher(JointState, "arm_parameter_states", STATE_QOS)
     commands = probe.subscribe(Float64MultiArray, "coach_command", STATE_QOS)
+    # the coach's own subscriptions, matched before the twin starts: a count the twin's made
+    # would let the burst go out to a node that is then stopped (seen once in CI)
     assert probe.wait_for_subscribers(target, timeout=20.0), coach.describe()
     assert probe.wait_for_subscribers(states), coach.describe()
+    (tmp_path / "twin").mkdir()
+    twin = rosgraph.NodeProcess("coach", graph.domain_id, tmp_path / "twin",
+                                params_file=rosgraph.CONFIG / "coach.yaml")  # the same name
     try:
         assert twin.wait_for_log("nodes named /coach are on the graph", timeout=15.0), \
             twin.describe()

@@ -8,9 +8,10 @@ service answers with an empty or ``success = False`` response). Its warnings go 
 :attr:`GuardedNode.faults` (throttled per cause, counted: ``faults.counts``, ``faults.errors``,
 ``faults.last_fault``, ``faults.dropped``; a /diagnostics publisher can read them).
 
-Shortly after start (:data:`NAME_CHECK_S`) a one-shot timer looks at the graph and warns
-when another node has the same fully qualified name: both would share parameters and
-services, and tools cannot tell them apart.
+For the first :data:`NAME_CHECKS` × :data:`NAME_CHECK_S` seconds after start a timer looks at
+the graph and warns, once, when another node has the same fully qualified name: both would
+share parameters and services, and tools cannot tell them apart. It looks more than once
+because discovery on a busy machine can take longer than one period.
 
 About once a second (:data:`DIAGNOSTICS_PERIOD_S`) the node publishes its status on
 ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, as rqt_robot_monitor and the diagnostic
@@ -40,7 +41,9 @@ from rclpy.node import Node
 from reach_rl_ros.node_logic.robust import FaultLog
 
 NAME_CHECK_S = 2.0
-"""When (s after start) the graph is checked for another node of the same name."""
+"""How often (s) the graph is checked for another node of the same name after start."""
+NAME_CHECKS = 5
+"""How many times it is checked (the check stops at the first warning)."""
 DIAGNOSTICS_PERIOD_S = 1.0
 """How often the node's status goes to /diagnostics."""
 LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
@@ -70,6 +73,7 @@ class GuardMixin:
         self.faults = FaultLog(_NodeLogger(self))  # type: ignore[arg-type]
         """This node's faults: warnings per cause, counts, the last fault, guard errors."""
         super().__init__(node_name, **node_options)  # type: ignore[call-arg]
+        self._name_checks_left = NAME_CHECKS
         self._name_check = self.create_timer(NAME_CHECK_S, self._check_name)
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
@@ -113,9 +117,11 @@ class GuardMixin:
 
     def _check_name(self) -> None:
         """Warn when another node on the graph has this node's fully qualified name."""
-        self._name_check.cancel()
+        self._name_checks_left -= 1
         mine = (self.get_name(), self.get_namespace())
         same = sum(1 for entry in self.get_node_names_and_namespaces() if tuple(entry) == mine)
+        if same > 1 or self._name_checks_left <= 0:
+            self._name_check.cancel()
         if same > 1:
             fqn = self.get_fully_qualified_name()
             self.faults.warn("graph.node_name",
