@@ -34,12 +34,13 @@ About 90 s for the six goals with the defaults.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
 
 from reach_rl_ros.config import ExperimentConfig, parse_value
-from reach_rl_ros.core.rewards import distance_reward
+from reach_rl_ros.core.rewards import constraint_punishment, distance_reward, step_reward
 from reach_rl_ros.experiments.protocol import make_env, shortest_path_for
 from reach_rl_ros.learners.batch import LearnerBatch
 
@@ -54,7 +55,8 @@ BEST = {"reward.structure": "D", "reward.punishment_max": 100.0,
 
 def d_reward(previous: np.ndarray, current: np.ndarray, config: ExperimentConfig) -> np.ndarray:
     """Reward D of a step from distance ``previous`` to ``current`` (no touch bonus)."""
-    return np.where(current < previous, distance_reward(current, config.reward), 0.0)
+    reward = dataclasses.replace(config.reward, structure="D", touch_bonus=False)
+    return step_reward(previous, current, np.zeros(np.shape(current), bool), previous, reward)
 
 
 def sphere(count: int, seed: int) -> np.ndarray:
@@ -64,10 +66,9 @@ def sphere(count: int, seed: int) -> np.ndarray:
 
 
 def in_zone(states: np.ndarray, env, config: ExperimentConfig) -> np.ndarray:
-    """Whether any angle is inside the constraint punishment zone."""
-    zone = config.reward.punishment_zone * (env.high - env.low)
-    border = np.minimum(states - env.low, env.high - states)
-    return np.any(border < zone, axis=1)
+    """Whether any angle is inside the constraint punishment zone (whatever its maximum)."""
+    unit = dataclasses.replace(config.reward, punishment_max=1.0)
+    return np.any(constraint_punishment(states, env.low, env.high, unit) > 0.0, axis=1)
 
 
 def best_steps(env, states: np.ndarray, dirs: np.ndarray, step: float
