@@ -188,18 +188,16 @@ sweep --name armar3 --repeats 50 --set env=armar3 --vary armar3.limit_punishment
 # (μ 0.9; γ 0, then γ 0.9; step 250 on the 4-D arms).
 SLOW_ARENA=(--set learning.learning_rate=0.9)
 SLOW_ARM=(--set action.step_length=250 --set learning.learning_rate=0.9)
-"${RL[@]}" coach-experiment --repeats 20 --jobs "$JOBS" --quiet --release-reward A \
-    "${SLOW_ARENA[@]}" --set learning.discount=0 --out results/coach_arena_releaseA_gamma0.json
-"${RL[@]}" coach-experiment --env paper-arm --repeats 10 --jobs "$JOBS" --quiet --release-reward A \
-    "${SLOW_ARM[@]}" --set learning.discount=0 --out results/coach_paper_arm_releaseA_gamma0.json
-"${RL[@]}" coach-experiment --env armar3 --repeats 5 --jobs "$JOBS" --quiet --release-reward A \
-    "${SLOW_ARM[@]}" --set learning.discount=0 --out results/coach_armar3_releaseA_gamma0.json
-"${RL[@]}" coach-experiment --repeats 50 --jobs "$JOBS" --quiet --release-reward A \
-    "${SLOW_ARENA[@]}" --set learning.discount=0.9 --out results/coach_arena_releaseA_gamma09.json
-"${RL[@]}" coach-experiment --env paper-arm --repeats 10 --jobs "$JOBS" --quiet --release-reward A \
-    "${SLOW_ARM[@]}" --set learning.discount=0.9 --out results/coach_paper_arm_releaseA_gamma09.json
-"${RL[@]}" coach-experiment --env armar3 --repeats 5 --jobs "$JOBS" --quiet --release-reward A \
-    "${SLOW_ARM[@]}" --set learning.discount=0.9 --out results/coach_armar3_releaseA_gamma09.json
+touch_only_slow() {  # γ, its file tag, the arena's repeats
+    "${RL[@]}" coach-experiment --repeats "$3" --jobs "$JOBS" --quiet --release-reward A \
+        "${SLOW_ARENA[@]}" --set learning.discount="$1" --out "results/coach_arena_releaseA_$2.json"
+    "${RL[@]}" coach-experiment --env paper-arm --repeats 10 --jobs "$JOBS" --quiet --release-reward A \
+        "${SLOW_ARM[@]}" --set learning.discount="$1" --out "results/coach_paper_arm_releaseA_$2.json"
+    "${RL[@]}" coach-experiment --env armar3 --repeats 5 --jobs "$JOBS" --quiet --release-reward A \
+        "${SLOW_ARM[@]}" --set learning.discount="$1" --out "results/coach_armar3_releaseA_$2.json"
+}
+touch_only_slow 0 gamma0 20
+touch_only_slow 0.9 gamma09 50
 # (docs/sweeps/coach_*.json hold these results' config and summary, without the runs.)
 "${RL[@]}" plot results/coach_arena.json --out docs/figures/coach_summary.png
 "${RL[@]}" coach-figures --seed 0 --out docs/figures/
