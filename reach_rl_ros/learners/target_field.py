@@ -12,7 +12,11 @@ kernel count, however many targets it has seen.
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import zipfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -25,9 +29,18 @@ from reach_rl_ros.config import (
 )
 from reach_rl_ros.core.kernels import KernelLayout, slice_layout
 from reach_rl_ros.learners.agent import ReachingAgent
+from reach_rl_ros.learners.records import TrialResult
+from reach_rl_ros.learners.weights import (
+    FLOAT,
+    read_member,
+    write_array_member,
+    write_atomically,
+)
 
 TARGET_DIMS = 3
 """A target is a point in the base frame (metres)."""
+FIELD_SCHEMA = "reach_rl_ros.target_field/1"
+FIELD_MEMBERS = ("meta.npy", "centers.npy", "radii.npy", "weights.npy")
 
 
 @dataclass(frozen=True)
@@ -98,3 +111,140 @@ class TargetField:
         """Write the agent's committed learning back into the field (a trial under way, or
         one undone, leaves nothing)."""
         self.weights[sliced.ids] = sliced.agent.q.committed_weights(0)
+
+    def familiarity(self, target: np.ndarray) -> float:
+        """The share of the kernels reaching ``target`` that hold learning (from the targets
+        learned so far): 0 for a target far from every one learned, near 1 amid them. What
+        the learner node asks before it lets a coach lead (the coach leads where the field
+        does not know the way yet). 0 where no kernel reaches the target."""
+        units = self.box.to_units(target, self.kernels.space_size)
+        _, ids = slice_layout(self.layout, units)
+        if ids.size == 0:
+            return 0.0
+        return float(np.any(self.weights[ids] != 0.0, axis=(1, 2)).mean())
+
+    def clear(self) -> None:
+        """Forget all learning (the layout stays)."""
+        self.weights[:] = 0.0
+
+    # -- files ---------------------------------------------------------------------------------
+    def _meta(self) -> dict:
+        return {"schema": FIELD_SCHEMA, "dims": self.dims, "target_dims": TARGET_DIMS,
+                "kernels": dataclasses.asdict(self.kernels),
+                "box_low": self.box.low.tolist(), "box_high": self.box.high.tolist()}
+
+    def save(self, path: str | Path) -> None:
+        """Write the field (layout, box and weights) atomically to an .npz (never pickle)."""
+        text = json.dumps(self._meta())
+
+        def members(archive: zipfile.ZipFile) -> None:
+            write_array_member(archive, "meta.npy", np.array(text))
+            write_array_member(archive, "centers.npy", self.layout.centers)
+            write_array_member(archive, "radii.npy", self.layout.radii)
+            write_array_member(archive, "weights.npy", self.weights)
+
+        write_atomically(Path(path), members)
+
+    def load(self, path: str | Path) -> None:
+        """Replace the weights with a file written by :meth:`save` for this very field (the
+        same kernels, layout and box: the same seed and configuration). The file is checked
+        whole first; ValueError naming the file and what differs, and nothing changes."""
+        source = Path(path).expanduser()
+        if not source.is_file():
+            raise ValueError(f"no weights file at {source}")
+        try:
+            with zipfile.ZipFile(source) as archive:
+                names = sorted(archive.namelist())
+                if names != sorted(FIELD_MEMBERS):
+                    raise ValueError(f"{source} is not a target-field weights file: it holds "
+                                     f"{names!r:.200}, expected {', '.join(FIELD_MEMBERS)}")
+                try:
+                    meta = json.loads(str(read_member(source, archive, "meta.npy", (),
+                                                      "text")))
+                except (json.JSONDecodeError, RecursionError) as exc:
+                    raise ValueError(f"{source}: meta: not JSON: {exc}") from exc
+                expected = self._meta()
+                if meta != expected:
+                    differ = (sorted(k for k in set(meta) | set(expected)
+                                     if meta.get(k) != expected.get(k))
+                              if isinstance(meta, dict) else ["meta"])
+                    raise ValueError(f"{source}: meta: {', '.join(differ)} differ from this "
+                                     "field's (another schema, kernel configuration or box)")
+                count, dims = self.layout.count, self.dims + TARGET_DIMS
+                centers = read_member(source, archive, "centers.npy", (count, dims), "float")
+                radii = read_member(source, archive, "radii.npy", (count,), "float")
+                if not (np.array_equal(centers, self.layout.centers)
+                        and np.array_equal(radii, self.layout.radii)):
+                    raise ValueError(f"{source}: centers/radii: its kernel layout differs "
+                                     "from this field's (another seed)")
+                weights = read_member(source, archive, "weights.npy", self.weights.shape,
+                                      "float")
+        except ValueError:
+            raise
+        except Exception as exc:  # a damaged archive fails in many ways
+            raise ValueError(f"{source} is not a target-field weights file (damaged or "
+                             f"truncated?): {type(exc).__name__}: {exc}") from exc
+        self.weights[:] = weights.astype(FLOAT, copy=False)
+
+
+class FieldLearner:
+    """Learning for whatever target comes, on one :class:`TargetField`: an agent for the
+    current target's slice, its learning written back into the field when the target
+    changes or the learning is saved. The learner node's ``target_mode: field``."""
+
+    def __init__(self, field: TargetField, seed: int, low: np.ndarray, high: np.ndarray,
+                 touch_distance: float | None = None) -> None:
+        self.field = field
+        self.seed = seed
+        self.low, self.high = low, high
+        self.touch_distance = touch_distance
+        self.sliced: SlicedAgent | None = None
+        self.aims = 0
+        """Targets aimed at so far: each slice agent's random stream is (seed, aims)."""
+
+    def aim(self, target: np.ndarray, action: ActionConfig, learning: LearningConfig,
+            reward: RewardConfig, path_limit: PathLimitConfig) -> TrialResult | None:
+        """Learn for ``target`` (metres) from here on: a running trial is abandoned (undone,
+        kept if coached) and everything learned goes into the field first, so the new
+        target's slice starts from it. ValueError (and nothing changes) if no kernel of the
+        field reaches ``target``."""
+        units = self.field.box.to_units(target, self.field.kernels.space_size)
+        if not slice_layout(self.field.layout, units)[1].size:
+            raise ValueError(f"no kernel of the field reaches target {np.asarray(target)}: "
+                             "it is far outside the field's target box")
+        aborted = None if self.sliced is None else self.sliced.agent.abort_trial()
+        self.keep()
+        self.sliced = self.field.agent_for(target, (self.seed, self.aims), action, learning,
+                                           reward, path_limit, self.low, self.high,
+                                           self.touch_distance)
+        self.aims += 1
+        return aborted
+
+    @property
+    def agent(self) -> ReachingAgent | None:
+        """The current target's agent (None before the first target)."""
+        return None if self.sliced is None else self.sliced.agent
+
+    def keep(self) -> None:
+        """Write the current agent's finished trials into the field."""
+        if self.sliced is not None:
+            self.field.keep(self.sliced)
+
+    def reset(self) -> None:
+        """Forget everything, for every target; the current target starts again from zero."""
+        if self.sliced is not None:
+            self.sliced.agent.reset()
+        self.field.clear()
+
+    def save(self, path: str | Path) -> None:
+        self.keep()
+        self.field.save(path)
+
+    def load(self, path: str | Path) -> None:
+        """The field's weights from ``path`` (checked first: on failure nothing changes);
+        the current target's agent, if any, restarts from them."""
+        self.field.load(path)
+        if self.sliced is not None:
+            agent = self.sliced.agent
+            agent.abort_trial()
+            agent.q.set_learner_weights(0, self.field.weights[self.sliced.ids])

@@ -37,6 +37,7 @@ from reach_rl_ros.learners.weights import (
     evicted_file_name,
     read_member,
     weights_path,
+    write_array_member,
     write_atomically,
 )
 
@@ -189,8 +190,7 @@ class TargetMemory:
 
         def members(archive: zipfile.ZipFile) -> None:
             for name, array in (("meta.npy", np.array(meta)), ("weights.npy", weights)):
-                with archive.open(name, "w", force_zip64=True) as member:
-                    np.lib.format.write_array(member, array, allow_pickle=False)
+                write_array_member(archive, name, array)
 
         write_atomically(path, members, compression=zipfile.ZIP_STORED)
         self._files[key] = path

@@ -107,7 +107,8 @@ def evicted_file_name(key: str) -> str:
 
 
 # -- writing ------------------------------------------------------------------------------------
-def _write_array_member(archive: zipfile.ZipFile, name: str, array: np.ndarray) -> None:
+def write_array_member(archive: zipfile.ZipFile, name: str, array: np.ndarray) -> None:
+    """One .npy member (never pickled) of a zip being written."""
     with archive.open(name, "w", force_zip64=True) as member:
         np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
 
@@ -162,9 +163,9 @@ def write_weights(path: str | Path, meta: dict[str, Any], centers: np.ndarray,
     text = json.dumps({"schema": WEIGHTS_SCHEMA, **meta})
 
     def members(archive: zipfile.ZipFile) -> None:
-        _write_array_member(archive, "meta.npy", np.array(text))
-        _write_array_member(archive, "centers.npy", centers)
-        _write_array_member(archive, "radii.npy", radii)
+        write_array_member(archive, "meta.npy", np.array(text))
+        write_array_member(archive, "centers.npy", centers)
+        write_array_member(archive, "radii.npy", radii)
         _write_weights_member(archive, (int(count), *block_shape), blocks)
 
     write_atomically(Path(path), members)
