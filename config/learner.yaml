@@ -9,6 +9,10 @@
     seed: 0
     # learn | exploit | idle
     mode: "learn"
+    # per_target: the paper's learner, its own weights per target (from zero for a new one); field:
+    # one field over (posture, target) for every target, so a target never seen starts from what was
+    # learned for the others; read-only at run time
+    target_mode: "per_target"
     # Frame target_pose must be given in (hand_pose's)
     base_frame: "base_link"
     # target_pose and hand_pose positions farther than this from the base_frame origin (m) are
@@ -171,3 +175,21 @@
     # Longest wait for a coach_command for the current state (s); then the coach counts as missing:
     # the learner reports it and learns alone (ordinary rule); range [0.001, 60.0]
     coaching.coach_timeout_s: 0.5
+    # Kernels of the field over (posture, target); memory is 80 bytes a kernel whatever the number
+    # of targets; range [1, 1000000]; read-only at run time
+    target_field.count: 100000
+    # Smallest kernel diameter (units, in 4 + 3 dimensions); range [0.0, 100000.0]; read-only at run
+    # time
+    target_field.diameter_min: 4000.0
+    # Largest kernel diameter (units); range [0.0, 100000.0]; read-only at run time
+    target_field.diameter_max: 7000.0
+    # Lower corner of the box of targets in base_frame (m), mapped onto the field's target axes (a
+    # target outside it is learned with less help); each value in [-10.0, 10.0]; read-only at run
+    # time
+    target_field.box_low: [-0.544, -0.922, 0.671]
+    # Upper corner of that box (m); each value in [-10.0, 10.0]; read-only at run time
+    target_field.box_high: [0.818, 0.128, 1.888]
+    # In coached mode the coach leads a target only where less than this share of the field's
+    # kernels active at the start posture and that target hold learning (the field does not know the
+    # way from the start yet); 0: the coach never leads; range [0.0, 1.0]
+    target_field.coach_below_familiarity: 0.5

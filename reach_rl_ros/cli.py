@@ -17,6 +17,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from reach_rl_ros.config import (
     BACKENDS,
     ENVIRONMENTS,
@@ -367,6 +369,21 @@ def defaults_yaml() -> str:
                                    default_flow_style=False)
 
 
+DEMO_TARGET_KEY = 11
+"""Spawn key of the seed's stream for ``reach-rl demo --any-target``'s targets."""
+
+
+def demo_targets(count: int, seed: int) -> list[list[float]]:
+    """``count`` targets for ``reach-rl demo --any-target``: reachable hands of the ARMAR-III
+    arm drawn from ``seed``, at least 0.25 m from the hand at the start (as generalize's)."""
+    from reach_rl_ros.experiments.generalize import reachable_hands
+
+    env = make_env(ExperimentConfig(env="armar3"))
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(DEMO_TARGET_KEY,)))
+    hands = reachable_hands(env, count, rng, GeneralizeConfig().min_start_distance)
+    return [[round(float(v), 4) for v in hand] for hand in hands]
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """The ROS graph (arm_sim, kinematics, learner) in one process on the simulated arm."""
     from reach_rl_ros.demo import run_demo
@@ -380,15 +397,27 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if not 0 <= args.coached_trials < args.trials:
         raise ConfigError(f"--coached-trials must be in [0, --trials), got "
                           f"{args.coached_trials}")
+    if not 1 <= args.any_target <= 1000:
+        raise ConfigError(f"--any-target must be in [1, 1000], got {args.any_target}")
+    next_targets = demo_targets(args.any_target - 1, args.seed) if args.any_target > 1 else []
     summary = run_demo(out, args.trials, args.seed, target, args.timeout,
                        max_joint_speed=args.max_joint_speed, quiet=args.quiet,
                        real_time_factor=args.real_time_factor,
-                       coached_trials=args.coached_trials)
+                       coached_trials=args.coached_trials, next_targets=next_targets)
     print(f"{summary['trials_done']} trials in {summary['seconds']:.0f} s "
           f"({summary['arm_commands_per_second']:.0f} arm commands/s); last 10 trials: "
           f"{100 * summary['reached_last_10']:.0f} % reached, "
           f"{summary['mean_steps_reached_last_10']:.1f} steps "
           f"(shortest path {summary['optimal_steps']:.1f})")
+    if "targets" in summary:
+        later = summary["targets"]["first_trial_reached_after_the_first_target"]
+        rows = summary["targets"]["per_target"]
+        print(f"{len(rows)} targets (target_mode field): the first trial reached "
+              + ("" if later is None else f"{100 * later:.0f} % of the targets after the "
+                 "first; ")
+              + "first trials " + ", ".join(
+                  f"{r['first_steps']}{'' if r['first_reached'] else ' (limit)'}"
+                  for r in rows) + " steps")
     print(f"wrote {out / 'weights.npz'}, {out / 'trials.json'}, {out / 'learning_curve.png'}, "
           f"{out / 'params.yaml'}")
     if not summary["finished"]:
@@ -671,6 +700,10 @@ def build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--coached-trials", dest="coached_trials", type=int, default=0,
                     help="start the coach node too: the first N trials follow its "
                          "natural-posture steps (the learner's coached mode), then alone")
+    dm.add_argument("--any-target", dest="any_target", type=int, default=1,
+                    help="K > 1: the learner in target_mode field, K targets in turn (the "
+                         "first --target, the others drawn from --seed over the reachable "
+                         "workspace), --trials trials each")
     dm.set_defaults(func=cmd_demo)
     de = sub.add_parser("defaults", help="print the default configuration as YAML")
     de.set_defaults(func=cmd_defaults)

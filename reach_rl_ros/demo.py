@@ -10,6 +10,11 @@ simulation: arm_sim publishes /clock at ``real_time_factor`` × wall time and ev
 learning stays fast; ``real_time_factor=0`` runs in wall time. At the end
 ``<out>/trials.json`` holds the trial results and ``<out>/learning_curve.png`` the steps
 per trial beside the shortest path.
+
+With ``next_targets`` (``reach-rl demo --any-target K``) the learner runs in ``target_mode:
+field`` and the demo node publishes the targets in turn, ``trials`` trials each: what it
+learned for the first ones carries to the next (the summary counts the first trials of the
+targets after the first).
 """
 
 from __future__ import annotations
@@ -50,11 +55,14 @@ def ros_value(value: Any) -> str:
 def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout_s: float,
              max_joint_speed: float = 0.0, quiet: bool = False,
              quiet_kinematics: bool = True, coached_trials: int = 0,
-             real_time_factor: float = DEMO_REAL_TIME_FACTOR) -> dict[str, Any]:
-    """Run the graph until ``trials`` trials are done (or ``timeout_s``); returns the summary.
+             real_time_factor: float = DEMO_REAL_TIME_FACTOR,
+             next_targets: Sequence[Sequence[float]] = ()) -> dict[str, Any]:
+    """Run the graph until ``trials`` trials are done for every target (or ``timeout_s``);
+    returns the summary.
 
     With ``coached_trials`` the coach node runs too and the learner starts in coached mode
-    for that many trials (then learns alone)."""
+    for that many trials (then learns alone; with ``next_targets``, the coach leads only
+    targets the field does not know the way to, that many trials each)."""
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from rclpy.node import Node
@@ -76,6 +84,9 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
                           "real_time_factor": float(real_time_factor)})
     if coached_trials:
         overrides.update({"mode": "coached", "coaching.trials": int(coached_trials)})
+    targets = [list(map(float, target)), *(list(map(float, t)) for t in next_targets)]
+    if next_targets:
+        overrides["target_mode"] = "field"
     args = ["--ros-args", "--params-file", str(write_params(out))]
     if quiet_kinematics:  # its refusals beyond the joint limits are routine while learning
         args += ["--log-level", "kinematics:=error"]
@@ -95,11 +106,13 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
         probe = Node("reach_rl_demo", context=context)
         nodes.append(probe)
         target_pub = probe.create_publisher(PoseStamped, "target_pose", 10)
-        msg = PoseStamped()
-        msg.header.frame_id = "base_link"
-        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v)
-                                                                         for v in target)
-        msg.pose.orientation.w = 1.0
+
+        def pose(position: Sequence[float]) -> PoseStamped:
+            msg = PoseStamped()
+            msg.header.frame_id = "base_link"
+            msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = position
+            msg.pose.orientation.w = 1.0
+            return msg
 
         def on_result(message: String) -> None:
             data = json.loads(message.data)
@@ -121,11 +134,15 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
         probe.create_subscription(JointState, "arm_parameter_states", on_state, STATE_QOS)
         for node in nodes:
             executor.add_node(node)
-        sent = False
-        while len(results) < trials and time.monotonic() - started < timeout_s:
-            if not sent and arm_ready[0] and target_pub.get_subscription_count() > 0:
-                target_pub.publish(msg)  # once: a new target would restart learning
-                sent = True
+        sent = 0  # targets published; each once (a new target restarts learning)
+        total = trials * len(targets)
+        while len(results) < total and time.monotonic() - started < timeout_s:
+            if (sent < len(targets) and len(results) >= trials * sent and arm_ready[0]
+                    and target_pub.get_subscription_count() > 0):
+                target_pub.publish(pose(targets[sent]))
+                if sent and not quiet:
+                    print(f"next target {targets[sent]}", flush=True)
+                sent += 1
             executor.spin_once(timeout_sec=0.05)
     finally:
         for node in nodes:
@@ -134,7 +151,9 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
         executor.shutdown()
         rclpy.try_shutdown(context=context)
     seconds = time.monotonic() - started
-    summary = summarise_demo(results, trials, seconds, target)
+    summary = summarise_demo(results, trials * len(targets), seconds, target)
+    if next_targets:
+        summary["targets"] = summarise_targets(results, targets, trials)
     (out / "trials.json").write_text(json.dumps({"summary": summary, "trials": results},
                                                 indent=1))
     plot_learning_curve(results, summary, out / "learning_curve.png")
@@ -166,6 +185,33 @@ def summarise_demo(results: list[dict[str, Any]], trials: int, seconds: float,
     }
 
 
+def summarise_targets(results: list[dict[str, Any]], targets: list[list[float]],
+                      trials: int) -> dict[str, Any]:
+    """Per target its first trial against its shortest path; and over the targets after the
+    first (met first with what the others taught): how often that first trial reached."""
+    from reach_rl_ros.config import ExperimentConfig
+    from reach_rl_ros.config.nodes import LearnerNodeConfig
+    from reach_rl_ros.experiments.protocol import shortest_path_for
+
+    rows = []
+    step = LearnerNodeConfig().action.step_length
+    for k, position in enumerate(targets):
+        done = results[k * trials:(k + 1) * trials]
+        if not done:
+            break
+        config = ExperimentConfig(env="armar3").with_overrides({"armar3.target": position})
+        optimal = shortest_path_for(config).steps(step)
+        rows.append({"target": position, "optimal_steps": optimal,
+                     "first_steps": int(done[0]["steps"]),
+                     "first_reached": bool(done[0]["reached"]),
+                     "first_over_optimal": done[0]["steps"] / optimal,
+                     "reached": [bool(r["reached"]) for r in done]})
+    later = [r["first_reached"] for r in rows[1:]]
+    return {"per_target": rows, "trials_per_target": trials,
+            "first_trial_reached_after_the_first_target": (
+                float(np.mean(later)) if later else None)}
+
+
 def plot_learning_curve(results: list[dict[str, Any]], summary: dict[str, Any],
                         path: Path) -> None:
     from reach_rl_ros.experiments.plots import pyplot, trial_bars
@@ -179,9 +225,19 @@ def plot_learning_curve(results: list[dict[str, Any]], summary: dict[str, Any],
     trial_bars(ax, steps, reached, None,
                f"reach-rl demo: ARMAR-III arm over ROS 2 ({len(results)} trials, "
                f"{summary['seconds']:.0f} s)")
-    ax.axhline(summary["optimal_steps"], color="tab:blue", ls=":", lw=1.2)
-    ax.text(0.8, summary["optimal_steps"] * 1.08, f"shortest path "
-            f"{summary['optimal_steps']:.1f} steps", color="tab:blue", fontsize=8)
+    if "targets" in summary:  # one shortest path per target, and where each began
+        per = summary["targets"]["trials_per_target"]
+        for k, row in enumerate(summary["targets"]["per_target"]):
+            if k:
+                ax.axvline(k * per + 0.5, color="tab:red", lw=0.8, ls="--")
+            ax.hlines(row["optimal_steps"], k * per + 0.5, (k + 1) * per + 0.5,
+                      color="tab:blue", ls=":", lw=1.2)
+        ax.text(0.8, ax.get_ylim()[1] * 0.6, "dashed: a new target; dotted: its shortest "
+                "path", color="tab:red", fontsize=8)
+    else:
+        ax.axhline(summary["optimal_steps"], color="tab:blue", ls=":", lw=1.2)
+        ax.text(0.8, summary["optimal_steps"] * 1.08, f"shortest path "
+                f"{summary['optimal_steps']:.1f} steps", color="tab:blue", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -50,3 +50,34 @@ def test_the_limits_change_the_timing_not_the_learning(tmp_path: Path) -> None:
 def test_demo_arguments_are_checked(capsys: pytest.CaptureFixture[str]) -> None:
     assert cli_main(["demo", "--trials", "3", "--coached-trials", "3"]) != 0
     assert "--coached-trials" in capsys.readouterr().err
+    assert cli_main(["demo", "--any-target", "0"]) != 0
+    assert "--any-target" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("seed", [8])
+def test_any_target_demo_over_topics_is_the_field_learner_in_process(tmp_path: Path,
+                                                                      seed: int) -> None:
+    """``reach-rl demo --any-target 3``: three targets published in turn over DDS, the
+    learner in target_mode field, trial for trial the loop driven in-process with the same
+    targets (seed 8: its nine trials take 402 steps in-process); every trial result names its
+    target, and the later targets start from what the field learned (not from zero)."""
+    from reach_rl_ros.cli import demo_targets
+
+    first = Armar3Config().target
+    later = demo_targets(2, seed)
+    summary = run_demo(tmp_path, 3, seed, first, timeout_s=240.0, quiet=True,
+                       next_targets=later)
+    assert summary["finished"]
+    over_dds = json.loads((tmp_path / "trials.json").read_text())["trials"]
+    loop, in_process = drive_in_process(
+        LearnerNodeConfig(seed=seed, target_mode="field"), Armar3Arm(Armar3Config()),
+        np.array(first), 3, next_targets=[np.array(t) for t in later])
+    assert [(t["steps"], t["reached"], t["retries"]) for t in over_dds] == [
+        (r.steps, r.reached, r.retries) for r in in_process]
+    names = [t["target"] for t in over_dds]
+    assert [len(set(names[k:k + 3])) for k in (0, 3, 6)] == [1, 1, 1]
+    assert len(set(names)) == 3 and names[-1] == loop.target_name
+    assert loop.field is not None and loop.field.field.familiarity(np.array(later[-1])) > 0
+    rows = summary["targets"]["per_target"]
+    assert [r["first_steps"] for r in rows] == [t["steps"] for t in over_dds[::3]]
+    assert (tmp_path / "weights.npz").is_file()  # the field, saved after every trial

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from reach_rl_ros.config import Armar3Config, KernelConfig, PathLimitConfig
-from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerNodeConfig
+from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerFieldConfig, LearnerNodeConfig
 from reach_rl_ros.envs import Armar3Arm
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.node_logic.coach import CoachLoop
+from reach_rl_ros.node_logic.inputs import InputError
 from reach_rl_ros.node_logic.learner_loop import LearnerLoop, drive_in_process
 
 SMALL = LearnerNodeConfig(seed=3, kernels=KernelConfig(count=2000),
@@ -584,3 +585,83 @@ def test_policy_field_draws_arrows_from_observed_hands(env: Armar3Arm) -> None:
     assert loop.policy_field(0) == []
     empty = LearnerLoop(SMALL, lambda r: None, lambda r: None)
     assert empty.policy_field() == []
+
+
+# -- target_mode field ----------------------------------------------------------------------------
+FIELD = dataclasses.replace(LEARNS, target_mode="field", target_field=LearnerFieldConfig(
+    count=20_000), autosave=False, load_on_start=False)
+NEAR = TARGET + np.array([0.05, 0.0, -0.03])
+OTHER = np.array([0.35, -0.45, 1.2])
+
+
+def test_field_mode_learns_every_target_on_one_field_of_fixed_size(env: Armar3Arm) -> None:
+    loop, results = drive_in_process(FIELD, env, TARGET, 2, next_targets=[OTHER, NEAR])
+    assert len(results) == 6 and loop.field is not None
+    loop.field.keep()  # the last target's trials into the field
+    field = loop.field.field
+    assert loop.agent is loop.field.agent and loop.targets_known == 3
+    assert field.memory_bytes == 20_000 * (7 + 1 + 4 * 2) * 8  # whatever the targets
+    assert field.weights.any()
+    assert 0 < field.familiarity(NEAR) <= 1 and field.familiarity(np.array([3.0, 3, 3])) == 0
+    assert loop.target_name != "default" and "field of 20000 kernels" in loop.describe_learning()
+    # the same again: the field's layout and every slice agent's stream follow the seed
+    again, same = drive_in_process(FIELD, env, TARGET, 2, next_targets=[OTHER, NEAR])
+    assert [(r.steps, r.reached) for r in same] == [(r.steps, r.reached) for r in results]
+    again.field.keep()
+    np.testing.assert_array_equal(again.field.field.weights, field.weights)
+
+
+def test_field_mode_saves_and_loads_its_field_and_refuses_other_files(
+        env: Armar3Arm, tmp_path) -> None:
+    config = dataclasses.replace(FIELD, weights_dir=str(tmp_path))
+    loop, _ = drive_in_process(config, env, TARGET, 2)
+    path = loop.save_weights()
+    fresh = LearnerLoop(config, lambda c: None, lambda r: None)
+    assert fresh.field is not None and not fresh.field.field.weights.any()
+    fresh.load_file(path)
+    np.testing.assert_array_equal(fresh.field.field.weights, loop.field.field.weights)
+    per_target = LearnerLoop(dataclasses.replace(SMALL, weights_dir=str(tmp_path)),
+                             lambda c: None, lambda r: None)
+    with pytest.raises(ValueError, match=r"unknown schema 'reach_rl_ros\.target_field/1'"):
+        per_target.load_file(path)  # a field is no per-target weights file
+    other = dataclasses.replace(config, weights_file="per_target.npz")
+    per_target.agent.save(tmp_path / other.weights_file)
+    before = fresh.field.field.weights.copy()
+    with pytest.raises(ValueError, match="not a target-field weights file"):
+        LearnerLoop(other, lambda c: None, lambda r: None).load_file(
+            tmp_path / other.weights_file)
+    reseeded = LearnerLoop(dataclasses.replace(config, seed=4), lambda c: None, lambda r: None)
+    with pytest.raises(ValueError, match="layout differs"):
+        reseeded.load_file(path)
+    assert not reseeded.field.field.weights.any()
+    np.testing.assert_array_equal(fresh.field.field.weights, before)
+
+
+def test_in_field_mode_the_coach_leads_only_where_the_field_does_not_know_the_way(
+        env: Armar3Arm) -> None:
+    """Coached mode stays on across targets: a target the field knows (NEAR, next to the one
+    learned) is learned alone; one it does not (far away, OTHER) is coached again."""
+    config = dataclasses.replace(FIELD, mode="coached", coaching=dataclasses.replace(
+        FIELD.coaching, trials=2))  # coach_below_familiarity at its default, 0.5
+    loop, results = drive_in_process(config, env, TARGET, 3, coach=_coach(),
+                                     next_targets=[NEAR, OTHER])
+    assert loop.field is not None
+    phases = [r.phase for r in results]
+    assert phases[:3] == ["coached", "coached", "learn"]
+    assert phases[3:6] == ["learn"] * 3
+    assert phases[6:] == ["coached", "coached", "learn"]
+    assert loop.config.mode == "coached"
+    never = dataclasses.replace(config, target_field=dataclasses.replace(
+        config.target_field, coach_below_familiarity=0.0))
+    _, alone = drive_in_process(never, env, TARGET, 2, coach=_coach())
+    assert [r.phase for r in alone] == ["learn", "learn"]
+
+
+def test_field_mode_drops_a_target_no_kernel_reaches() -> None:
+    rec = Recorder(FIELD)
+    rec.loop.set_target(TARGET, 0.0)
+    name = rec.loop.target_name
+    far = FIELD.target_field.box_high + np.array([1.0, 0.0, 0.0])  # within the workspace
+    with pytest.raises(InputError, match="no kernel of the field reaches"):
+        rec.loop.set_target(far, 1.0)
+    assert rec.loop.target_name == name and np.array_equal(rec.loop.target, TARGET)

@@ -35,6 +35,8 @@ CROSS_FIELD = {  # an end of the range the config accepts only with other fields
     ("learner", "kernels.cell_size", "high"): "at most kernels.space_size",
     ("learner", "kernels.diameter_min", "high"): "at most kernels.diameter_max",
     ("learner", "kernels.diameter_max", "low"): "at least kernels.diameter_min",
+    ("learner", "target_field.diameter_min", "high"): "at most target_field.diameter_max",
+    ("learner", "target_field.diameter_max", "low"): "at least target_field.diameter_min",
     ("learner", "kernels.cell_size", "low"): "at least kernels.space_size / 64",
     ("learner", "kernels.space_size", "low"): "at least kernels.cell_size",
     ("kinematics", "reach_tolerance_m", "low"): "at least ik_tolerance_m",

@@ -9,7 +9,7 @@ from reach_rl_ros.config import ExperimentConfig, KernelConfig
 from reach_rl_ros.core.kernels import brute_force_active
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import run_trials
-from reach_rl_ros.learners.target_field import TargetBox, TargetField
+from reach_rl_ros.learners.target_field import FieldLearner, TargetBox, TargetField
 
 FIELD = KernelConfig(count=20_000, diameter_min=4000.0, diameter_max=7000.0)
 BOX = TargetBox(np.full(3, -2.0), np.full(3, 2.0))
@@ -71,3 +71,52 @@ def test_targets_the_field_cannot_take_are_refused() -> None:
     for low, high in (([0, 0, 0], [1, 1, 0]), ([0, 0], [1, 1]), ([0, 0, np.nan], [1, 1, 1])):
         with pytest.raises(ValueError, match="target box"):
             TargetBox(np.array(low, dtype=float), np.array(high, dtype=float))
+
+
+def test_familiarity_counts_the_kernels_holding_learning_at_a_posture() -> None:
+    field = _field()
+    target = np.array([0.3, 1.2, 0.9])
+    start = np.full(4, 5000.0)
+    assert field.familiarity(target) == 0.0 and field.familiarity(target, start) == 0.0
+    sliced = _agent(field, target)
+    # the kernels the slice agent's own index finds active at the start
+    at_start = sliced.ids[sliced.agent.index.active(np.array([0]), start[None]).ids]
+    assert at_start.size > 1
+    field.weights[at_start[: at_start.size // 2], 0, 0] = 1.0
+    assert field.familiarity(target, start) == pytest.approx(
+        (at_start.size // 2) / at_start.size)
+    assert field.familiarity(target) == pytest.approx((at_start.size // 2) / sliced.ids.size)
+    assert field.familiarity(np.array([400.0, 0.0, 0.0])) == 0.0  # no kernel reaches it
+
+
+def test_a_field_file_loads_only_into_the_same_field(tmp_path) -> None:
+    field = _field()
+    field.weights[:] = np.random.default_rng(2).normal(size=field.weights.shape)
+    path = tmp_path / "field.npz"
+    field.save(path)
+    same = _field()
+    same.load(path)
+    np.testing.assert_array_equal(same.weights, field.weights)
+    other = _field(seed=1)
+    with pytest.raises(ValueError, match="layout differs"):
+        other.load(path)
+    assert not other.weights.any()
+    boxed = TargetField(FIELD, 4, TargetBox(np.full(3, -1.0), np.full(3, 1.0)),
+                        np.random.default_rng(0))
+    with pytest.raises(ValueError, match="box_high, box_low differ"):
+        boxed.load(path)
+    (tmp_path / "cut.npz").write_bytes(path.read_bytes()[:5000])
+    with pytest.raises(ValueError, match="damaged or truncated"):
+        same.load(tmp_path / "cut.npz")
+    np.testing.assert_array_equal(same.weights, field.weights)  # nothing changed
+
+
+def test_a_field_learner_refuses_a_target_no_kernel_reaches_and_keeps_its_agent() -> None:
+    learner = FieldLearner(_field(), 0)
+    config = CONFIG
+    args = (config.action, config.learning, config.reward, config.path_limit)
+    learner.aim(np.array([0.3, 1.2, 0.9]), *args)
+    agent = learner.agent
+    with pytest.raises(ValueError, match="no kernel of the field reaches"):
+        learner.aim(np.array([400.0, 0.0, 0.0]), *args)
+    assert learner.agent is agent and learner.aims == 1

@@ -471,7 +471,9 @@ class ProtocolConfig:
         choice("protocol.engine", self.engine, ENGINES)
 
 
-def _field_kernels() -> KernelConfig:
+def target_field_kernels() -> KernelConfig:
+    """The field over (posture, target) of ``reach-rl generalize`` and of the learner node's
+    ``target_mode: field``: 100 000 kernels in 4 + 3 dimensions, 4000–7000 units across."""
     return KernelConfig(count=100_000, diameter_min=4000.0, diameter_max=7000.0)
 
 
@@ -485,7 +487,7 @@ class GeneralizeConfig:
     test_targets: int = 20
     test_trials: int = 5
     """Trials on each held-out target, the first of which is the one that counts."""
-    field: KernelConfig = field(default_factory=_field_kernels)
+    field: KernelConfig = field(default_factory=target_field_kernels)
     """The field's kernels, in 4 + 3 dimensions: 100 000 of diameter 4000–7000 units, so
     that one target's slice holds about as many kernels as the paper's posture field."""
     min_start_distance: float = 0.25

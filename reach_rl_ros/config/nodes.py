@@ -9,6 +9,7 @@ files from them.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -36,6 +37,7 @@ from reach_rl_ros.config.components import (
     PathLimitConfig,
     RewardConfig,
     armar3_joint_names,
+    target_field_kernels,
 )
 from reach_rl_ros.config.ros_parameters import (
     DESCRIPTIONS,
@@ -237,6 +239,10 @@ class KinematicsNodeConfig:
 
 
 LEARNER_MODES = ("learn", "exploit", "idle", "coached")
+TARGET_MODES = ("per_target", "field")
+"""per_target: the paper's learner, its own weights for each target (from zero for a new one);
+field: one field over (posture, target) for every target, so what was learned for some
+carries to a target never seen (learners.target_field; docs/RESULTS.md)."""
 """learn: trials that learn; exploit: trials with the learned policy, no learning (noise
 stays); idle: no trials (a running one is abandoned and undone); coached: trials that execute
 the coach's steps and learn from the difference to the learner's own (then learn)."""
@@ -326,6 +332,65 @@ class LearnerCoachingConfig:
         in_range("learner.coaching.coach_timeout_s", self.coach_timeout_s, 0.001, 60.0)
 
 
+_FIELD = target_field_kernels()
+FIELD_BOX_LOW = (-0.544, -0.922, 0.671)
+FIELD_BOX_HIGH = (0.818, 0.128, 1.888)
+"""The box of the packaged ARMAR-III hand's reach in base_link (m): the reachable hands of
+``reach-rl generalize`` (experiments.generalize.target_box), rounded outward to the mm."""
+
+
+@dataclass(frozen=True)
+class LearnerFieldConfig:
+    """The learner's ``target_mode: field``: one field of kernels over (the four arm
+    parameters, the target), the same for every target (learners.target_field). Fixed at
+    startup but for the coach's threshold."""
+
+    count: int = param(_FIELD.count, "Kernels of the field over (posture, target); memory "
+                       "is 80 bytes a kernel whatever the number of targets", read_only=True,
+                       range=(1, COUNT_MAX))
+    diameter_min: float = param(_FIELD.diameter_min, "Smallest kernel diameter (units, in "
+                                "4 + 3 dimensions)", read_only=True, range=_UNITS)
+    diameter_max: float = param(_FIELD.diameter_max, "Largest kernel diameter (units)",
+                                read_only=True, range=_UNITS)
+    box_low: tuple[float, float, float] = param(
+        FIELD_BOX_LOW, "Lower corner of the box of targets in base_frame (m), mapped onto the "
+        "field's target axes (a target outside it is learned with less help)", read_only=True,
+        constraints="3 values", range=POSITION_RANGE_M)
+    box_high: tuple[float, float, float] = param(
+        FIELD_BOX_HIGH, "Upper corner of that box (m)", read_only=True,
+        constraints="3 values", range=POSITION_RANGE_M)
+    coach_below_familiarity: float = param(
+        0.5, "In coached mode the coach leads a target only where less than this share of "
+        "the field's kernels active at the start posture and that target hold learning (the "
+        "field does not know the way from the start yet); 0: the coach never leads",
+        range=(0.0, 1.0))
+
+    def __post_init__(self) -> None:
+        positive_int("learner.target_field.count", self.count, maximum=COUNT_MAX)
+        in_range("learner.target_field.diameter_min", self.diameter_min, *_UNITS)
+        in_range("learner.target_field.diameter_max", self.diameter_max, *_UNITS)
+        if not 0 < self.diameter_min <= self.diameter_max:
+            raise ConfigError(f"learner.target_field.diameter_min ({self.diameter_min}) must be "
+                              f"positive and at most diameter_max ({self.diameter_max})")
+        low = vector("learner.target_field.box_low", self.box_low, 3)
+        high = vector("learner.target_field.box_high", self.box_high, 3)
+        each_in_range("learner.target_field.box_low", low, *POSITION_RANGE_M)
+        each_in_range("learner.target_field.box_high", high, *POSITION_RANGE_M)
+        if not all(h > lo for lo, h in zip(low, high)):
+            raise ConfigError(f"learner.target_field.box_high {high} must exceed box_low {low} on "
+                              "every axis")
+        object.__setattr__(self, "box_low", low)
+        object.__setattr__(self, "box_high", high)
+        in_range("learner.target_field.coach_below_familiarity", self.coach_below_familiarity,
+                 0.0, 1.0)
+
+    def kernel_config(self, posture: KernelConfig) -> KernelConfig:
+        """The field's kernels: the posture kernels' kind, with this count and these
+        diameters."""
+        return dataclasses.replace(posture, count=self.count, diameter_min=self.diameter_min,
+                                   diameter_max=self.diameter_max)
+
+
 @dataclass(frozen=True)
 class LearnerNodeConfig:
     """The learner node: the paper's learner on a robot, over topics.
@@ -341,6 +406,11 @@ class LearnerNodeConfig:
                       range=SEED_RANGE)
     mode: str = param("learn", "learn | exploit | idle", constraints="one of " + ", ".join(
         LEARNER_MODES))
+    target_mode: str = param(
+        "per_target", "per_target: the paper's learner, its own weights per target (from "
+        "zero for a new one); field: one field over (posture, target) for every target, so a "
+        "target never seen starts from what was learned for the others",
+        constraints="one of " + ", ".join(TARGET_MODES), read_only=True)
     base_frame: str = param("base_link", "Frame target_pose must be given in (hand_pose's)")
     workspace_radius_m: float = param(
         WORKSPACE_RADIUS_M, "target_pose and hand_pose positions farther than this from the "
@@ -415,10 +485,15 @@ class LearnerNodeConfig:
     coaching: LearnerCoachingConfig = field(
         default_factory=LearnerCoachingConfig,
         metadata={ORDER: ("variant", "trials")})  # then the rule's other fields, as before
+    target_field: LearnerFieldConfig = field(default_factory=LearnerFieldConfig)
 
     def __post_init__(self) -> None:
         positive_int("learner.seed", self.seed, *SEED_RANGE)
         choice("learner.mode", self.mode, LEARNER_MODES)
+        choice("learner.target_mode", self.target_mode, TARGET_MODES)
+        if not isinstance(self.target_field, LearnerFieldConfig):
+            raise ConfigError(f"learner.target_field must be a LearnerFieldConfig, got "
+                              f"{self.target_field!r}")
         _text("learner.base_frame", self.base_frame)
         if not self.base_frame:
             raise ConfigError("learner.base_frame must not be empty")

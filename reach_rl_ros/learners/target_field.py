@@ -41,6 +41,13 @@ TARGET_DIMS = 3
 """A target is a point in the base frame (metres)."""
 FIELD_SCHEMA = "reach_rl_ros.target_field/1"
 FIELD_MEMBERS = ("meta.npy", "centers.npy", "radii.npy", "weights.npy")
+FIELD_LAYOUT_KEY = 8
+"""Spawn key of a seed's stream for the field's layout."""
+
+
+def field_rng(seed: int) -> np.random.Generator:
+    """The stream a field's layout is drawn from for ``seed`` (the learner node's)."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(FIELD_LAYOUT_KEY,)))
 
 
 @dataclass(frozen=True)
@@ -92,7 +99,7 @@ class TargetField:
 
     def agent_for(self, target: np.ndarray, seed: int | tuple[int, ...], action: ActionConfig,
                   learning: LearningConfig, reward: RewardConfig, path_limit: PathLimitConfig,
-                  low: np.ndarray, high: np.ndarray,
+                  low: np.ndarray | None, high: np.ndarray | None,
                   touch_distance: float | None = None) -> SlicedAgent:
         """An agent for ``target`` (metres) that starts from what the field holds there.
         ValueError if no kernel of the field reaches the target."""
@@ -112,13 +119,17 @@ class TargetField:
         one undone, leaves nothing)."""
         self.weights[sliced.ids] = sliced.agent.q.committed_weights(0)
 
-    def familiarity(self, target: np.ndarray) -> float:
+    def familiarity(self, target: np.ndarray, at: np.ndarray | None = None) -> float:
         """The share of the kernels reaching ``target`` that hold learning (from the targets
-        learned so far): 0 for a target far from every one learned, near 1 amid them. What
-        the learner node asks before it lets a coach lead (the coach leads where the field
-        does not know the way yet). 0 where no kernel reaches the target."""
+        learned so far); with ``at`` (a posture, units) only of those active there. 0 for a
+        target far from every one learned. What the learner node asks, at the start posture,
+        before it lets a coach lead (the coach leads where the field does not know the way
+        from the start yet). 0 where no kernel reaches the target (or the posture)."""
         units = self.box.to_units(target, self.kernels.space_size)
-        _, ids = slice_layout(self.layout, units)
+        layout, ids = slice_layout(self.layout, units)
+        if at is not None:
+            offset = layout.centers - np.asarray(at, dtype=float).reshape(1, self.dims)
+            ids = ids[np.einsum("kd,kd->k", offset, offset) <= layout.radii**2]
         if ids.size == 0:
             return 0.0
         return float(np.any(self.weights[ids] != 0.0, axis=(1, 2)).mean())
@@ -163,6 +174,11 @@ class TargetField:
                                                       "text")))
                 except (json.JSONDecodeError, RecursionError) as exc:
                     raise ValueError(f"{source}: meta: not JSON: {exc}") from exc
+                schema = meta.get("schema") if isinstance(meta, dict) else None
+                if schema != FIELD_SCHEMA:
+                    raise ValueError(f"{source} is not a target-field weights file: its schema "
+                                     f"is {schema!r:.80}, expected {FIELD_SCHEMA!r} (a "
+                                     "per-target learner's file is for target_mode per_target)")
                 expected = self._meta()
                 if meta != expected:
                     differ = (sorted(k for k in set(meta) | set(expected)
@@ -192,8 +208,8 @@ class FieldLearner:
     current target's slice, its learning written back into the field when the target
     changes or the learning is saved. The learner node's ``target_mode: field``."""
 
-    def __init__(self, field: TargetField, seed: int, low: np.ndarray, high: np.ndarray,
-                 touch_distance: float | None = None) -> None:
+    def __init__(self, field: TargetField, seed: int, low: np.ndarray | None = None,
+                 high: np.ndarray | None = None, touch_distance: float | None = None) -> None:
         self.field = field
         self.seed = seed
         self.low, self.high = low, high
@@ -229,6 +245,11 @@ class FieldLearner:
         """Write the current agent's finished trials into the field."""
         if self.sliced is not None:
             self.field.keep(self.sliced)
+
+    def familiarity(self, target: np.ndarray, at: np.ndarray | None = None) -> float:
+        """:meth:`TargetField.familiarity`, with the current agent's trials in the field."""
+        self.keep()
+        return self.field.familiarity(target, at)
 
     def reset(self) -> None:
         """Forget everything, for every target; the current target starts again from zero."""

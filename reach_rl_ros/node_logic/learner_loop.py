@@ -56,6 +56,7 @@ import numpy as np
 from reach_rl_ros.config.nodes import LearnerNodeConfig
 from reach_rl_ros.learners.agent import ReachingAgent
 from reach_rl_ros.learners.records import TrialResult
+from reach_rl_ros.learners.target_field import FieldLearner, TargetBox, TargetField, field_rng
 from reach_rl_ros.learners.weights import target_key, weights_dir_for, weights_path
 from reach_rl_ros.node_logic import inputs
 from reach_rl_ros.node_logic.coach import CoachLoop
@@ -159,6 +160,19 @@ class LearnerLoop:
                                    max_targets=config.max_targets, weights_dir=self.weights_dir,
                                    warn=lambda text: self._log("warn", text),
                                    touch_distance=config.target_radius)
+        """The current target's learner (in target_mode field: the agent of its slice)."""
+        self.field: FieldLearner | None = None
+        """target_mode field: the field over (posture, target) every target learns on."""
+        if config.target_mode == "field":
+            fc = config.target_field
+            box = TargetBox(np.array(fc.box_low), np.array(fc.box_high))
+            self.field = FieldLearner(TargetField(fc.kernel_config(config.kernels), 4, box,
+                                                  field_rng(config.seed)),
+                                      config.seed, touch_distance=config.target_radius)
+        self._target_name = "default"
+        self.coach_leads = True
+        """Whether the coach may lead this target (in target_mode field: only where the field
+        does not know the way yet, target_field.coach_below_familiarity)."""
         self.target: np.ndarray | None = None
         self.trials_for_target = 0
         self.coached_for_target = 0
@@ -192,23 +206,88 @@ class LearnerLoop:
         p = inputs.position("target_pose", position, self.config.workspace_radius_m,
                             what="target position")
         key = self._target_key(p)
-        agent = self.agent
-        if (self.target is None and agent.target == "default" and agent.trial == 0
-                and agent.targets == ["default"]):
-            agent.target = key  # the first target: nothing learned to keep under "default"
-        if self.target is not None and key == agent.target:
+        if self.target is not None and key == self._target_name:
             self.target = p  # the same target, a little moved: keep going
             return
-        aborted = self.agent.switch_target(key)
+        if self.field is not None:
+            aborted = self._aim_field(p)
+        else:
+            agent = self.agent
+            if (self.target is None and agent.target == "default" and agent.trial == 0
+                    and agent.targets == ["default"]):
+                agent.target = key  # the first target: nothing learned to keep as "default"
+            aborted = agent.switch_target(key)
         if aborted is not None:
-            self._log("info", f"trial {aborted.trial} abandoned for the new target (undone)")
+            kept = "kept" if aborted.phase == "coached" else "undone"
+            self._log("info", f"trial {aborted.trial} abandoned for the new target ({kept})")
         self.target = p
+        self._target_name = key
         self.trials_for_target = 0
         self.coached_for_target = 0
-        self._log("info", f"target {key}: learning for it "
-                          f"({len(self.agent.targets)} target(s) known)")
+        self.coach_leads = self._coach_wanted()
+        if self.field is None:
+            known = f"{len(self.agent.targets)} target(s) known"
+        else:
+            known = (f"the field knows {self._familiarity():.0%} of its way from the start"
+                     + ("" if self.coach_leads or self.config.mode != "coached"
+                        else ": no coach for it"))
+        self._log("info", f"target {key}: learning for it ({known})")
         self._check_reach(p)
         self._restart(now)
+
+    def _aim_field(self, target: np.ndarray) -> TrialResult | None:
+        """The field's agent for ``target`` becomes the learner; InputError (and nothing
+        changes) for a target no kernel of the field reaches."""
+        assert self.field is not None
+        cfg = self.config
+        try:
+            aborted = self.field.aim(target, cfg.action, cfg.learning, cfg.reward,
+                                     cfg.path_limit)
+        except ValueError as exc:
+            raise inputs.InputError("target_pose", "position.field",
+                                    f"dropped target_pose {readable(target)}: {exc}") from exc
+        assert self.field.agent is not None
+        self.agent = self.field.agent
+        return aborted
+
+    def _coach_wanted(self) -> bool:
+        """Whether a coach may lead the current target: always per target; in target_mode
+        field only where the field knows too little of the way (its familiarity there)."""
+        if self.field is None or self.target is None:
+            return True
+        return self._familiarity() < self.config.target_field.coach_below_familiarity
+
+    def _familiarity(self) -> float:
+        """The share of the field's kernels at the start posture and the current target
+        that hold learning (:meth:`TargetField.familiarity`)."""
+        assert self.field is not None and self.target is not None
+        start = self.bounds.to_units(np.asarray(self.config.start_deg, dtype=float))
+        return self.field.familiarity(self.target, start)
+
+    @property
+    def target_name(self) -> str:
+        """The current target's key (its position rounded to target_resolution)."""
+        return self._target_name
+
+    def describe_learning(self) -> str:
+        """What is learned, in a few words (for logs and service answers)."""
+        if self.field is None:
+            return (f"{len(self.agent.targets)} target(s), the current one "
+                    f"{self.agent.target} after {self.agent.trial} trials")
+        self.field.keep()
+        field = self.field.field
+        share = float(np.any(field.weights != 0.0, axis=(1, 2)).mean())
+        return (f"a field of {field.kernels.count} kernels over (posture, target), "
+                f"{share:.1%} of them holding learning")
+
+    @property
+    def targets_known(self) -> int:
+        """Targets learned for (per target: in memory or evicted; field: since startup)."""
+        return len(self.agent.targets) if self.field is None else self.field.aims
+
+    def close(self) -> None:
+        """Remove the files of evicted targets (per target; save first to keep them)."""
+        self.agent.close()
 
     def _check_reach(self, target: np.ndarray) -> None:
         cfg = self.config
@@ -229,7 +308,7 @@ class LearnerLoop:
         agent = self.agent
         agent.action, agent.learning, agent.reward = config.action, config.learning, config.reward
         agent.limit_config = config.path_limit
-        if config.max_targets != old.max_targets:
+        if config.max_targets != old.max_targets and self.field is None:
             agent.set_max_targets(config.max_targets)
         if config.start_deg != old.start_deg:
             self.bounds = config.bounds()
@@ -263,9 +342,13 @@ class LearnerLoop:
 
     def reset(self, now: float) -> None:
         """Forget all learning (every target) and start over."""
-        self.agent.reset()
+        if self.field is not None:
+            self.field.reset()
+        else:
+            self.agent.reset()
         self.trials_for_target = 0
         self.coached_for_target = 0
+        self.coach_leads = self._coach_wanted()
         self._restart(now)
 
     # -- weights files -------------------------------------------------------------------------
@@ -277,7 +360,10 @@ class LearnerLoop:
         """Save every target's weights to :meth:`weights_path` (atomically); ValueError or
         OSError if it cannot be written (the previous file stays as it was)."""
         path = self.weights_path()
-        self.agent.save(path)
+        if self.field is not None:
+            self.field.save(path)
+        else:
+            self.agent.save(path)
         return path
 
     def load_weights(self, now: float) -> Path:
@@ -285,14 +371,24 @@ class LearnerLoop:
         does not check out whole raises ValueError (naming the file and the field) and changes
         nothing: a running trial goes on as if nothing had happened."""
         path = self.weights_path()
-        self.agent.load(path)
+        self.load_file(path)
         self.weights_loaded(now)
         return path
+
+    def load_file(self, path: Path) -> None:
+        """Replace the learning with ``path``'s (checked whole first: on failure, ValueError
+        or OSError, nothing changes); no restart (at startup, none is running)."""
+        if self.field is not None:
+            self.field.load(path)
+        else:
+            self.agent.load(path)
+            self._target_name = self.agent.target
 
     def weights_loaded(self, now: float) -> None:
         """The agent's weights were replaced (load service): restart the trial."""
         self.trials_for_target = 0
         self.coached_for_target = 0
+        self.coach_leads = self._coach_wanted()
         self._restart(now)
 
     def on_measurement(self, radians: np.ndarray, hand: np.ndarray, now: float,
@@ -443,7 +539,7 @@ class LearnerLoop:
             self._send(self._to_radians(self.agent.retry()), now, to_start=False)
 
     def _begin_trial(self, radians: np.ndarray, hand: np.ndarray, now: float) -> None:
-        if self.config.mode == "coached":
+        if self.config.mode == "coached" and self.coach_leads:
             self._awaiting = _AwaitCoach(True, now, radians, hand)
             self._serve_coached(now)
             return
@@ -485,10 +581,14 @@ class LearnerLoop:
             self.coached_for_target += 1
         self._send_trial(result)
         cfg = self.config
-        if cfg.mode == "coached" and self.coached_for_target >= cfg.coaching.trials:
+        if (cfg.mode == "coached" and self.coach_leads
+                and self.coached_for_target >= cfg.coaching.trials):
             self._leave_coaching(f"{self.coached_for_target} coached trials done")
-            self.config = dataclasses.replace(cfg, mode="learn")
-            self._mode_changed("learn")
+            if self.field is None:
+                self.config = dataclasses.replace(cfg, mode="learn")
+                self._mode_changed("learn")
+            else:  # the coach stays for the next target the field does not know
+                self.coach_leads = False
         if not self.active and self.config.max_trials:
             self._log("info", f"{self.trials_for_target} trials done for this target "
                               "(max_trials): stopping")
@@ -665,6 +765,7 @@ class LearnerTopics:
 
 def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
                      trials: int, dt: float = 0.001, coach: CoachLoop | None = None,
+                     next_targets: Sequence[np.ndarray] = (),
                      ) -> tuple[LearnerLoop, list[TrialResult]]:
     """Run a loop of ``config`` against an environment with an ideal arm, in-process (no
     ROS): the reference the DDS loop is benchmarked against, and a test of the loop's logic.
@@ -675,7 +776,8 @@ def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
     node does. ``coach`` (a
     :class:`~.coach.CoachLoop`, its output unused) sees every state right after
     the learner and answers it at once, as the coach node would a moment later. Returns the
-    loop and its trials.
+    loop and its trials. ``next_targets``: after ``trials`` trials for a target, the next
+    of them comes as a target_pose (``trials`` each; the coach is told too).
     """
     results: list[TrialResult] = []
     commands: list[np.ndarray] = []
@@ -694,9 +796,16 @@ def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
             if step is not None:
                 loop.on_coach_command(step, now)  # no stamps needed: nothing is in flight
 
+    targets = [np.asarray(target, dtype=float), *map(np.asarray, next_targets)]
     measure(state)
-    loop.set_target(target, now)
-    while len(results) < trials:
+    loop.set_target(targets[0], now)
+    aimed = 0
+    while len(results) < trials * len(targets):
+        if len(results) >= trials * (aimed + 1):  # the next target comes
+            aimed += 1
+            if coach is not None:
+                coach.set_target(targets[aimed])
+            loop.set_target(targets[aimed], now)
         if not commands:
             if not loop.active:
                 break

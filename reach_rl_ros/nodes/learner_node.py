@@ -190,12 +190,11 @@ class LearnerNode(GuardedLifecycleNode):
         self.get_logger().info(f"weights: {path}")
         if cfg.load_on_start and path.is_file():
             try:
-                loop.agent.load(path)
+                loop.load_file(path)
             except (OSError, ValueError) as exc:
                 self.params.fail(f"cannot resume from {path}: {exc} (move the file away, or "
                                  "set load_on_start:=false to start afresh and overwrite it)")
-            self.get_logger().info(f"resumed from {path}: target {loop.agent.target}, "
-                                   f"{loop.agent.trial} trials")
+            self.get_logger().info(f"resumed from {path}: {loop.describe_learning()}")
         loop.coach_connected = False
         self.loop = loop
         self.topics = LearnerTopics(loop)
@@ -209,7 +208,7 @@ class LearnerNode(GuardedLifecycleNode):
             self.loop.enabled = False
             if self.loop.config.autosave:
                 self._save(quiet=True)
-            self.loop.agent.close()
+            self.loop.close()
         self.loop = self.topics = None
         self._target_shown = None
 
@@ -235,7 +234,7 @@ class LearnerNode(GuardedLifecycleNode):
         if loop is None:
             return {"lifecycle": state}
         return {"lifecycle": state, "mode": loop.config.mode, "trials": str(self._trials),
-                "reached": str(self._reached), "targets": str(len(loop.agent.targets)),
+                "reached": str(self._reached), "targets": str(loop.targets_known),
                 "coach missing": str(loop.coach_missing)}
 
     def _publish_trial(self, result: TrialResult) -> None:
@@ -243,7 +242,7 @@ class LearnerNode(GuardedLifecycleNode):
         self._trials += 1
         self._reached += int(result.reached)
         data = json.loads(result.to_json())
-        data["target"] = self.loop.agent.target
+        data["target"] = self.loop.target_name
         self._trial_pub.publish(String(data=json.dumps(data)))
         steps, reached, returns, limit = self._metric_pubs
         steps.publish(Int32(data=int(result.steps)))
@@ -268,7 +267,7 @@ class LearnerNode(GuardedLifecycleNode):
             return False, f"could not save to {name} in {self.loop.weights_dir}: {exc}"
         if not quiet:
             self.get_logger().info(f"saved the weights to {path}")
-        return True, f"saved {len(self.loop.agent.targets)} target(s) to {path}"
+        return True, f"saved {self.loop.describe_learning()} to {path}"
 
     def _publish_field(self) -> None:
         """Arrows along the hand's steps of the last trial, and the learned policy at the
@@ -407,8 +406,7 @@ class LearnerNode(GuardedLifecycleNode):
             self.get_logger().warning(response.message)
             return response
         response.success = True
-        response.message = (f"loaded {path}: target {self.loop.agent.target}, "
-                            f"{self.loop.agent.trial} trials")
+        response.message = f"loaded {path}: {self.loop.describe_learning()}"
         self.get_logger().info(response.message)
         return response
 
