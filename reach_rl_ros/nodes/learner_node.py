@@ -23,6 +23,11 @@ that does not check out whole changes nothing, a running trial included). Every 
 :class:`~reach_rl_ros.config.nodes.LearnerNodeConfig` is a ROS parameter; learning rate, noise,
 rewards, mode and the rest change at run time, the kernel layout does not.
 
+``target_mode`` (read-only) chooses what a new ``target_pose`` starts from: ``per_target``
+(the paper's learner: weights of its own, from zero) or ``field`` (one field over posture and
+target for every target: a target never seen starts from what the others taught; the coach
+leads only where the field does not know the way yet; ``weights_file`` holds the field).
+
 It is a managed (lifecycle) node: *configure* samples the kernel layout and loads the weights
 (``load_on_start``) and subscribes; *activate* starts commanding the arm; *deactivate* stops
 commanding, so the arm holds its last setpoint, and abandons a running trial as a mode change
