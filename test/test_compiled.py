@@ -245,3 +245,167 @@ def test_the_port_table_names_functions_that_exist() -> None:
                  "normalised_steps", "smooth", "motor_noise", "retry_inside", "step_reward",
                  "constraint_punishment", "unit_rewards", "next_path_limit"):
         assert name in table, name
+
+
+# -- a given layout: the agent's index and Q field, compiled -----------------------------------
+
+AGENT_CONFIGS = {
+    "default": {},
+    "mean rule, gamma 0.5": {"learning.update_rule": "mean", "learning.discount": 0.5},
+    "undo keeps decreases": {"path_limit.undo_keeps_decreases": True},
+}
+
+
+def _agent_run(config: ExperimentConfig, engine: str, trials: int = 8,
+               layout: object = None) -> tuple[object, list]:
+    from reach_rl_ros.learners.agent import ReachingAgent, run_trials
+
+    env = make_env(config)
+    agent = ReachingAgent((5, 2), env.dims, config.kernels, config.action, config.learning,
+                          config.reward, config.path_limit, env.low, env.high,
+                          touch_distance=getattr(env, "radius", None), layout=layout,
+                          engine=engine)
+    learn = np.ones(trials, dtype=bool)
+    learn[-2] = False  # a frozen trial among them
+    return agent, run_trials(agent, env, trials, learn=learn)
+
+
+def _assert_agents_same(a: object, b: object) -> None:
+    assert np.array_equal(a.weights(), b.weights())
+    ja, jb = a.q.learner_journal(0), b.q.learner_journal(0)
+    assert np.array_equal(ja.dirty, jb.dirty)
+    sa, sb = a.streams.learner_stream(0), b.streams.learner_stream(0)
+    assert sa.position == sb.position
+    assert sa.generator.bit_generator.state == sb.generator.bit_generator.state
+
+
+@pytest.mark.parametrize("env", ["paper-arm", "armar3"])
+@pytest.mark.parametrize("overrides", AGENT_CONFIGS.values(), ids=AGENT_CONFIGS.keys())
+def test_an_agent_on_the_compiled_index_and_q_is_bit_identical(env: str, overrides: dict
+                                                               ) -> None:
+    config = ExperimentConfig(env=env).with_overrides(
+        {"kernels.count": 4000, "path_limit.initial": 150, **overrides})
+    slow, slow_results = _agent_run(config, "numpy")
+    fast, fast_results = _agent_run(config, "compiled")
+    assert (slow.engine, fast.engine) == ("numpy", "compiled")
+    assert type(fast.index).__name__ == "LayoutIndex"
+    assert fast_results == slow_results
+    assert not all(r.reached for r in slow_results)  # failed trials, undone
+    assert any(r.reached for r in slow_results) or overrides  # and successes, by default
+    _assert_agents_same(slow, fast)
+
+
+def test_a_target_field_slice_learns_the_same_on_both_engines() -> None:
+    """Slices activate dozens of kernels at a state (numpy's pairwise sums of Q in play)."""
+    from reach_rl_ros.config import KernelConfig
+    from reach_rl_ros.learners.agent import run_trials
+    from reach_rl_ros.learners.target_field import TargetBox, TargetField
+
+    config = ExperimentConfig(env="paper-arm").with_overrides({"path_limit.initial": 150})
+    kernels = KernelConfig(count=20_000, diameter_min=5500.0, diameter_max=9500.0)
+    box = TargetBox(np.full(3, -2.0), np.full(3, 2.0))
+    fields, results = [], []
+    for engine in ("numpy", "compiled"):
+        env = make_env(config)
+        field = TargetField(kernels, 4, box, np.random.default_rng(3))
+        for i, target in enumerate((np.asarray(env.target), np.array([0.5, 1.0, 0.7]))):
+            sliced = field.agent_for(target, (1, i), config.action, config.learning,
+                                     config.reward, config.path_limit, env.low, env.high,
+                                     env.radius, engine=engine)
+            assert sliced.agent.engine == engine
+            results.append(run_trials(sliced.agent, env, 5))
+            active = sliced.agent.index.active(np.array([0]), np.full((1, 4), 5000.0))
+            assert active.counts[0] > 16
+            field.keep(sliced)
+        fields.append(field.weights)
+    assert results[:2] == results[2:]
+    assert np.array_equal(fields[0], fields[1]) and fields[0].any()
+
+
+def test_the_layout_index_finds_the_grid_index_sets() -> None:
+    from reach_rl_ros.config import KernelConfig
+    from reach_rl_ros.core.kernels import GridIndex, KernelLayout
+    from reach_rl_ros.learners.compiled import LayoutIndex
+
+    config = KernelConfig(count=3000)
+    layout = KernelLayout.sample(config, 4, np.random.default_rng(0))
+    grid, fast = GridIndex([layout], config), LayoutIndex([layout], config)
+    rng = np.random.default_rng(1)
+    states = np.vstack([rng.uniform(-500.0, 10_500.0, (300, 4)),  # outside the cube too
+                        np.floor(rng.uniform(0, 10, (50, 4))) * 1000.0])  # on cell borders
+    for s in states:
+        ref = grid.active(np.array([0]), s[None])
+        got = fast.active(np.array([0]), s[None])
+        assert np.array_equal(ref.ids, got.ids) and np.array_equal(ref.counts, got.counts)
+        assert np.array_equal(ref.rows, got.rows)
+
+
+def test_the_layout_q_field_computes_what_the_q_field_computes() -> None:
+    from reach_rl_ros.core.kernels import ActiveSet
+    from reach_rl_ros.core.qfield import QField
+    from reach_rl_ros.learners.compiled import LayoutQField
+
+    rng = np.random.default_rng(2)
+    slow, fast = QField(1, 500, 4), LayoutQField(1, 500, 4)
+    start = rng.normal(size=slow.weights.shape) * 10.0 ** rng.uniform(-6, 6, (500, 8))
+    slow.set_learner_weights(0, start.reshape(500, 4, 2))
+    fast.set_learner_weights(0, start.reshape(500, 4, 2))
+    for step in range(200):
+        n = int(rng.integers(0, 300))
+        ids = np.sort(rng.choice(500, n, replace=False))
+        active = ActiveSet(rows=np.zeros(n, dtype=np.int64), ids=ids, counts=np.array([n]))
+        q = slow.q_values_flat(active)
+        assert np.array_equal(q, fast.q_values_flat(active))
+        columns = 2 * np.arange(4)[None] + (rng.random((1, 4)) < 0.5)
+        targets = rng.normal(size=(1, 4))
+        reference = q[:, 0::2] if step % 3 == 0 else None
+        learning = None if step % 5 else np.array([step % 2 == 0])
+        for field in (slow, fast):
+            field.update(active, columns, targets, 0.9, reference, learning)
+        assert np.array_equal(slow.weights, fast.weights)
+        if step % 7 == 6:
+            assert slow.rollback(0, step % 2 == 0) == fast.rollback(0, step % 2 == 0)
+    assert not np.array_equal(slow.weights, start)
+    with pytest.raises(ValueError, match="expected shape"):
+        fast.update(active, columns[:, :3], targets, 0.9)
+
+
+def test_an_agent_takes_numpy_where_the_compiled_index_does_not_apply() -> None:
+    from reach_rl_ros.core.kernels import KernelLayout
+    from reach_rl_ros.learners.agent import agent_engine
+
+    config = ExperimentConfig().with_overrides({"kernels.count": 100})
+    arena = ExperimentConfig(env="arena2d").with_overrides({"kernels.count": 100})
+    gaussian = config.with_overrides({"kernels.activation": "gaussian"})
+    agent, _ = _agent_run(gaussian, "auto", trials=2)
+    assert agent.engine == "numpy"
+    with pytest.raises(ValueError, match="binary kernels only"):
+        _agent_run(gaussian, "compiled", trials=2)
+
+    flat = KernelLayout.sample(arena.kernels, 2, np.random.default_rng(0))
+    assert agent_engine("auto", flat, arena.kernels) == "numpy"
+    with pytest.raises(ValueError, match="4-D layouts, not 2-D"):
+        agent_engine("compiled", flat, arena.kernels)
+    layout = KernelLayout.sample(config.kernels, 4, np.random.default_rng(0))
+    assert agent_engine("auto", layout, config.kernels) == "compiled"
+    with pytest.raises(ValueError, match="binary kernels only"):
+        agent_engine("compiled", layout, gaussian.kernels)
+    outside = KernelLayout(layout.centers - 5000.0, layout.radii)
+    assert agent_engine("auto", outside, config.kernels) == "numpy"
+    with pytest.raises(ValueError, match="engine must be one of"):
+        agent_engine("fast", layout, config.kernels)
+
+
+def test_generalize_runs_the_same_on_both_engines_and_auto_is_compiled() -> None:
+    from reach_rl_ros.config import GeneralizeConfig, KernelConfig
+    from reach_rl_ros.experiments.generalize import run_seed
+
+    gen = GeneralizeConfig(train_targets=2, trials_per_target=3, test_targets=2, test_trials=2,
+                           field=KernelConfig(count=20_000, diameter_min=4000.0,
+                                              diameter_max=7000.0))
+    config = ExperimentConfig(env="paper-arm").with_overrides({"path_limit.initial": 100})
+    assert config.protocol.engine == "auto"  # the experiments' default
+    runs = [run_seed(config.with_overrides({"protocol.engine": engine}), gen, 0)
+            for engine in ("numpy", "compiled", "auto")]
+    assert runs[0] == runs[1] == runs[2]
+    assert any(row["field"]["reached"][0] for row in runs[0]["test"]) or runs[0]["train_trials"]

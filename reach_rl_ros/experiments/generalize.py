@@ -120,7 +120,7 @@ def coach_alone(env: Environment, config: ExperimentConfig, target: np.ndarray
 def _agent_kwargs(config: ExperimentConfig, env: Environment) -> dict[str, Any]:
     return {"action": config.action, "learning": config.learning, "reward": config.reward,
             "path_limit": config.path_limit, "low": env.low, "high": env.high,
-            "touch_distance": getattr(env, "radius", None)}
+            "touch_distance": getattr(env, "radius", None), "engine": config.protocol.engine}
 
 
 def _rows(results: list[TrialResult], optimal: float) -> dict[str, Any]:

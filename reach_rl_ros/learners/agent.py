@@ -47,13 +47,34 @@ from reach_rl_ros.core.learning import flip_negative
 from reach_rl_ros.core.qfield import QField
 from reach_rl_ros.core.rewards import resolve_reward
 from reach_rl_ros.envs.base import Environment
-from reach_rl_ros.learners.batch import TrialStepper
+from reach_rl_ros.learners.batch import TrialStepper, load_compiled
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.learners.target_memory import TargetMemory, TargetRecord, layout_digest
 from reach_rl_ros.learners.weights import WeightsFile, read_weights, write_weights
 
 LEARNER = np.array([0])
 """The agent's learner id in its batch of one."""
+
+
+def agent_engine(requested: str, layout: KernelLayout, kernels: KernelConfig) -> str:
+    """The engine an agent's index and Q field run on, "numpy" or "compiled" (the trial
+    loop's own compiled active set, eq. 1 and eq. 5: same sets, same sums, same writes).
+
+    Why: a step on numpy costs ~150 µs of call overhead in the lookup and update alone,
+    whatever the layout's size. "compiled" is an error, naming why, where numba is missing
+    or the layout is not supported (gaussian kernels, not 4-D); "auto" then takes numpy.
+    """
+    if requested == "numpy":
+        return "numpy"
+    compiled = load_compiled(requested)
+    if compiled is None:
+        return "numpy"
+    reason = compiled.layout_unsupported([layout], kernels)
+    if reason is None:
+        return "compiled"
+    if requested == "compiled":
+        raise ValueError(f"{reason}; use engine 'numpy' or 'auto'")
+    return "numpy"
 
 
 class ReachingAgent:
@@ -65,7 +86,8 @@ class ReachingAgent:
     Without ``weights_dir`` every target stays in memory. ``warn`` hears of evictions that
     failed (the target then stays in memory). ``layout`` replaces the layout the seed would
     draw (and ``kernels.count`` with its count): a slice of a field over posture and target
-    (:mod:`~reach_rl_ros.learners.target_field`).
+    (:mod:`~reach_rl_ros.learners.target_field`). ``engine`` runs the index and Q field
+    compiled (:func:`agent_engine`); the agent's results are the same, bit for bit.
     """
 
     def __init__(self, seed: int | tuple[int, ...], dims: int, kernels: KernelConfig,
@@ -75,7 +97,7 @@ class ReachingAgent:
                  weights_dir: str | Path | None = None,
                  warn: Callable[[str], None] | None = None,
                  touch_distance: float | None = None,
-                 layout: KernelLayout | None = None) -> None:
+                 layout: KernelLayout | None = None, engine: str = "numpy") -> None:
         self.seed = seed
         self.touch_distance = touch_distance
         """Hand–target distance at which touching begins (the target radius), for the rewards
@@ -98,8 +120,16 @@ class ReachingAgent:
                                  f"{layout.count} kernels in {layout.dims}")
             self.layout = layout
             self.kernels = kernels = dataclasses.replace(kernels, count=layout.count)
-        self.index = make_index([self.layout], kernels, [fire_rng])
-        self.q = QField(1, kernels.count, dims)
+        self.engine = agent_engine(engine, self.layout, kernels)
+        """The engine the index and Q field run on: "numpy" or "compiled"."""
+        if self.engine == "compiled":
+            from reach_rl_ros.learners import compiled
+
+            self.index = compiled.LayoutIndex([self.layout], kernels)
+            self.q = compiled.LayoutQField(1, kernels.count, dims)
+        else:
+            self.index = make_index([self.layout], kernels, [fire_rng])
+            self.q = QField(1, kernels.count, dims)
         self.streams = NormalStreams([step_rng], dims)
         self.path_limit = path_limit.initial
         self.trial = 0

@@ -24,6 +24,7 @@ by measurements (the ROS nodes, coaching). The compiled engine
 from __future__ import annotations
 
 from collections.abc import Callable
+from types import ModuleType
 
 import numpy as np
 
@@ -64,14 +65,9 @@ Feasible = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """``feasible(postures, origins)``: which postures an environment can reach (e.g. joint limits)."""
 
 
-def select_engine(requested: str, batch: LearnerBatch, trace_learner: int | None) -> str:
-    """The engine that will run ``batch``: "numpy" or "compiled" (see ProtocolConfig.engine).
-
-    "compiled" is an error, naming why, where numba is missing or the run is not supported;
-    "auto" then quietly takes numpy.
-    """
-    if requested == "numpy":
-        return "numpy"
+def load_compiled(requested: str) -> ModuleType | None:
+    """The compiled module for engine ``requested`` (one of ENGINES, not "numpy"), or None
+    where "auto" must take numpy because numba is missing ("compiled": a RuntimeError)."""
     if requested not in ENGINES:
         raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {requested!r}")
     try:
@@ -80,6 +76,20 @@ def select_engine(requested: str, batch: LearnerBatch, trace_learner: int | None
         if requested == "compiled":
             raise RuntimeError(f"engine 'compiled' needs numba ({exc}); install numba, or use "
                                "engine 'numpy' or 'auto'") from exc
+        return None
+    return compiled
+
+
+def select_engine(requested: str, batch: LearnerBatch, trace_learner: int | None) -> str:
+    """The engine that will run ``batch``: "numpy" or "compiled" (see ProtocolConfig.engine).
+
+    "compiled" is an error, naming why, where numba is missing or the run is not supported;
+    "auto" then quietly takes numpy.
+    """
+    if requested == "numpy":
+        return "numpy"
+    compiled = load_compiled(requested)
+    if compiled is None:
         return "numpy"
     reason = compiled.unsupported(batch, trace_learner)
     if reason is None:

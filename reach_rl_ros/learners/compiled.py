@@ -31,10 +31,13 @@ retry block                    ``core.actions.retry_inside``
 ``_step_reward``               ``core.rewards.step_reward``
 punishment block               ``core.rewards.constraint_punishment``,
                                ``core.rewards.unit_rewards``
-eq. 5 block                    ``core.qfield.QField.update``
+``_eq5``                       ``core.qfield.QField.update`` (eq. 5, with its journal)
 end of a trial                 ``core.qfield.QField.commit`` / ``core.qfield.QField.rollback``,
                                then ``core.learning.next_path_limit`` (eq. 7)
 ``_run_learner``               ``learners.batch.LearnerBatch.run`` for one learner
+``LayoutIndex`` (``_lookup``)  ``core.kernels.GridIndex.active``, by ``_active``
+``LayoutQField`` (``_q_rows``, ``core.qfield.QField.q_values_flat`` / ``update``, by
+``_update_rows``)              ``_q_values`` / ``_eq5``
 =============================  ===============================================================
 
 The port touches no private state of other classes. It reads the batch through
@@ -48,6 +51,13 @@ read position), so the batch is left exactly as the numpy loop leaves it.
 Supported: the paper arm, binary kernels (grid or brute-force index: the same sets), every
 reward, punishment, action, learning and path-limit option. Not supported (numpy runs them):
 ARMAR-III and the 2-D arena, gaussian kernels, and traced runs.
+
+A :class:`~reach_rl_ros.learners.agent.ReachingAgent` steps in Python against any environment
+(ARMAR-III, a robot, a target field's slice) and calls only its index and Q field; with
+``engine`` "compiled" (or "auto") those are :class:`LayoutIndex` and :class:`LayoutQField`,
+which run the loop's own ``_active``, ``_q_values`` and ``_eq5`` on the agent's given layout
+(one learner, binary kernels, 4-D, centres inside the cube): the same active sets, Q values and
+writes as GridIndex and QField, bit for bit (tested on the paper arm, ARMAR-III and slices).
 """
 
 from __future__ import annotations
@@ -58,8 +68,10 @@ import numba
 import numpy as np
 from numba import njit
 
-from reach_rl_ros.config import REWARD_STRUCTURES
+from reach_rl_ros.config import REWARD_STRUCTURES, KernelConfig
 from reach_rl_ros.core.actions import mean_normal_norm
+from reach_rl_ros.core.kernels import ActiveSet, KernelLayout
+from reach_rl_ros.core.qfield import QField
 from reach_rl_ros.envs.paper_arm import RAD_PER_UNIT, PaperArm
 from reach_rl_ros.learners.engine import EngineBatch
 from reach_rl_ros.learners.records import TrialRecords
@@ -173,6 +185,173 @@ def run(batch: EngineBatch, trials: int, learn: np.ndarray, rec: TrialRecords) -
             arm, action, learning, reward, limit,
             rec.steps[b], rec.reached[b], rec.path_limit[b], rec.returns[b], rec.retries[b])
         streams.set_position(b, position)
+
+
+# -- a given layout: the index and Q field of one agent ------------------------------------------
+# The trial loop above needs the whole run in numba; a ReachingAgent (a target field's slice,
+# ARMAR-III, a robot) steps in Python and calls only the index and the Q field. These two
+# serve it with the loop's own functions (_active, _q_values, _eq5), so each rule has one
+# compiled copy, and give what GridIndex and QField give, bit for bit.
+
+LAYOUT_DIMS = 4
+"""The compiled active set is written for 4-D postures (the arms' four angles)."""
+
+
+def layout_unsupported(layouts: list[KernelLayout], config: KernelConfig) -> str | None:
+    """Why :class:`LayoutIndex` cannot serve these layouts (None when it can)."""
+    if config.activation != "binary":
+        return "the compiled index serves binary kernels only"
+    if len(layouts) != 1:
+        return f"the compiled index serves one learner, not {len(layouts)}"
+    layout = layouts[0]
+    if layout.dims != LAYOUT_DIMS:
+        return f"the compiled index serves {LAYOUT_DIMS}-D layouts, not {layout.dims}-D"
+    # A state outside the grid is clamped to a border cell; that cell's candidates hold every
+    # kernel active there only if the centres are inside the grid's cube.
+    if layout.count and not (np.all(layout.centers >= 0.0)
+                             and np.all(layout.centers <= config.space_size)):
+        return "the compiled index needs kernel centres inside [0, kernels.space_size]"
+    return None
+
+
+class LayoutIndex:
+    """GridIndex.active for one learner's given layout, by the trial loop's ``_active``:
+    the same kernels in the same ascending order (the grid differs: its own 10 cells per
+    axis; a cell's candidates are filled on its first visit, as GridIndex's)."""
+
+    def __init__(self, layouts: list[KernelLayout], config: KernelConfig) -> None:
+        reason = layout_unsupported(layouts, config)
+        if reason is not None:
+            raise ValueError(reason)
+        layout = layouts[0]
+        self.dims = layout.dims
+        self.count = layout.count
+        self.n_learners = 1
+        self.centers = np.ascontiguousarray(layout.centers, dtype=float)
+        self.radii2 = np.ascontiguousarray(layout.radii**2, dtype=float)
+        cells = _CELLS_PER_AXIS
+        self.h = float(config.space_size) / cells
+        self.cells = cells
+        self.reach = int(np.floor(np.sqrt(self.radii2.max()) / self.h)) + 1
+        self.starts, self.members = _bucket_centres(self.centers, self.h, cells)
+        self.cell_start = np.full(cells**LAYOUT_DIMS, -1, dtype=np.int64)
+        self.cell_count = np.zeros(cells**LAYOUT_DIMS, dtype=np.int64)
+        self.pool = np.empty(1 << 16, dtype=np.int64)
+        self.used = np.zeros(1, dtype=np.int64)
+        self.scratch = np.empty(self.count, dtype=np.int64)
+        self.found = np.empty(self.count, dtype=np.int64)
+        self.zero_rows = np.zeros(self.count, dtype=np.int64)
+        """Every active set's rows (all 0), shared read-only."""
+        self.zero_rows.flags.writeable = False
+
+    def active(self, learners: np.ndarray, states: np.ndarray) -> ActiveSet:
+        """The kernels active at the state (1, 4) of learner 0 (``learners`` is ``[0]``)."""
+        if len(learners) != 1 or learners[0] != 0:
+            raise ValueError(f"the compiled index serves learner 0 alone, got {learners}")
+        if states.shape != (1, LAYOUT_DIMS):
+            raise ValueError(f"one state of {LAYOUT_DIMS} values, got shape {states.shape}")
+        state = states[0]
+        if state.dtype != np.float64 or not state.flags.c_contiguous:
+            state = np.ascontiguousarray(state, dtype=np.float64)
+        n, self.pool = _lookup(state, self.centers, self.radii2, self.h, self.cells,
+                               self.reach, self.starts, self.members, self.cell_start,
+                               self.cell_count, self.pool, self.used, self.scratch, self.found)
+        return ActiveSet(rows=self.zero_rows[:n], ids=self.found[:n].copy(),
+                         counts=np.array([n], dtype=np.int64))
+
+    def active_ids(self, learner: int, state: np.ndarray) -> np.ndarray:
+        """Sorted kernel indices active at one state (as GridIndex.active_ids)."""
+        return self.active(np.array([learner]), np.asarray(state, dtype=float)[None, :]).ids
+
+
+class LayoutQField(QField):
+    """A QField of one learner whose eq. 1 (:meth:`q_values_flat`) and eq. 5
+    (:meth:`update`) run compiled (``_q_values``, ``_eq5``), bit for bit QField's; its
+    weights, journal, commit and rollback are QField's own."""
+
+    def __init__(self, n_learners: int, n_kernels: int, dims: int) -> None:
+        if n_learners != 1:
+            raise ValueError(f"the compiled Q field serves one learner, not {n_learners}")
+        super().__init__(n_learners, n_kernels, dims)
+        self.journal = self.learner_journal(0)
+        """Views of the weights, backup and dirty flags (QField writes them in place)."""
+
+    def q_values_flat(self, active: ActiveSet) -> np.ndarray:
+        """Q as (n, 2·dims), as QField.q_values_flat."""
+        out = np.empty((active.counts.size, 2 * self.dims))
+        _q_rows(self.weights, active.ids, active.counts, out)
+        return out
+
+    def update(self, active: ActiveSet, columns: np.ndarray, targets: np.ndarray,
+               learning_rate: float, reference: np.ndarray | None = None,
+               rows_learning: np.ndarray | None = None) -> None:
+        """Eq. 5 for the kernels active in s, as QField.update (same arguments)."""
+        n = active.counts.size
+        shape = (n, self.dims)
+        columns = _rows_of(columns, shape, np.int64)
+        targets = _rows_of(targets, shape, np.float64)
+        mean_rule = reference is not None
+        reference = _rows_of(reference, shape, np.float64) if mean_rule else targets
+        if rows_learning is not None:
+            learning = _rows_of(rows_learning, (n,), np.bool_)
+        elif n == 1:
+            learning = _ONE_ROW_LEARNS
+        else:
+            learning = np.ones(n, dtype=np.bool_)
+        if self.journal.weights.base is not self.weights:  # never, unless replaced outright
+            self.journal = self.learner_journal(0)
+        _update_rows(self.journal.weights, self.journal.backup, self.journal.dirty,
+                     active.ids, active.counts, columns, targets, reference, mean_rule,
+                     learning, float(learning_rate))
+
+
+_ONE_ROW_LEARNS = np.ones(1, dtype=np.bool_)
+_ONE_ROW_LEARNS.flags.writeable = False
+
+
+def _rows_of(values: np.ndarray, shape: tuple[int, ...], dtype: type) -> np.ndarray:
+    """``values`` as a C-contiguous array of ``shape`` for numba, which checks no bounds."""
+    array = np.asarray(values)
+    if array.shape != shape:
+        raise ValueError(f"expected shape {shape}, got {array.shape}")
+    if array.dtype != dtype or not array.flags.c_contiguous:
+        array = np.ascontiguousarray(array, dtype=dtype)
+    return array
+
+
+@njit(cache=True)
+def _lookup(s: np.ndarray, centers: np.ndarray, radii2: np.ndarray, h: float, cells: int,
+            reach: int, starts: np.ndarray, members: np.ndarray, cell_start: np.ndarray,
+            cell_count: np.ndarray, pool: np.ndarray, used: np.ndarray, scratch: np.ndarray,
+            out: np.ndarray) -> tuple[int, np.ndarray]:
+    """_active called from Python (plain arrays: a NamedTuple costs more to pass in)."""
+    grid = _Grid(h, cells, reach, starts, members, cell_start, cell_count)
+    return _active(s, centers, radii2, grid, pool, used, scratch, out)
+
+
+@njit(cache=True)
+def _q_rows(weights: np.ndarray, ids: np.ndarray, counts: np.ndarray, out: np.ndarray) -> None:
+    """_q_values for each state of an ActiveSet (its ids grouped by row, in order)."""
+    first = 0
+    for i in range(counts.size):
+        _q_values(weights, ids[first:], counts[i], out[i])
+        first += counts[i]
+
+
+@njit(cache=True)
+def _update_rows(weights: np.ndarray, backup: np.ndarray, dirty: np.ndarray, ids: np.ndarray,
+                 counts: np.ndarray, columns: np.ndarray, targets: np.ndarray,
+                 reference: np.ndarray, mean_rule: bool, learning: np.ndarray,
+                 learning_rate: float) -> None:
+    """_eq5 for each learning state of an ActiveSet (no journal list: QField's commit and
+    rollback scan the dirty flags)."""
+    no_journal = np.empty(0, dtype=np.int64)
+    first = 0
+    for i in range(counts.size):
+        if learning[i]:
+            _eq5(weights, backup, dirty, ids[first:], counts[i], columns[i], targets[i],
+                 reference[i], mean_rule, learning_rate, no_journal, 0)
+        first += counts[i]
 
 
 # -- the compiled loop ---------------------------------------------------------------------------
@@ -454,6 +633,30 @@ def _active(s: np.ndarray, centers: np.ndarray, radii2: np.ndarray, grid: _Grid,
 
 
 @njit(cache=True)
+def _eq5(weights: np.ndarray, backup: np.ndarray, dirty: np.ndarray, active: np.ndarray,
+         n_active: int, columns: np.ndarray, targets: np.ndarray, reference: np.ndarray,
+         mean_rule: bool, learning_rate: float, journal: np.ndarray, journaled: int) -> int:
+    """QField.update for one state: θ ← θ + μ(target − θ) (or − Q(s, a), the mean rule) on
+    unit ``columns[j]`` of each of the ``n_active`` kernels in ``active``, each row backed up
+    and flagged dirty before its first write. A dirty row is also appended to ``journal``
+    (unless it is empty); returns the journal's new length."""
+    for i in range(n_active):
+        row = active[i]
+        if not dirty[row]:
+            backup[row, :] = weights[row, :]
+            dirty[row] = True
+            if journal.size:
+                journal[journaled] = row
+                journaled += 1
+        for j in range(columns.size):
+            col = columns[j]
+            old = weights[row, col]
+            base_value = reference[j] if mean_rule else old
+            weights[row, col] = old + learning_rate * (targets[j] - base_value)
+    return journaled
+
+
+@njit(cache=True)
 def _draw(rng: np.random.Generator, buffer: np.ndarray, pos: int, out: np.ndarray) -> int:
     """NormalStreams.draw for one learner: the next buffered vector, refilling the buffer
     (row by row, as rng.standard_normal(buffer.shape)) as soon as it is used up."""
@@ -630,19 +833,9 @@ def _run_learner(trials, learn, centers, radii2, weights, backup, dirty, rng, bu
                         reference[j] = q[columns[j]]
                 # Eq. 5 on the units along the executed directions, journaled for the undo
                 # (QField.update).
-                for i in range(n_active):
-                    row = active[i]
-                    if not dirty[row]:
-                        backup[row, :] = weights[row, :]
-                        dirty[row] = True
-                        journal[journaled] = row
-                        journaled += 1
-                    for j in range(4):
-                        col = columns[j]
-                        old = weights[row, col]
-                        base_value = reference[j] if learning.mean_rule else old
-                        weights[row, col] = old + learning.learning_rate * (
-                            targets[j] - base_value)
+                journaled = _eq5(weights, backup, dirty, active, n_active, columns, targets,
+                                 reference, learning.mean_rule, learning.learning_rate,
+                                 journal, journaled)
             state[:] = new
             hand[:] = new_hand
             distance = new_distance

@@ -100,8 +100,9 @@ class TargetField:
     def agent_for(self, target: np.ndarray, seed: int | tuple[int, ...], action: ActionConfig,
                   learning: LearningConfig, reward: RewardConfig, path_limit: PathLimitConfig,
                   low: np.ndarray | None, high: np.ndarray | None,
-                  touch_distance: float | None = None) -> SlicedAgent:
-        """An agent for ``target`` (metres) that starts from what the field holds there.
+                  touch_distance: float | None = None, engine: str = "numpy") -> SlicedAgent:
+        """An agent for ``target`` (metres) that starts from what the field holds there
+        (``engine``: see :func:`~reach_rl_ros.learners.agent.agent_engine`).
         ValueError if no kernel of the field reaches the target."""
         units = self.box.to_units(target, self.kernels.space_size)
         layout, ids = slice_layout(self.layout, units)
@@ -110,7 +111,7 @@ class TargetField:
                              f"(units {units}): it is far outside the target box")
         agent = ReachingAgent(seed, self.dims, self.kernels, action, learning, reward,
                               path_limit, low, high, touch_distance=touch_distance,
-                              layout=layout)  # the agent takes the slice's kernel count
+                              layout=layout, engine=engine)  # the slice's kernel count
         agent.q.set_learner_weights(0, self.weights[ids])
         return SlicedAgent(agent, ids)
 
