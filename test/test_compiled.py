@@ -396,16 +396,30 @@ def test_an_agent_takes_numpy_where_the_compiled_index_does_not_apply() -> None:
         agent_engine("fast", layout, config.kernels)
 
 
-def test_generalize_runs_the_same_on_both_engines_and_auto_is_compiled() -> None:
+def test_generalize_runs_the_same_on_both_engines_and_auto_is_compiled(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     from reach_rl_ros.config import GeneralizeConfig, KernelConfig
     from reach_rl_ros.experiments.generalize import run_seed
+    from reach_rl_ros.learners import agent as agent_module
+
+    chosen: list[str] = []
+    original = agent_module.agent_engine
+
+    def recording(*args: object) -> str:
+        chosen.append(original(*args))
+        return chosen[-1]
+
+    monkeypatch.setattr(agent_module, "agent_engine", recording)
 
     gen = GeneralizeConfig(train_targets=2, trials_per_target=3, test_targets=2, test_trials=2,
                            field=KernelConfig(count=20_000, diameter_min=4000.0,
                                               diameter_max=7000.0))
     config = ExperimentConfig(env="paper-arm").with_overrides({"path_limit.initial": 100})
     assert config.protocol.engine == "auto"  # the experiments' default
-    runs = [run_seed(config.with_overrides({"protocol.engine": engine}), gen, 0)
-            for engine in ("numpy", "compiled", "auto")]
+    runs = []
+    for engine in ("numpy", "compiled", "auto"):
+        chosen.clear()
+        runs.append(run_seed(config.with_overrides({"protocol.engine": engine}), gen, 0))
+        assert chosen and set(chosen) == {"numpy" if engine == "numpy" else "compiled"}
     assert runs[0] == runs[1] == runs[2]
     assert any(row["field"]["reached"][0] for row in runs[0]["test"]) or runs[0]["train_trials"]
