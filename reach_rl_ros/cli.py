@@ -502,7 +502,7 @@ def cmd_generalize(args: argparse.Namespace) -> int:
     gen = GeneralizeConfig(train_targets=args.train_targets,
                            trials_per_target=args.trials_per_target,
                            test_targets=args.test_targets, test_trials=args.test_trials,
-                           field=field)
+                           field=field, coach_below_familiarity=args.coach_below_familiarity)
     seeds = list(range(args.seed, args.seed + args.seeds))
     bar = _progress(len(seeds), "seeds", args.quiet)
     result = run_generalization(config, gen, seeds, backend_from_args(args),
@@ -523,8 +523,13 @@ def cmd_generalize(args: argparse.Namespace) -> int:
           f"{field.count} kernels, {s['memory_bytes'] / 1e6:.1f} MB")
     print(line("field over posture and target", s))
     print(line("per-target learner, from zero", s["per_target"]))
-    if "coach_alone" in s:
-        print(line("natural-posture coach alone", s["coach_alone"]))
+    for key, label in (("coach_alone", "natural-posture coach alone"),
+                       ("coached_from_zero", "coach leads, from zero"),
+                       ("field_coached", "coach leads, from the field"),
+                       ("field_coached_where_unknown", "coach leads where familiarity < "
+                        f"{gen.coach_below_familiarity:g}")):
+        if key in s:
+            print(line(label, s[key]))
     if args.out:
         write_json(args.out, result)
         print(f"wrote {args.out}")
@@ -666,6 +671,10 @@ def build_parser() -> argparse.ArgumentParser:
                     metavar=("MIN", "MAX"),
                     default=[GENERALIZE.field.diameter_min, GENERALIZE.field.diameter_max],
                     help="kernel diameters of the field (units)")
+    ge.add_argument("--coach-below-familiarity", dest="coach_below_familiarity", type=float,
+                    default=GENERALIZE.coach_below_familiarity, metavar="SHARE",
+                    help="field_coached_where_unknown: the coach leads a first trial where the "
+                         "field's familiarity with the target is below this (armar3)")
     ge.add_argument("--jobs", type=int, default=None, help="worker processes (default: this "
                     "machine's cores, at most 8)")
     _add_backend_options(ge)

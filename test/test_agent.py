@@ -328,3 +328,35 @@ def test_leaving_coaching_flips_negative_weights_and_keeps_the_policy() -> None:
     np.testing.assert_array_equal(agent.weights(), flip_negative(w))
     np.testing.assert_allclose(agent.weights()[..., 0] - agent.weights()[..., 1],
                                w[..., 0] - w[..., 1])
+
+
+def test_released_from_its_coach_the_learner_finishes_the_trial_alone() -> None:
+    """release_coach mid-trial: the same trial goes on by the ordinary rule past the coached
+    step_limit, the coached learning stays (flipped) when the ordinary rest is undone."""
+    from reach_rl_ros.config.coaching import CoachRule
+    from reach_rl_ros.core.learning import flip_negative
+
+    cfg = _config("paper-arm", **{"action.noise_fraction": 0.0})
+    agent = _agent(cfg)
+    limit = agent.path_limit
+    start = np.full(4, 5000.0)
+    agent.begin_trial(start, 3.0, phase="coached", coach=CoachRule("directional"),
+                      step_limit=2)
+    state = agent.propose_coached(np.array([250.0, 0.0, 0.0, 0.0]))
+    with pytest.raises(RuntimeError, match="between steps"):
+        agent.release_coach()
+    assert agent.observe(state, 3.0, False) is None
+    coached = agent.weights().copy()
+    assert np.abs(coached).sum() > 0
+    agent.release_coach(flip=True)
+    assert agent.in_trial and not agent.coached and agent.steps == 1
+    np.testing.assert_array_equal(agent.weights(), flip_negative(coached))
+    result = None
+    while result is None:  # far beyond the coached step_limit of 2: the path-length limit
+        result = agent.observe(agent.propose(), 3.0, False)
+    assert result.steps == limit and not result.reached and result.phase == "coached"
+    np.testing.assert_array_equal(agent.weights(), flip_negative(coached))  # rest undone
+    assert agent.path_limit == limit + cfg.path_limit.failure_increment  # eq. 7, ordinary
+    with pytest.raises(RuntimeError, match="coached trial"):
+        agent.begin_trial(start, 3.0)
+        agent.release_coach()

@@ -3,6 +3,7 @@ few trained ones, on the paper arm (small, so that the test stays quick)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -10,14 +11,20 @@ import numpy as np
 
 from reach_rl_ros.cli import main
 from reach_rl_ros.config import ExperimentConfig, GeneralizeConfig, KernelConfig
+from reach_rl_ros.config.coaching import CoachRule
+from reach_rl_ros.envs.base import Environment
 from reach_rl_ros.experiments.generalize import (
+    by_familiarity,
     reachable_hands,
     run_seed,
     summarise,
     target_box,
+    where_unknown,
 )
 from reach_rl_ros.experiments.protocol import make_env
-from reach_rl_ros.learners.target_field import TargetField
+from reach_rl_ros.learners.agent import ReachingAgent, run_trials
+from reach_rl_ros.learners.led_trial import coach_lead, led_trial
+from reach_rl_ros.learners.target_field import TargetBox, TargetField
 
 CONFIG = ExperimentConfig(env="paper-arm").with_overrides({"path_limit.initial": 200})
 SMALL = GeneralizeConfig(train_targets=2, trials_per_target=2, test_targets=2, test_trials=2,
@@ -83,11 +90,119 @@ def test_the_coach_alone_walks_to_the_natural_posture_on_the_robot_arm() -> None
     is not the nearest touching one); on the paper arm there is no such coach."""
     from reach_rl_ros.experiments.generalize import coach_alone, optimal_steps
 
-    assert coach_alone(make_env(CONFIG), CONFIG, np.zeros(3)) is None
+    assert coach_alone(make_env(CONFIG), CONFIG, SMALL, np.zeros(3)) is None
     robot = ExperimentConfig(env="armar3")
     env = make_env(robot)
-    result = coach_alone(env, robot, np.asarray(env.target))
+    result = coach_alone(env, robot, SMALL, np.asarray(env.target))
     assert result is not None and result.reached
     assert optimal_steps(env, robot) <= result.steps <= 3 * optimal_steps(env, robot)
-    unreachable = coach_alone(env, robot, np.array([3.0, 0.0, 1.4]))  # 2.4 m from the shoulder
+    far = np.array([3.0, 0.0, 1.4])  # 2.4 m from the shoulder
+    unreachable = coach_alone(env, robot, SMALL, far)
     assert unreachable is not None and not unreachable.reached
+
+
+def _paper_agent(config: ExperimentConfig = CONFIG) -> tuple[ReachingAgent, Environment]:
+    """A small learner from zero on the paper arm."""
+    env = make_env(config)
+    agent = ReachingAgent((5, 1), env.dims, KernelConfig(count=2000),
+                          config.action, config.learning, config.reward, config.path_limit,
+                          env.low, env.high, touch_distance=env.radius)
+    return agent, env
+
+
+def test_where_the_coach_stops_the_learner_goes_on_in_the_same_trial() -> None:
+    """led_trial: the coach's steps while it has one, then the learner's own to the limit
+    (or the touch); a refused coached step (the box's border) or max_coached hands over too,
+    and the next trials are ordinary ones."""
+    agent, env = _paper_agent()
+    calls = []
+
+    def three(state: np.ndarray) -> np.ndarray | None:
+        calls.append(state)
+        return np.array([0.0, 0.0, 0.0, 300.0]) if len(calls) <= 3 else None
+
+    led = led_trial(agent, env, three, CoachRule())
+    assert led.coached_steps == 3 and len(calls) == 4  # not asked again once it stopped
+    assert led.handed_over and led.result.steps > 3
+    assert led.result.reached or led.result.steps == CONFIG.path_limit.initial
+    assert not agent.in_trial
+    later = run_trials(agent, env, 1)[0]
+    assert later.trial == 2 and later.phase == "train"
+
+    agent, env = _paper_agent()
+    outward = led_trial(agent, env, lambda s: np.array([-400.0, 0.0, 0.0, 0.0]), CoachRule())
+    start = np.asarray(env.start, dtype=float)
+    assert outward.handed_over  # it led into the border at low[0] = 0 and was refused there
+    assert outward.coached_steps <= int(start[0] / (400.0 * CONFIG.action.smoothing)) + 2
+    agent, env = _paper_agent()
+    bounded = led_trial(agent, env, lambda s: np.array([0.0, 0.0, 50.0, -50.0]), CoachRule(),
+                        max_coached=5)
+    assert bounded.coached_steps == 5 and bounded.handed_over
+
+
+class _Teacher:
+    def __init__(self, known: bool, step: np.ndarray) -> None:
+        self.known, self.step = known, step
+
+    def knows(self, target: np.ndarray) -> bool:
+        return self.known
+
+    def step_units(self, state_units: np.ndarray, target: np.ndarray) -> np.ndarray:
+        return self.step
+
+
+def test_the_coach_cannot_lead_unknown_arrived_or_refused() -> None:
+    env = make_env(CONFIG)
+    state = np.full(4, 5000.0)
+    step = np.array([400.0, 0.0, 0.0, 0.0])
+    assert np.allclose(coach_lead(_Teacher(True, step), np.zeros(3), env, 20.0)(state), step)
+    assert coach_lead(_Teacher(False, step), np.zeros(3), env, 20.0)(state) is None
+    assert coach_lead(_Teacher(True, step / 40), np.zeros(3), env, 20.0)(state) is None
+    at_border = np.array([env.high[0], 5000.0, 5000.0, 5000.0])
+    assert coach_lead(_Teacher(True, step), np.zeros(3), env, 20.0)(at_border) is None
+    robot = make_env(ExperimentConfig(env="armar3"))
+    robot.feasible = lambda states, origins=None: np.zeros(len(states), dtype=bool)
+    assert coach_lead(_Teacher(True, step), np.zeros(3), robot, 20.0)(state) is None
+
+
+def _row(familiarity: float, field: bool, coached: bool) -> dict:
+    def trial(reached: bool) -> dict:
+        return {"first_reached": reached, "first_over_optimal": 2.0, "first_steps": 10,
+                "reached": [reached], "steps": [10]}
+
+    return {"familiarity": familiarity, "field": trial(field), "field_coached": trial(coached)}
+
+
+def test_coached_where_unknown_uses_the_coach_only_below_the_threshold() -> None:
+    rows = [_row(0.1, False, True), _row(0.5, True, False), _row(0.95, True, False)]
+    picked = [where_unknown(row, 0.5) for row in rows]
+    assert [p["coached"] for p in picked] == [True, False, False]
+    assert [p["first_reached"] for p in picked] == [True, True, True]
+    assert not any(where_unknown(row, 0.0)["coached"] for row in rows)
+    assert all(where_unknown(row, 1.01)["coached"] for row in rows)
+    table = by_familiarity([{"test": rows}])
+    assert [b["targets"] for b in table["bins"]] == [1, 0, 1, 0, 0, 1]
+    assert table["bins"][0]["field"]["first_trial_success"] == 0.0
+    assert table["bins"][0]["field_coached"]["first_trial_success"] == 1.0
+    best = {t["threshold"]: t for t in table["thresholds"]}
+    assert best[0.5]["first_trial_success"] == 1.0 and best[0.5]["coached_share"] == 1 / 3
+    assert best[0.0]["first_trial_success"] == 2 / 3 and best[1.01]["coached_share"] == 1.0
+
+
+def test_the_robot_arm_runs_the_coached_conditions() -> None:
+    """On ARMAR-III every held-out target also gets the coach-led first trials (from zero and
+    from the field), and field_coached_where_unknown is the one its familiarity picks."""
+    robot = ExperimentConfig(env="armar3").with_overrides({"path_limit.initial": 60})
+    gen = dataclasses.replace(SMALL, train_targets=1, trials_per_target=1, test_targets=1,
+                              test_trials=2, coach_below_familiarity=0.5)
+    box = TargetBox(np.array([-0.2, -0.9, 0.6]), np.array([0.9, 0.3, 1.6]))
+    [row] = run_seed(robot, gen, 0, box)["test"]
+    for learner in ("coached_from_zero", "field_coached"):
+        assert len(row[learner]["steps"]) == 2
+        assert 1 <= row[learner]["first_coached_steps"] <= row[learner]["first_steps"]
+    coached = row["familiarity"] < 0.5
+    picked = row["field_coached" if coached else "field"]
+    assert row["field_coached_where_unknown"] == {**picked, "coached": coached}
+    # the coach's part of the path is the same whatever the learner knows (the same stream)
+    assert (row["coached_from_zero"]["first_coached_steps"]
+            == row["field_coached"]["first_coached_steps"])

@@ -493,6 +493,14 @@ class GeneralizeConfig:
     min_start_distance: float = 0.25
     """Targets closer than this (metres) to the hand at the start are not drawn, nor any that
     the hand at the start touches (within the target radius): they would say nothing."""
+    coach_below_familiarity: float = 0.5
+    """field_coached_where_unknown: the natural-posture coach leads a held-out target's first
+    trial when the field's familiarity there (the share of its kernels holding learning) is
+    below this; at or above it the field goes alone."""
+    coach_arrived: float = 0.05
+    """The coach has arrived at its posture (and the learner takes over) when its step is
+    shorter than this share of the step length: its steps shrink toward the posture, and the
+    motor noise keeps the arm from landing on it exactly."""
 
     def __post_init__(self) -> None:
         positive_int("generalize.train_targets", self.train_targets, minimum=0)
@@ -500,6 +508,8 @@ class GeneralizeConfig:
         positive_int("generalize.test_targets", self.test_targets)
         positive_int("generalize.test_trials", self.test_trials)
         in_range("generalize.min_start_distance", self.min_start_distance, 0.0, DISTANCE_MAX)
+        in_range("generalize.coach_below_familiarity", self.coach_below_familiarity, 0.0, 1.0)
+        in_range("generalize.coach_arrived", self.coach_arrived, 0.0, 1.0, low_open=True)
 
 
 BACKENDS = ("pool", "ray")

@@ -7,17 +7,23 @@ learn each training target for ``trials_per_target`` trials on one
 start from the field (its learning is not kept, so held-out targets do not teach each
 other) and run ``test_trials`` trials, the first of which is the one the goal is about. The
 per-target learner (the paper's, from zero) meets the same held-out targets with the same
-random streams, as the comparison.
+random streams, as the comparison. Where there is a coach (ARMAR-III's natural-posture
+coach), it also leads first trials, handing over to the learner where it cannot get further
+(:func:`~reach_rl_ros.learners.led_trial.led_trial`): of a learner from zero
+(``coached_from_zero``), of the field's slice (``field_coached``), and of the field's slice
+only where the field's familiarity with the target is low (``field_coached_where_unknown``).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 from typing import Any
 
 import numpy as np
 
 from reach_rl_ros.config import BackendConfig, ExperimentConfig, GeneralizeConfig
-from reach_rl_ros.config.nodes import CoachNodeConfig
+from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerCoachingConfig
 from reach_rl_ros.envs.base import Environment
 from reach_rl_ros.experiments.backends import Progress, run_calls
 from reach_rl_ros.experiments.optimal import (
@@ -26,6 +32,7 @@ from reach_rl_ros.experiments.optimal import (
 )
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials
+from reach_rl_ros.learners.led_trial import Lead, coach_lead, led_trial
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.learners.target_field import TargetBox, TargetField
 from reach_rl_ros.robot.natural_teacher import NaturalPostureTeacher
@@ -35,6 +42,17 @@ BOX_SAMPLES = 4096
 TRAIN_STREAM, FIELD_STREAM, TEST_STREAM, TEST_SEED_OFFSET = 7, 8, 9, 100_000
 """Spawn keys of the seed's streams: the held-out targets have their own, so that they are
 the same however many training targets a run has (and with none: the coach alone)."""
+COACHING = LearnerCoachingConfig()
+"""The learner node's coached mode at its defaults: the rule a coached first trial learns by
+and the sign flip where the learner takes over."""
+COACHED = ("coached_from_zero", "field_coached", "field_coached_where_unknown")
+"""The conditions whose first trial the coach leads (where there is one)."""
+FAMILIARITY_BINS = (0.0, 0.2, 0.4, 0.6, 0.8, 0.9, 1.0)
+"""Edges of the familiarity bins the field's first trials are summarised in (the last bin
+holds 1.0)."""
+THRESHOLDS = (0.0, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.01)
+"""coach_below_familiarity values the summary compares (0: the field alone; 1.01: always
+coached)."""
 
 
 def aim(env: Environment, target: np.ndarray) -> None:
@@ -84,37 +102,54 @@ def optimal_steps(env: Environment, config: ExperimentConfig) -> float:
     return path.steps(config.action.step_length)
 
 
-def coach_alone(env: Environment, config: ExperimentConfig, target: np.ndarray
-                ) -> TrialResult | None:
-    """The natural-posture coach leading the arm on its own, as a trial: its straight steps
-    (the learner's step length; no learner, no noise) from the start until the hand touches
-    the target, the coach arrives at its posture, a step is refused (the arm's joint limits;
-    the coach would repeat it for ever) or the path-length limit runs out. None where there is
-    no such coach (it is ARMAR-III's: the human regression on the robot's shoulder frame)."""
+def natural_coach(config: ExperimentConfig, gen: GeneralizeConfig, env: Environment,
+                  target: np.ndarray) -> Lead | None:
+    """The natural-posture coach's lead toward ``target`` (the learner's step length), or
+    None where there is no such coach (it is ARMAR-III's: the human regression on the
+    robot's shoulder frame)."""
     if config.env != "armar3":
         return None
-    aim(env, target)
     teacher = NaturalPostureTeacher(CoachNodeConfig(step_length=config.action.step_length))
+    return coach_lead(teacher, target, env, gen.coach_arrived * config.action.step_length)
+
+
+def coach_alone(env: Environment, config: ExperimentConfig, gen: GeneralizeConfig,
+                target: np.ndarray) -> TrialResult | None:
+    """The natural-posture coach leading the arm on its own, as a trial: its straight steps
+    (no learner, no noise) from the start until the hand touches the target, the coach cannot
+    get further (:func:`~reach_rl_ros.learners.led_trial.coach_lead`) or the path-length
+    limit runs out. None where there is no such coach."""
+    aim(env, target)
+    lead = natural_coach(config, gen, env, target)
+    if lead is None:
+        return None
     limit = config.path_limit.initial
     state = np.asarray(env.start, dtype=float)
     hand = env.hand(state[None])[0]
-    feasible = getattr(env, "feasible", None)
     steps, reached = 0, False
-    if teacher.knows(target):
-        while steps < limit:
-            move = teacher.step_units(state, target)
-            new = np.clip(state + move, env.low, env.high)
-            if float(np.linalg.norm(new - state)) < 1e-9:
-                break  # at its posture without touching
-            if feasible is not None and not feasible(new[None], state[None])[0]:
-                break
-            hands, _, touched = env.measure(new[None], hand[None])
-            state, hand, steps = new, hands[0], steps + 1
-            if touched[0]:
-                reached = True
-                break
+    while steps < limit:
+        move = lead(state)
+        if move is None:
+            break
+        new = state + move
+        hands, _, touched = env.measure(new[None], hand[None])
+        state, hand, steps = new, hands[0], steps + 1
+        if touched[0]:
+            reached = True
+            break
     return TrialResult(trial=1, phase="coach", steps=steps, reached=reached,
                        path_limit=limit, retries=0, returns=0.0)
+
+
+def coached_rows(agent: ReachingAgent, env: Environment, lead: Lead, trials: int,
+                 optimal: float) -> dict[str, Any]:
+    """``trials`` trials of ``agent``: the first led by the coach (the learner taking over
+    where it cannot get further), the others alone; the rows, and how far the coach led."""
+    first = led_trial(agent, env, lead, COACHING.coach_rule, COACHING.flip_at_release,
+                      COACHING.max_steps)
+    rest = run_trials(agent, env, trials - 1) if trials > 1 else []
+    return {**_rows([first.result, *rest], optimal), "first_coached_steps": first.coached_steps,
+            "first_handed_over": first.handed_over}
 
 
 def _agent_kwargs(config: ExperimentConfig, env: Environment) -> dict[str, Any]:
@@ -161,21 +196,76 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
         agent_seed = (seed, TEST_SEED_OFFSET + j)
         sliced = field.agent_for(target, agent_seed, **kwargs)
         fresh = ReachingAgent(agent_seed, env.dims, config.kernels, **kwargs)
+        familiarity = field.familiarity(target)
         row = {"target": target.tolist(), "optimal_steps": optimal,
-               "field_kernels": int(sliced.ids.size),
+               "field_kernels": int(sliced.ids.size), "familiarity": familiarity,
                "field": _rows(run_trials(sliced.agent, env, gen.test_trials), optimal),
                "per_target": _rows(run_trials(fresh, env, gen.test_trials), optimal)}
-        coach = coach_alone(env, config, target)
-        if coach is not None:
+        coach = coach_alone(env, config, gen, target)
+        lead = natural_coach(config, gen, env, target)
+        if coach is not None and lead is not None:
             row["coach_alone"] = _rows([coach], optimal)
+            fresh = ReachingAgent(agent_seed, env.dims, config.kernels, **kwargs)
+            row["coached_from_zero"] = coached_rows(fresh, env, lead, gen.test_trials, optimal)
+            coached = field.agent_for(target, agent_seed, **kwargs).agent
+            row["field_coached"] = coached_rows(coached, env, lead, gen.test_trials, optimal)
+            row["field_coached_where_unknown"] = where_unknown(row,
+                                                               gen.coach_below_familiarity)
         rows.append(row)
     return {"seed": seed, "train_targets": train.tolist(), "train_trials": train_trials,
             "memory_bytes": field.memory_bytes, "test": rows}
 
 
+def where_unknown(row: dict[str, Any], threshold: float) -> dict[str, Any]:
+    """field_coached_where_unknown on a held-out target: the coached field's trials where
+    the field's familiarity with it is below ``threshold``, else the field's alone (the two
+    are run on every target from the same slice and stream, so either is the very run the
+    condition would make)."""
+    coached = row["familiarity"] < threshold
+    return {**row["field_coached" if coached else "field"], "coached": bool(coached)}
+
+
+def by_familiarity(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """How the field's first trial (alone and coached) goes with its familiarity with the
+    held-out target (:data:`FAMILIARITY_BINS`), and field_coached_where_unknown at each of
+    :data:`THRESHOLDS`: what the threshold is chosen by."""
+    rows = [row for run in runs for row in run["test"]]
+    familiarity = np.array([row["familiarity"] for row in rows])
+    coach = all("field_coached" in row for row in rows)
+    edges = FAMILIARITY_BINS
+    bins = []
+    for i, (low, high) in enumerate(itertools.pairwise(edges)):
+        last = i == len(edges) - 2
+        inside = (familiarity >= low) & ((familiarity <= high) if last else (familiarity < high))
+        chosen = [row for row, keep in zip(rows, inside) if keep]
+        entry: dict[str, Any] = {"low": low, "high": high, "targets": len(chosen)}
+        for learner in ("field", "field_coached") if coach else ("field",):
+            entry[learner] = _first(chosen, learner)
+        bins.append(entry)
+    out: dict[str, Any] = {"bins": bins, "familiarity_mean": float(familiarity.mean()),
+                           "familiarity_median": float(np.median(familiarity))}
+    if coach:
+        out["thresholds"] = [{"threshold": t, "coached_share": float(np.mean(familiarity < t)),
+                              **_first([{"pick": where_unknown(row, t)} for row in rows],
+                                       "pick")} for t in THRESHOLDS]
+    return out
+
+
+def _first(rows: list[dict[str, Any]], learner: str) -> dict[str, Any]:
+    """First-trial success and median path over the shortest (over the reached) of
+    ``learner`` on ``rows``."""
+    if not rows:
+        return {"first_trial_success": None, "first_trial_steps_over_optimal_median": None}
+    reached = np.array([row[learner]["first_reached"] for row in rows], dtype=bool)
+    ratios = np.array([row[learner]["first_over_optimal"] for row in rows])[reached]
+    return {"first_trial_success": float(reached.mean()),
+            "first_trial_steps_over_optimal_median":
+                float(np.median(ratios)) if ratios.size else None}
+
+
 def summarise(runs: list[dict[str, Any]], learner: str = "field") -> dict[str, Any]:
-    """The contract's summary of ``learner`` ("field", "per_target" or "coach_alone") over
-    all seeds."""
+    """The contract's summary of ``learner`` ("field", "per_target", "coach_alone" or one
+    of :data:`COACHED`) over all seeds."""
     rows = [row[learner] for run in runs for row in run["test"]]
     first = np.array([r["first_reached"] for r in rows], dtype=bool)
     ratios = np.array([r["first_over_optimal"] for r in rows])[first]
@@ -187,7 +277,12 @@ def summarise(runs: list[dict[str, Any]], learner: str = "field") -> dict[str, A
             "first_trial_within_1_5_optimal": float(np.mean(
                 [r["first_reached"] and r["first_over_optimal"] <= 1.5 for r in rows])),
             "test_success": float(every.mean()),
-            "held_out_targets": len(rows), "seeds": len(runs)}
+            "held_out_targets": len(rows), "seeds": len(runs),
+            **({"first_trial_handed_over": float(np.mean(
+                [r["first_handed_over"] for r in rows]))}
+               if all("first_handed_over" in r for r in rows) else {}),
+            **({"coached_share": float(np.mean([r["coached"] for r in rows]))}
+               if all("coached" in r for r in rows) else {})}
 
 
 def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: list[int],
@@ -200,12 +295,18 @@ def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: l
     summary = {**summarise(runs), "train_trials_total": int(runs[0]["train_trials"]),
                "memory_bytes": int(runs[0]["memory_bytes"]),
                "per_target": summarise(runs, "per_target")}
-    if all("coach_alone" in row for run in runs for row in run["test"]):
-        summary["coach_alone"] = summarise(runs, "coach_alone")
+    for learner in ("coach_alone", *COACHED):
+        if all(learner in row for run in runs for row in run["test"]):
+            summary[learner] = summarise(runs, learner)
+    summary["by_familiarity"] = by_familiarity(runs)
     return {"summary": summary, "runs": runs,
             "config": {"experiment": config.to_dict(), "generalize": {
                 "train_targets": gen.train_targets, "trials_per_target": gen.trials_per_target,
                 "test_targets": gen.test_targets, "test_trials": gen.test_trials,
                 "field_kernels": gen.field.count, "field_diameters": [
                     gen.field.diameter_min, gen.field.diameter_max],
-                "min_start_distance": gen.min_start_distance}, "seeds": seeds}}
+                "min_start_distance": gen.min_start_distance,
+                "coach_below_familiarity": gen.coach_below_familiarity,
+                "coach_arrived": gen.coach_arrived,
+                "coach_rule": dataclasses.asdict(COACHING.coach_rule),
+                "flip_at_release": COACHING.flip_at_release}, "seeds": seeds}}

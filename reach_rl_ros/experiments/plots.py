@@ -388,7 +388,7 @@ def plot_generalization(result: dict[str, Any], out: str, learner: str = "field"
     if shown is not None:
         bar = fig.colorbar(shown, ax=list(axes), shrink=0.85)
         bar.set_label(f"first trial's steps / shortest path (capped at {RATIO_CAP:g})")
-    s = result["summary"] if learner == "field" else result["summary"]["per_target"]
+    s = result["summary"] if learner == "field" else result["summary"][learner]
     gen = result["config"]["generalize"]
     fig.suptitle(textwrap.fill(
         f"{config.env}: {len(rows)} held-out targets ({len(result['runs'])} seeds) after "

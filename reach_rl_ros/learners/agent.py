@@ -173,6 +173,11 @@ class ReachingAgent:
         """Steps taken in the running trial (0 when none runs)."""
         return 0 if self._trial is None else int(self._trial.steps[0])
 
+    @property
+    def retries(self) -> int:
+        """Random retries in the running trial (0 when none runs): steps the arm refused."""
+        return 0 if self._trial is None else int(self._trial.retries[0])
+
     def begin_trial(self, state: np.ndarray, distance: float, learn: bool = True,
                     phase: str = "train", coach: CoachRule | None = None,
                     step_limit: int | None = None) -> None:
@@ -243,6 +248,24 @@ class ReachingAgent:
         trial.observe(new, np.array([float(distance)]), np.array([bool(touched)]),
                       learning_now=None if self._learn else np.zeros(1, dtype=bool),
                       coach=self._coach)
+
+    def release_coach(self, flip: bool = True) -> None:
+        """End coaching in the middle of the running trial, between two steps: the learner
+        goes on alone from where the coach left it (the ordinary rule, to the touch or the
+        path-length limit), for a coach that cannot lead further. The coached learning so
+        far is kept (with ``flip`` turned positive, as at the report's release); the rest is
+        an ordinary trial's, kept or undone at its end, which sets the next limit (eq. 7)."""
+        trial = self._require_trial()
+        if self._coach is None:
+            raise RuntimeError("release_coach() needs a coached trial: begin_trial(coach=...)")
+        if self._pending is not None:
+            raise RuntimeError("release_coach() comes between steps: observe() the proposal")
+        if flip:  # setting the weights commits them
+            self.q.set_learner_weights(0, flip_negative(self.q.learner_weights(0)))
+        else:
+            self.q.commit(0)
+        self._coach = None
+        trial.limit[0] = self.path_limit  # a coached step_limit no longer holds
 
     def intended_step(self) -> np.ndarray:
         """Δ_final of the last proposal (1, dims): the smoothed step before noise and retry
@@ -525,8 +548,6 @@ def run_trials(agent: ReachingAgent, env: Environment, trials: int,
     ROS loop is checked and benchmarked against). ``watcher`` sees each step as it is taken
     (a coached learner following the agent as its teacher)."""
     learn = np.ones(trials, dtype=bool) if learn is None else np.asarray(learn, dtype=bool)
-    feasible = getattr(env, "feasible", None)
-    limit_punishment = getattr(env, "limit_punishment", None)
     start = np.asarray(env.start, dtype=float)[None]
     start_hand, start_distance, _ = env.measure(start, env.hand(start))
     results: list[TrialResult] = []
@@ -535,18 +556,29 @@ def run_trials(agent: ReachingAgent, env: Environment, trials: int,
         hand = start_hand
         state = start
         while True:
-            proposal = agent.propose()[None]
-            while feasible is not None and not feasible(proposal, state)[0]:
-                proposal = agent.retry()[None]
-            new_hand, distance, touched = env.measure(proposal, hand)
-            if watcher is not None:
-                watcher(agent.intended_step()[0], proposal[0], float(distance[0]),
-                        bool(touched[0]))
-            extra = float(limit_punishment(proposal)[0]) if limit_punishment else 0.0
-            result = agent.observe(proposal[0], float(distance[0]), bool(touched[0]), extra)
-            hand, state = new_hand, proposal
+            result, state, hand = take_step(agent, env, agent.propose()[None], state, hand,
+                                            watcher)
             if result is not None:
                 results.append(result)
                 break
     return results
+
+
+def take_step(agent: ReachingAgent, env: Environment, proposal: np.ndarray,
+              state: np.ndarray, hand: np.ndarray, watcher: StepWatcher | None = None
+              ) -> tuple[TrialResult | None, np.ndarray, np.ndarray]:
+    """One step of an in-process trial from ``state`` (1, dims; the hand at ``hand``) to the
+    agent's ``proposal`` (1, dims): random retries while the environment refuses it, then the
+    measurement and the agent's learning. Returns the trial's result if the step ended it,
+    and the posture and hand reached (what every in-process driver shares)."""
+    feasible = getattr(env, "feasible", None)
+    limit_punishment = getattr(env, "limit_punishment", None)
+    while feasible is not None and not feasible(proposal, state)[0]:
+        proposal = agent.retry()[None]
+    new_hand, distance, touched = env.measure(proposal, hand)
+    if watcher is not None:
+        watcher(agent.intended_step()[0], proposal[0], float(distance[0]), bool(touched[0]))
+    extra = float(limit_punishment(proposal)[0]) if limit_punishment else 0.0
+    result = agent.observe(proposal[0], float(distance[0]), bool(touched[0]), extra)
+    return result, proposal, new_hand
 

@@ -1,0 +1,111 @@
+"""A trial a coach leads as far as it can, and the learner finishes alone.
+
+A coach that needs no learning (the natural-posture teacher) knows roughly where the arm
+should go but not always how to touch: it may arrive at its posture short of the target,
+meet the joint limits, or know no posture at all. :func:`led_trial` runs the report's
+coaching (the coach's step executed, the learner learning from the difference to its own
+virtual step) while the coach has a step to give, and from the first posture where it has
+none the learner goes on in the same trial by the ordinary rule, to the touch or the
+path-length limit (:meth:`~reach_rl_ros.learners.agent.ReachingAgent.release_coach`). The
+steps are the agent's own (propose_coached / propose and :func:`take_step`): nothing of the
+step rule is repeated here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from reach_rl_ros.config.coaching import CoachRule
+from reach_rl_ros.envs.base import Environment
+from reach_rl_ros.learners.agent import ReachingAgent, take_step
+from reach_rl_ros.learners.records import TrialResult
+
+Lead = Callable[[np.ndarray], "np.ndarray | None"]
+"""The coach's next step (dims,; units) from a posture (units), or None where it cannot get
+further."""
+
+
+class Teacher(Protocol):
+    """What a coach that leads toward a target offers (the natural-posture teacher does)."""
+
+    def knows(self, target: np.ndarray) -> bool: ...
+
+    def step_units(self, state_units: np.ndarray, target: np.ndarray) -> np.ndarray: ...
+
+
+def coach_lead(teacher: Teacher, target: np.ndarray, env: Environment,
+               arrived: float) -> Lead:
+    """The teacher's steps toward ``target`` on ``env``, inside the posture box, and where it
+    cannot get further: it knows no posture for the target, it has arrived at its posture
+    (its step, inside the box, is shorter than ``arrived`` units), or the environment refuses
+    the step (the arm's joint limits: the teacher would ask for it for ever)."""
+    known = teacher.knows(target)
+    feasible = getattr(env, "feasible", None)
+    low, high = np.asarray(env.low, dtype=float), np.asarray(env.high, dtype=float)
+    least = max(float(arrived), 1e-9)
+
+    def lead(state: np.ndarray) -> np.ndarray | None:
+        if not known:
+            return None
+        s = np.asarray(state, dtype=float)
+        new = np.clip(s + teacher.step_units(s, target), low, high)
+        if float(np.linalg.norm(new - s)) < least:
+            return None
+        if feasible is not None and not feasible(new[None], s[None])[0]:
+            return None
+        return new - s
+
+    return lead
+
+
+@dataclass(frozen=True)
+class LedTrial:
+    """A led trial's result and how far the coach led it (steps; all of them if the coach
+    touched)."""
+
+    result: TrialResult
+    coached_steps: int
+
+    @property
+    def handed_over(self) -> bool:
+        """Whether the learner took over (the coach could not lead to the end)."""
+        return self.coached_steps < self.result.steps
+
+
+def led_trial(agent: ReachingAgent, env: Environment, lead: Lead, rule: CoachRule,
+              flip_at_release: bool = True, max_coached: int | None = None,
+              phase: str = "coached") -> LedTrial:
+    """One trial from the environment's start, led by ``lead`` while it has a step and then
+    the agent's alone (see the module doc). The coach cannot get further either where
+    ``lead`` says so or where the arm refused the step it led (a random retry was taken
+    instead: near a joint limit or the posture box's border the coach would lead into it
+    again and again), or after ``max_coached`` steps. The agent leaves coaching in this trial
+    either way, with the report's sign flip if ``flip_at_release``: its next trials are
+    ordinary."""
+    start = np.asarray(env.start, dtype=float)[None]
+    hand, distance, _ = env.measure(start, env.hand(start))
+    agent.begin_trial(start[0], float(distance[0]), phase=phase, coach=rule)
+    state, coached, refused, retries = start, 0, False, 0
+    while True:
+        step = None
+        if agent.coached and not refused and (max_coached is None or coached < max_coached):
+            step = lead(state[0])
+        if step is None and agent.coached:
+            agent.release_coach(flip_at_release)
+        if step is None:
+            proposal = agent.propose()
+        else:
+            retries = agent.retries
+            proposal = agent.propose_coached(step)
+            coached += 1
+        result, state, hand = take_step(agent, env, proposal[None], state, hand)
+        if result is not None:
+            break
+        refused = refused or (step is not None and agent.retries > retries)
+    if coached == result.steps and flip_at_release:  # it ended coached: leave coaching now
+        agent.flip_negative_weights()
+    return LedTrial(result, coached)
