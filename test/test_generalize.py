@@ -181,9 +181,9 @@ def test_coached_where_unknown_uses_the_coach_only_below_the_threshold() -> None
     assert not any(where_unknown(row, 0.0)["coached"] for row in rows)
     assert all(where_unknown(row, 1.01)["coached"] for row in rows)
     table = by_familiarity([{"test": rows}])
-    assert [b["targets"] for b in table["bins"]] == [1, 0, 1, 0, 0, 1]
-    assert table["bins"][0]["field"]["first_trial_success"] == 0.0
-    assert table["bins"][0]["field_coached"]["first_trial_success"] == 1.0
+    assert [b["targets"] for b in table["bins"]] == [0, 1, 0, 0, 1, 0, 1]
+    assert table["bins"][1]["field"]["first_trial_success"] == 0.0
+    assert table["bins"][1]["field_coached"]["first_trial_success"] == 1.0
     best = {t["threshold"]: t for t in table["thresholds"]}
     assert best[0.5]["first_trial_success"] == 1.0 and best[0.5]["coached_share"] == 1 / 3
     assert best[0.0]["first_trial_success"] == 2 / 3 and best[1.01]["coached_share"] == 1.0

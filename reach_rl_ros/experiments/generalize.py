@@ -47,10 +47,10 @@ COACHING = LearnerCoachingConfig()
 and the sign flip where the learner takes over."""
 COACHED = ("coached_from_zero", "field_coached", "field_coached_where_unknown")
 """The conditions whose first trial the coach leads (where there is one)."""
-FAMILIARITY_BINS = (0.0, 0.2, 0.4, 0.6, 0.8, 0.9, 1.0)
+FAMILIARITY_BINS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0)
 """Edges of the familiarity bins the field's first trials are summarised in (the last bin
 holds 1.0)."""
-THRESHOLDS = (0.0, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.01)
+THRESHOLDS = (0.0, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6, 0.8, 1.0, 1.01)
 """coach_below_familiarity values the summary compares (0: the field alone; 1.01: always
 coached)."""
 
