@@ -181,7 +181,7 @@ def test_coached_where_unknown_uses_the_coach_only_below_the_threshold() -> None
     assert not any(where_unknown(row, 0.0)["coached"] for row in rows)
     assert all(where_unknown(row, 1.01)["coached"] for row in rows)
     table = by_familiarity([{"test": rows}])
-    assert [b["targets"] for b in table["bins"]] == [0, 1, 0, 0, 1, 0, 1]
+    assert [b["targets"] for b in table["bins"]] == [0, 1, 0, 0, 0, 1, 0, 0, 0, 1]
     assert table["bins"][1]["field"]["first_trial_success"] == 0.0
     assert table["bins"][1]["field_coached"]["first_trial_success"] == 1.0
     best = {t["threshold"]: t for t in table["thresholds"]}

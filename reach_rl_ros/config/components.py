@@ -495,8 +495,9 @@ class GeneralizeConfig:
     the hand at the start touches (within the target radius): they would say nothing."""
     coach_below_familiarity: float = 0.5
     """field_coached_where_unknown: the natural-posture coach leads a held-out target's first
-    trial when the field's familiarity there (the share of its kernels holding learning) is
-    below this; at or above it the field goes alone."""
+    trial when the field's familiarity there (the share of its kernels at the start posture
+    and that target holding learning: the learner node's ``target_field``
+    ``coach_below_familiarity``) is below this; at or above it the field goes alone."""
     coach_arrived: float = 0.05
     """The coach has arrived at its posture (and the learner takes over) when its step is
     shorter than this share of the step length: its steps shrink toward the posture, and the

@@ -47,10 +47,10 @@ COACHING = LearnerCoachingConfig()
 and the sign flip where the learner takes over."""
 COACHED = ("coached_from_zero", "field_coached", "field_coached_where_unknown")
 """The conditions whose first trial the coach leads (where there is one)."""
-FAMILIARITY_BINS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0)
+FAMILIARITY_BINS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 """Edges of the familiarity bins the field's first trials are summarised in (the last bin
 holds 1.0)."""
-THRESHOLDS = (0.0, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6, 0.8, 1.0, 1.01)
+THRESHOLDS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.01)
 """coach_below_familiarity values the summary compares (0: the field alone; 1.01: always
 coached)."""
 
@@ -196,9 +196,10 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
         agent_seed = (seed, TEST_SEED_OFFSET + j)
         sliced = field.agent_for(target, agent_seed, **kwargs)
         fresh = ReachingAgent(agent_seed, env.dims, config.kernels, **kwargs)
-        familiarity = field.familiarity(target)
         row = {"target": target.tolist(), "optimal_steps": optimal,
-               "field_kernels": int(sliced.ids.size), "familiarity": familiarity,
+               "field_kernels": int(sliced.ids.size),
+               "familiarity": field.familiarity(target, np.asarray(env.start, dtype=float)),
+               "slice_familiarity": field.familiarity(target),
                "field": _rows(run_trials(sliced.agent, env, gen.test_trials), optimal),
                "per_target": _rows(run_trials(fresh, env, gen.test_trials), optimal)}
         coach = coach_alone(env, config, gen, target)
@@ -218,9 +219,10 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
 
 def where_unknown(row: dict[str, Any], threshold: float) -> dict[str, Any]:
     """field_coached_where_unknown on a held-out target: the coached field's trials where
-    the field's familiarity with it is below ``threshold``, else the field's alone (the two
-    are run on every target from the same slice and stream, so either is the very run the
-    condition would make)."""
+    the field's familiarity with it is below ``threshold`` (the learner node's: the share of
+    the kernels at the start posture and the target that hold learning), else the field's
+    alone (both are run on every target from the same slice and stream, so either is the
+    very run the condition would make)."""
     coached = row["familiarity"] < threshold
     return {**row["field_coached" if coached else "field"], "coached": bool(coached)}
 
