@@ -31,6 +31,8 @@ from reach_rl_ros.config.params_file import params_yaml
 
 DEMO_REAL_TIME_FACTOR = 10.0
 """Sim seconds per wall second of the demo's fast simulation."""
+FIELD_HAND_OVER = 0.05
+"""coaching.hand_over_below of the any-target demo (docs/DECISIONS.md)."""
 
 
 def write_params(out: Path) -> Path:
@@ -87,6 +89,8 @@ def run_demo(out: Path, trials: int, seed: int, target: Sequence[float], timeout
     targets = [list(map(float, target)), *(list(map(float, t)) for t in next_targets)]
     if next_targets:
         overrides["target_mode"] = "field"
+        if coached_trials:  # where the coach stops short, the learner finishes the trial
+            overrides["coaching.hand_over_below"] = FIELD_HAND_OVER
     args = ["--ros-args", "--params-file", str(write_params(out))]
     if quiet_kinematics:  # its refusals beyond the joint limits are routine while learning
         args += ["--log-level", "kinematics:=error"]

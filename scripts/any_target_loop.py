@@ -11,13 +11,16 @@ the other. Three ways, on the same targets and seeds:
 * ``field_coached``: target_mode field in coached mode with the coach node's logic
   (:class:`~reach_rl_ros.node_logic.coach.CoachLoop`), which leads only targets the field
   does not know the way to from the start (``target_field.coach_below_familiarity``), for
-  ``--coached-trials`` trials each.
+  ``--coached-trials`` trials each, handing a trial over to the learner where it can lead no
+  further (``--hand-over``, coaching.hand_over_below).
 
 It prints, over the targets after the first (the ones met with something learned), how often
 the first trial reached and its steps over the shortest path. The numbers in docs/RESULTS.md
 ("Over ROS: the learner node's target_mode field") come from
 
     .venv/bin/python scripts/any_target_loop.py --seeds 20 --out results/any_target_loop.json
+    .venv/bin/python scripts/any_target_loop.py --seeds 20 --hand-over 0 \
+        --out results/any_target_loop_no_hand_over.json
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ import numpy as np
 from reach_rl_ros.cli import demo_targets
 from reach_rl_ros.config import Armar3Config, ExperimentConfig
 from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerNodeConfig
+from reach_rl_ros.demo import FIELD_HAND_OVER
 from reach_rl_ros.envs import Armar3Arm
 from reach_rl_ros.experiments.protocol import shortest_path_for
 from reach_rl_ros.node_logic.coach import CoachLoop
@@ -43,21 +47,22 @@ from reach_rl_ros.node_logic.learner_loop import drive_in_process
 WAYS = ("per_target", "field", "field_coached")
 
 
-def node_config(way: str, seed: int, coached_trials: int, threshold: float
-                ) -> LearnerNodeConfig:
+def node_config(way: str, seed: int, coached_trials: int, threshold: float,
+                hand_over: float) -> LearnerNodeConfig:
     config = LearnerNodeConfig(seed=seed, autosave=False, load_on_start=False,
                                target_mode="per_target" if way == "per_target" else "field")
     if way == "field_coached":
         config = dataclasses.replace(
             config, mode="coached",
-            coaching=dataclasses.replace(config.coaching, trials=coached_trials),
+            coaching=dataclasses.replace(config.coaching, trials=coached_trials,
+                                         hand_over_below=hand_over),
             target_field=dataclasses.replace(config.target_field,
                                              coach_below_familiarity=threshold))
     return config
 
 
 def run_seed(seed: int, targets: int, trials: int, coached_trials: int, threshold: float,
-             env: Armar3Arm) -> dict[str, Any]:
+             hand_over: float, env: Armar3Arm) -> dict[str, Any]:
     positions = [list(Armar3Config().target), *demo_targets(targets - 1, seed)]
     step = LearnerNodeConfig().action.step_length
     optimal = [shortest_path_for(ExperimentConfig(env="armar3").with_overrides(
@@ -66,7 +71,7 @@ def run_seed(seed: int, targets: int, trials: int, coached_trials: int, threshol
     for way in WAYS:
         coach = CoachLoop(CoachNodeConfig()) if way == "field_coached" else None
         _, results = drive_in_process(
-            node_config(way, seed, coached_trials, threshold), env,
+            node_config(way, seed, coached_trials, threshold, hand_over), env,
             np.array(positions[0]), trials, coach=coach,
             next_targets=[np.array(p) for p in positions[1:]])
         row[way] = [{"steps": r.steps, "reached": r.reached, "phase": r.phase}
@@ -105,6 +110,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--threshold", type=float,
                         default=LearnerNodeConfig().target_field.coach_below_familiarity,
                         help="target_field.coach_below_familiarity")
+    parser.add_argument("--hand-over", dest="hand_over", type=float, default=FIELD_HAND_OVER,
+                        help="coaching.hand_over_below of field_coached (0: the report's, "
+                             "the coach leads to the end)")
     parser.add_argument("--out", default="", help="JSON of every trial and the summary")
     args = parser.parse_args(argv)
     env = Armar3Arm(Armar3Config())
@@ -112,7 +120,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     rows = []
     for seed in range(args.seeds):
         rows.append(run_seed(seed, args.targets, args.trials, args.coached_trials,
-                             args.threshold, env))
+                             args.threshold, args.hand_over, env))
         print(f"seed {seed} done, {time.monotonic() - started:.0f} s", flush=True)
     summary = summarise(rows, args.trials)
     for way, values in summary.items():

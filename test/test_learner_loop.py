@@ -665,3 +665,20 @@ def test_field_mode_drops_a_target_no_kernel_reaches() -> None:
     with pytest.raises(InputError, match="no kernel of the field reaches"):
         rec.loop.set_target(far, 1.0)
     assert rec.loop.target_name == name and np.array_equal(rec.loop.target, TARGET)
+
+
+def test_a_coach_that_arrives_short_of_the_target_hands_the_trial_over(env: Armar3Arm) -> None:
+    """With coaching.hand_over_below the learner finishes a coached trial where the
+    natural-posture coach stops at its posture short of the target (this one: the coach alone
+    runs out its 100 coached steps); with 0, the report's, the coach leads to the end."""
+    target = np.array([0.0826, -0.3631, 0.7987])
+    runs = {}
+    for share in (0.0, 0.05):
+        config = dataclasses.replace(SMALL, mode="coached", coaching=dataclasses.replace(
+            SMALL.coaching, trials=1, hand_over_below=share))
+        coach = CoachLoop(CoachNodeConfig())
+        coach.set_target(target)
+        runs[share] = drive_in_process(config, env, target, 1, coach=coach)[1][0]
+    assert runs[0.0].phase == runs[0.05].phase == "coached"
+    assert not runs[0.0].reached and runs[0.0].steps == SMALL.coaching.max_steps
+    assert runs[0.05].reached and runs[0.05].steps < SMALL.coaching.max_steps

@@ -173,7 +173,7 @@ def test_learner_coaching_parameters_are_the_rule_fields_in_the_old_order() -> N
     assert [s.name for s in specs] == [
         "coaching.variant", "coaching.trials", "coaching.discount", "coaching.no_recurrence_p",
         "coaching.punish_units", "coaching.flip_at_release", "coaching.max_steps",
-        "coaching.coach_timeout_s"]
+        "coaching.coach_timeout_s", "coaching.hand_over_below"]
     by_name = {s.name: s for s in specs}
     assert by_name["coaching.variant"].path == ("coaching", "coach_rule", "variant")
     assert by_name["coaching.variant"].constraints == (

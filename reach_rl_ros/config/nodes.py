@@ -320,6 +320,12 @@ class LearnerCoachingConfig:
         0.5, "Longest wait for a coach_command for the current state (s); then the coach "
         "counts as missing: the learner reports it and learns alone (ordinary rule)",
         range=(0.001, 60.0))
+    hand_over_below: float = param(
+        0.0, "The learner takes over in the same trial (ordinary rule, to the touch or the "
+        "path-length limit; the coached learning kept) once the coach's step is shorter than "
+        "this share of the step length (it arrived at its posture short of the target); 0: "
+        "the report's, the coach leads to the end (0.05 with target_mode field: "
+        "docs/DECISIONS.md)", range=(0.0, 1.0))
 
     def __post_init__(self) -> None:
         if not isinstance(self.coach_rule, CoachRule):
@@ -330,6 +336,7 @@ class LearnerCoachingConfig:
             raise ConfigError("learner.coaching.flip_at_release must be true or false")
         positive_int("learner.coaching.max_steps", self.max_steps, maximum=COUNT_MAX)
         in_range("learner.coaching.coach_timeout_s", self.coach_timeout_s, 0.001, 60.0)
+        in_range("learner.coaching.hand_over_below", self.hand_over_below, 0.0, 1.0)
 
 
 _FIELD = target_field_kernels()

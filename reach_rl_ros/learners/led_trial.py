@@ -37,6 +37,13 @@ class Teacher(Protocol):
     def step_units(self, state_units: np.ndarray, target: np.ndarray) -> np.ndarray: ...
 
 
+def coach_arrived(step_units: np.ndarray, least: float) -> bool:
+    """Whether a coach's step (units) is that short, below ``least`` units: the coach is at
+    its posture, and if the trial goes on the learner should take over (the learner node's
+    coaching.hand_over_below and generalize's coach_arrived, as shares of the step length)."""
+    return float(np.linalg.norm(step_units)) < least
+
+
 def coach_lead(teacher: Teacher, target: np.ndarray, env: Environment,
                arrived: float) -> Lead:
     """The teacher's steps toward ``target`` on ``env``, inside the posture box, and where it
@@ -53,7 +60,7 @@ def coach_lead(teacher: Teacher, target: np.ndarray, env: Environment,
             return None
         s = np.asarray(state, dtype=float)
         new = np.clip(s + teacher.step_units(s, target), low, high)
-        if float(np.linalg.norm(new - s)) < least:
+        if coach_arrived(new - s, least):
             return None
         if feasible is not None and not feasible(new[None], s[None])[0]:
             return None

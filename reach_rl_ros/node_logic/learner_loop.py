@@ -33,7 +33,10 @@ learns from the difference to its own virtual step. No coach_command within
 start then learns alone (the ordinary rule), a coached trial under way ends there (its learning
 is kept). After ``coaching.trials`` coached trials for a target, or when ``mode`` changes, the
 learner leaves coached mode with the report's sign flip and learns alone (``mode`` becomes
-learn).
+learn; in target_mode field coached mode stays on, and the coach leads only targets the field
+does not know the way to). With ``coaching.hand_over_below`` > 0 a coach that can lead no
+further (its step that short: at its posture short of the target) hands the trial over: the
+learner goes on alone in it, its coached learning kept.
 
 Every input is bounded before it is used (:mod:`~reach_rl_ros.node_logic.inputs`): an entry
 point raises :class:`~reach_rl_ros.node_logic.inputs.InputError` (a ValueError) for a value it
@@ -55,6 +58,7 @@ import numpy as np
 
 from reach_rl_ros.config.nodes import LearnerNodeConfig
 from reach_rl_ros.learners.agent import ReachingAgent
+from reach_rl_ros.learners.led_trial import coach_arrived
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.learners.target_field import FieldLearner, TargetBox, TargetField, field_rng
 from reach_rl_ros.learners.weights import target_key, weights_dir_for, weights_path
@@ -657,7 +661,15 @@ class LearnerLoop:
                                        step_limit=cfg.coaching.max_steps)
                 self.path = [waiting.hand.copy()]
                 self._origin = waiting.radians
-            units = self.agent.propose_coached(self._step_to_units(step))
+            lead = self._step_to_units(step)
+            if self._hand_over_due(lead):
+                cfg = self.config
+                self.agent.release_coach(cfg.coaching.flip_at_release)
+                self._log("info", "the coach arrived at its posture short of the target: "
+                                  "the learner goes on alone in this trial")
+                self._send(self._to_radians(self.agent.propose()), now, to_start=False)
+                return
+            units = self.agent.propose_coached(lead)
             self._send(self._to_radians(units), now, to_start=False)
             return
         if now - waiting.since < self.config.coaching.coach_timeout_s:
@@ -676,6 +688,13 @@ class LearnerLoop:
         result = self.agent.abort_trial()
         if result is not None:
             self._finish(result, now)
+
+    def _hand_over_due(self, lead_units: np.ndarray) -> bool:
+        """Whether the coach can lead no further (coaching.hand_over_below > 0): its step is
+        that short, at its posture. (A step it led into the joint limits is no reason: the
+        arm's random retry and the coach's next step often get round them.)"""
+        share = self.config.coaching.hand_over_below
+        return share > 0 and coach_arrived(lead_units, share * self.config.action.step_length)
 
     def _leave_coaching(self, why: str) -> None:
         if self.config.coaching.flip_at_release:
