@@ -62,7 +62,10 @@ def node_config(way: str, seed: int, coached_trials: int, threshold: float,
 
 
 def run_seed(seed: int, targets: int, trials: int, coached_trials: int, threshold: float,
-             hand_over: float, env: Armar3Arm) -> dict[str, Any]:
+             hand_over: float) -> dict[str, Any]:
+    """Every way on the seed's targets, each on an arm of its own (the arm's inverse
+    kinematics starts from its last solution, so a shared one would make a way's trials
+    depend on the ways before it)."""
     positions = [list(Armar3Config().target), *demo_targets(targets - 1, seed)]
     step = LearnerNodeConfig().action.step_length
     optimal = [shortest_path_for(ExperimentConfig(env="armar3").with_overrides(
@@ -71,7 +74,8 @@ def run_seed(seed: int, targets: int, trials: int, coached_trials: int, threshol
     for way in WAYS:
         coach = CoachLoop(CoachNodeConfig()) if way == "field_coached" else None
         _, results = drive_in_process(
-            node_config(way, seed, coached_trials, threshold, hand_over), env,
+            node_config(way, seed, coached_trials, threshold, hand_over),
+            Armar3Arm(Armar3Config()),
             np.array(positions[0]), trials, coach=coach,
             next_targets=[np.array(p) for p in positions[1:]])
         row[way] = [{"steps": r.steps, "reached": r.reached, "phase": r.phase}
@@ -115,12 +119,11 @@ def main(argv: Sequence[str] | None = None) -> None:
                              "the coach leads to the end)")
     parser.add_argument("--out", default="", help="JSON of every trial and the summary")
     args = parser.parse_args(argv)
-    env = Armar3Arm(Armar3Config())
     started = time.monotonic()
     rows = []
     for seed in range(args.seeds):
         rows.append(run_seed(seed, args.targets, args.trials, args.coached_trials,
-                             args.threshold, args.hand_over, env))
+                             args.threshold, args.hand_over))
         print(f"seed {seed} done, {time.monotonic() - started:.0f} s", flush=True)
     summary = summarise(rows, args.trials)
     for way, values in summary.items():
