@@ -43,6 +43,19 @@ def aim(env: Environment, target: np.ndarray) -> None:
     env.target = np.asarray(target, dtype=float).copy()  # type: ignore[attr-defined]
 
 
+def seed_stream(seed: int, key: int) -> np.random.Generator:
+    """The seed's stream ``key`` (:data:`TRAIN_STREAM`, ...): public so that a peer (the SAC +
+    HER bench) meets the very targets a run of this seed draws."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(key,)))
+
+
+def held_out_targets(env: Environment, gen: GeneralizeConfig, seed: int) -> np.ndarray:
+    """The seed's held-out targets (test_targets, 3): from their own stream, so the same
+    whatever the training does."""
+    return reachable_hands(env, gen.test_targets, seed_stream(seed, TEST_STREAM),
+                           gen.min_start_distance)
+
+
 def reachable_hands(env: Environment, count: int, rng: np.random.Generator,
                     min_start_distance: float = 0.0) -> np.ndarray:
     """``count`` hand positions (metres) of postures drawn uniformly from the kernel box that
@@ -138,21 +151,19 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
     the robot arm it costs thousands of inverse kinematics solves)."""
     env = make_env(config)
     box = target_box(env) if box is None else box
-
-    def stream(key: int) -> np.random.Generator:
-        return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(key,)))
-
-    train = (reachable_hands(env, gen.train_targets, stream(TRAIN_STREAM),
+    train = (reachable_hands(env, gen.train_targets, seed_stream(seed, TRAIN_STREAM),
                              gen.min_start_distance)
              if gen.train_targets else np.zeros((0, 3)))
-    test = reachable_hands(env, gen.test_targets, stream(TEST_STREAM), gen.min_start_distance)
-    field = TargetField(gen.field, env.dims, box, stream(FIELD_STREAM))
+    test = held_out_targets(env, gen, seed)
+    field = TargetField(gen.field, env.dims, box, seed_stream(seed, FIELD_STREAM))
     kwargs = _agent_kwargs(config, env)
-    train_trials = 0
+    train_trials = train_steps = 0
     for i, target in enumerate(train):
         aim(env, target)
         sliced = field.agent_for(target, (seed, i), **kwargs)
-        train_trials += len(run_trials(sliced.agent, env, gen.trials_per_target))
+        trained = run_trials(sliced.agent, env, gen.trials_per_target)
+        train_trials += len(trained)
+        train_steps += sum(int(r.steps) for r in trained)
         field.keep(sliced)
     rows = []
     for j, target in enumerate(test):
@@ -170,7 +181,7 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
             row["coach_alone"] = _rows([coach], optimal)
         rows.append(row)
     return {"seed": seed, "train_targets": train.tolist(), "train_trials": train_trials,
-            "memory_bytes": field.memory_bytes, "test": rows}
+            "train_steps": train_steps, "memory_bytes": field.memory_bytes, "test": rows}
 
 
 def summarise(runs: list[dict[str, Any]], learner: str = "field") -> dict[str, Any]:
@@ -198,6 +209,7 @@ def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: l
     box = target_box(make_env(config))
     runs = run_calls(run_seed, [(config, gen, seed, box) for seed in seeds], backend, progress)
     summary = {**summarise(runs), "train_trials_total": int(runs[0]["train_trials"]),
+               "train_steps_mean": float(np.mean([run["train_steps"] for run in runs])),
                "memory_bytes": int(runs[0]["memory_bytes"]),
                "per_target": summarise(runs, "per_target")}
     if all("coach_alone" in row for run in runs for row in run["test"]):
