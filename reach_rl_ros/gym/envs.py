@@ -137,6 +137,17 @@ class ReachEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         info = self._info(distance, touched, float(r[0]), units[0], int(tries[0]))
         return new[0].copy(), float(units[0].min()), bool(touched[0]), False, info
 
+    def set_target(self, target: np.ndarray) -> None:
+        """Aim the task at ``target`` (metres, 3): the goal-conditioned env's per-episode
+        target. The start's distance (reward D's reference) and the current distance follow;
+        the arm's posture caches stay valid, which a new task object would lose."""
+        if not hasattr(self.task, "radius"):
+            raise ValueError(f"{type(self).__name__}'s target is not a sphere: it stays fixed")
+        self.task.target = np.asarray(target, dtype=float).reshape(3).copy()
+        _, self._start_distance, _ = self.task.measure(self._start, self._start_hand)
+        _, self._distance, _ = self.task.measure(
+            self._start if self._state is None else self._state, self._hand)
+
     # -- the one coupling, for the paper's learner -----------------------------------------
     def share_motor_stream(self, streams: NormalStreams | None) -> None:
         """Draw the motor noise and the retries from ``streams`` (a stream of one row) from

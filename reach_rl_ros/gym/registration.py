@@ -17,7 +17,10 @@ ENV_IDS = {
     "reach_rl_ros/PaperArm-v0": "reach_rl_ros.gym.envs:PaperArmEnv",
     "reach_rl_ros/Armar3Reach-v0": "reach_rl_ros.gym.envs:Armar3ReachEnv",
     "reach_rl_ros/Arena2D-v0": "reach_rl_ros.gym.envs:Arena2DEnv",
+    "reach_rl_ros/PaperArmReachGoal-v0": "reach_rl_ros.gym.goal_env:PaperArmReachGoalEnv",
+    "reach_rl_ros/Armar3ReachGoal-v0": "reach_rl_ros.gym.goal_env:Armar3ReachGoalEnv",
 }
+"""The last two are goal-conditioned (a target per episode, Dict observations; gym.goal_env)."""
 
 
 def register_envs() -> None:
