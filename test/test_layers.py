@@ -15,8 +15,8 @@ Rules (docs/ARCHITECTURE.md):
     imports Pinocchio; only ``nodes/`` and ``demo.py`` import rclpy or ROS message packages;
     only ``gym/`` and the package's ``__init__`` import gymnasium; only
     ``experiments/backends.py`` imports ray; nothing imports torch or Stable-Baselines3 but
-    ``bench/peers/run_peers.py``, and that only inside functions (the main suite and the main
-    install have neither: they are the ``[peers]`` extra);
+    ``bench/peers/run_peers.py`` and ``run_her.py``, and they only inside functions (the main
+    suite and the main install have neither: they are the ``[peers]`` extra);
 (d) no module imports a private (``_name``) name from another module or reads a private
     attribute of another module (``module._name``); ``bench/`` and ``scripts/`` use the
     package's public names only as well.
@@ -44,8 +44,8 @@ TOP_MODULES = {PACKAGE, f"{PACKAGE}.cli", f"{PACKAGE}.demo"}
 PINOCCHIO_MODULES = {f"{PACKAGE}.robot.kinematics"}
 RAY_MODULES = {f"{PACKAGE}.experiments.backends"}
 PEERS_PACKAGES = {"torch", "stable_baselines3"}
-PEERS_MODULES = {"bench.peers.run_peers"}
-"""The ``[peers]`` extra's packages, and the one module that may import them (in functions)."""
+PEERS_MODULES = {"bench.peers.run_peers", "bench.peers.run_her"}
+"""The ``[peers]`` extra's packages, and the modules that may import them (in functions)."""
 GYMNASIUM_LAYERS = {"gym"}
 GYMNASIUM_MODULES = {PACKAGE}
 """The package's ``__init__`` registers the Gymnasium ids (through gym.registration)."""
@@ -407,19 +407,19 @@ def test_only_gym_imports_gymnasium() -> None:
 
 def test_only_bench_peers_imports_torch_and_sb3_and_only_in_functions() -> None:
     sources = [*SOURCES, *client_sources()]
-    assert any(s.module in PEERS_MODULES for s in sources), "bench/peers/run_peers.py is gone"
+    assert {s.module for s in sources} >= PEERS_MODULES, "a bench/peers runner is gone"
     known = MODULES | {s.module for s in sources}
     users = [f"{imp.where()} → {imp.target}" for s in sources for imp in imports_of(s, known)
              if top_level(imp.target) in PEERS_PACKAGES and s.module not in PEERS_MODULES]
-    assert not users, report("only bench/peers/run_peers.py imports torch or "
-                             "stable_baselines3:", users)
+    assert not users, report("only bench/peers/run_peers.py and run_her.py import torch "
+                             "or stable_baselines3:", users)
     top_level_users = [
         f"{s.module} (line {node.lineno})" for s in sources if s.module in PEERS_MODULES
         for node in s.tree.body if isinstance(node, ast.Import | ast.ImportFrom)
         for imp in imports_of(Source(s.module, s.path, ast.Module([node], [])), known)
         if top_level(imp.target) in PEERS_PACKAGES]
-    assert not top_level_users, report("bench/peers/run_peers.py imports torch and SB3 inside "
-                                       "functions only, so that it imports without them:",
+    assert not top_level_users, report("bench/peers/run_*.py import torch and SB3 inside "
+                                       "functions only, so that they import without them:",
                                        top_level_users)
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from dataclasses import asdict
 from pathlib import Path
 
 import gymnasium
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 
 import reach_rl_ros  # noqa: F401  (registers the env ids)
-from bench.peers import run_peers
+from bench.peers import run_her, run_peers
 from bench.peers.metrics import (
     EpisodeLog,
     env_steps_to_episode,
@@ -26,6 +27,9 @@ from bench.peers.metrics import (
 )
 from bench.peers.plot import curve_bands, plot_learning_curves
 from bench.peers.recording import EpisodeRecorder
+from reach_rl_ros.config import ExperimentConfig, GeneralizeConfig
+from reach_rl_ros.experiments.generalize import held_out_targets, summarise
+from reach_rl_ros.experiments.protocol import make_env
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_ARM = "reach_rl_ros/PaperArm-v0"
@@ -244,3 +248,115 @@ def test_the_committed_results_are_what_their_runs_give(path: Path) -> None:
         assert run["env_steps"] == sum(run["steps"]) and run["episodes"] == len(run["steps"])
         log = EpisodeLog(run["steps"], run["reached"])
         assert run["final_path_ratio"] == final_path_ratio(log, result["optimal_steps"])
+
+
+# -- run_her: SAC + HER against generalize's held-out targets (the parts without SB3) --------
+
+class FixedPolicy:
+    """A stand-in for an SB3 model: always the same action."""
+
+    def __init__(self, action: np.ndarray) -> None:
+        self.action = action
+
+    def predict(self, obs: dict, deterministic: bool = False) -> tuple[np.ndarray, None]:
+        assert deterministic and set(obs) == {"observation", "achieved_goal", "desired_goal"}
+        return self.action, None
+
+
+def test_her_env_sees_the_posture_in_minus_one_to_one_and_the_goals_in_metres() -> None:
+    env = run_her.goal_env("paper-arm", time_limit=7)
+    obs, _ = env.reset(seed=0)
+    inner = env.unwrapped
+    assert env.observation_space["observation"].contains(obs["observation"])
+    np.testing.assert_allclose(obs["observation"],
+                               2 * inner.task.start / (inner.high - inner.low) - 1)
+    np.testing.assert_array_equal(obs["desired_goal"], inner.target)
+    steps = 0
+    done = False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(np.zeros(4))
+        steps += 1
+        done = terminated or truncated
+    assert steps == 7 and truncated  # the time limit given, not the registered 1000
+
+
+def test_her_held_out_targets_are_generalizes_and_a_foreign_json_is_refused() -> None:
+    env = make_env(ExperimentConfig(env="paper-arm"))
+    expected = held_out_targets(env, GeneralizeConfig(test_targets=3), 5)
+    known = {5: {"test": [{"target": t.tolist(), "optimal_steps": 2.0 + i}
+                          for i, t in enumerate(expected)]}}
+    targets, optimal = run_her.held_out("paper-arm", 5, 3, known)
+    np.testing.assert_array_equal(targets, expected)
+    assert optimal == [2.0, 3.0, 4.0]  # read, not computed
+    known[5]["test"][1]["target"][0] += 1e-9
+    with pytest.raises(SystemExit):
+        run_her.held_out("paper-arm", 5, 3, known)
+
+
+def test_her_first_trials_are_one_episode_per_target_cut_at_the_path_limit() -> None:
+    targets = np.array([[0.3, 1.2, 0.9], [-1.0, 0.5, 0.2]])
+    rows = run_her.first_trials(FixedPolicy(np.zeros(4)), "paper-arm", 0, targets, [4.0, 8.0],
+                                path_limit=5)
+    assert [row["target"] for row in rows] == targets.tolist()
+    for row, best in zip(rows, (4.0, 8.0)):
+        first = row[run_her.LEARNER]
+        assert first["steps"] == [first["first_steps"]] and first["first_steps"] <= 5
+        assert first["first_over_optimal"] == first["first_steps"] / best
+        assert first["first_reached"] == (first["first_steps"] < 5)
+    summary = summarise([{"test": rows}], run_her.LEARNER)
+    assert summary["held_out_targets"] == 2
+
+
+def her_result() -> dict:
+    rows = [{"target": [0.0, 0.0, 1.0], "optimal_steps": 4.0,
+             run_her.LEARNER: {"first_reached": reached, "first_steps": steps,
+                               "first_over_optimal": steps / 4.0, "reached": [reached],
+                               "steps": [steps]}}
+            for reached, steps in ((True, 6), (False, 1000))]
+    runs = [{"seed": 0, "train_episodes": 80, "train_steps": 17803, "train_success": 0.1,
+             "train_seconds": 500.0, "eval_seconds": 10.0, "test": rows}]
+    return {"label": "made up", "budget": asdict(run_her.HerBudget()), "test_targets": 2,
+            "summary": summarise(runs, run_her.LEARNER), "runs": runs}
+
+
+def test_her_table_sets_sac_beside_our_rows_on_the_same_seeds(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+        ) -> None:
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
+    ours_row = {"first_reached": True, "first_over_optimal": 2.0, "reached": [True],
+                "steps": [8]}
+    generalize = {"runs": [{"seed": s, "train_trials": 400, "train_steps": 17000 + s,
+                            "test": [{"field": ours_row, "per_target": ours_row}] * 3}
+                           for s in (0, 1)]}
+    her, gen = tmp_path / "her.json", tmp_path / "gen.json"
+    her.write_text(json.dumps(her_result()), encoding="utf-8")
+    gen.write_text(json.dumps(generalize), encoding="utf-8")
+    run_her.main(["--table", str(her), "--generalize", str(gen)])
+    out = capsys.readouterr().out
+    assert "| ours: field over (posture, target) | 400 trials, 17000 steps | 100.0 % |" in out
+    assert "| 2 (1 seeds) |" in out  # seed 0 only, its first 2 targets: as SAC's run
+    assert ("| SAC + HER (made up) | 80 episodes, 17803 steps (cap 400 / 30000) | 50.0 % | "
+            "1.50 / 1.50 | 50.0 % |") in out  # within 1.5 × of all targets
+
+
+def test_her_command_says_what_to_install_when_sb3_is_missing(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
+    out = tmp_path / "her.json"
+    with pytest.raises(SystemExit) as stopped:
+        run_her.main(["--env", "paper-arm", "--seeds", "1", "--out", str(out)])
+    assert "stable_baselines3" in str(stopped.value) and not out.exists()
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "bench" / "peers" / "her").glob("[!g]*.json")),
+                         ids=lambda p: p.name)
+def test_the_committed_her_results_are_what_their_runs_give(path: Path) -> None:
+    """A SAC + HER JSON's summary and ratios are what its rows give (nothing edited)."""
+    result = json.loads(path.read_text(encoding="utf-8"))
+    assert result["summary"] == summarise(result["runs"], run_her.LEARNER)
+    for run in result["runs"]:
+        assert len(run["test"]) == result["test_targets"]
+        for row in run["test"]:
+            first = row[run_her.LEARNER]
+            assert first["first_over_optimal"] == first["first_steps"] / row["optimal_steps"]
+            assert first["first_reached"] or first["first_steps"] == 1000
