@@ -177,8 +177,9 @@
     coaching.coach_timeout_s: 0.5
     # The learner takes over in the same trial (ordinary rule, to the touch or the path-length
     # limit; the coached learning kept) once the coach's step is shorter than this share of the step
-    # length (it arrived at its posture short of the target); 0: the report's, the coach leads to
-    # the end (0.05 with target_mode field: docs/DECISIONS.md); range [0.0, 1.0]
+    # length (it arrived at its posture short of the target) or it led max_steps steps; 0: the
+    # report's, the coach leads to the end (max_steps ends the trial; 0.05 with target_mode field:
+    # docs/DECISIONS.md); range [0.0, 1.0]
     coaching.hand_over_below: 0.0
     # Kernels of the field over (posture, target); memory is 80 bytes a kernel whatever the number
     # of targets; range [1, 1000000]; read-only at run time

@@ -682,3 +682,13 @@ def test_a_coach_that_arrives_short_of_the_target_hands_the_trial_over(env: Arma
     assert runs[0.0].phase == runs[0.05].phase == "coached"
     assert not runs[0.0].reached and runs[0.0].steps == SMALL.coaching.max_steps
     assert runs[0.05].reached and runs[0.05].steps < SMALL.coaching.max_steps
+    # a coach that has led max_steps steps without a touch hands over too (and ends the
+    # trial there without the hand-over)
+    short = dataclasses.replace(SMALL.coaching, trials=1, max_steps=4)
+    for share, ended in ((0.0, True), (0.05, False)):
+        coach = CoachLoop(CoachNodeConfig())
+        coach.set_target(target)
+        config = dataclasses.replace(SMALL, mode="coached", coaching=dataclasses.replace(
+            short, hand_over_below=share))
+        result = drive_in_process(config, env, target, 1, coach=coach)[1][0]
+        assert (result.steps == 4) == ended and result.phase == "coached"

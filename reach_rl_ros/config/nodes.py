@@ -323,9 +323,9 @@ class LearnerCoachingConfig:
     hand_over_below: float = param(
         0.0, "The learner takes over in the same trial (ordinary rule, to the touch or the "
         "path-length limit; the coached learning kept) once the coach's step is shorter than "
-        "this share of the step length (it arrived at its posture short of the target); 0: "
-        "the report's, the coach leads to the end (0.05 with target_mode field: "
-        "docs/DECISIONS.md)", range=(0.0, 1.0))
+        "this share of the step length (it arrived at its posture short of the target) or "
+        "it led max_steps steps; 0: the report's, the coach leads to the end (max_steps "
+        "ends the trial; 0.05 with target_mode field: docs/DECISIONS.md)", range=(0.0, 1.0))
 
     def __post_init__(self) -> None:
         if not isinstance(self.coach_rule, CoachRule):

@@ -35,8 +35,9 @@ is kept). After ``coaching.trials`` coached trials for a target, or when ``mode`
 learner leaves coached mode with the report's sign flip and learns alone (``mode`` becomes
 learn; in target_mode field coached mode stays on, and the coach leads only targets the field
 does not know the way to). With ``coaching.hand_over_below`` > 0 a coach that can lead no
-further (its step that short: at its posture short of the target) hands the trial over: the
-learner goes on alone in it, its coached learning kept.
+further (its step that short: at its posture short of the target; or ``coaching.max_steps``
+steps led without a touch) hands the trial over: the learner goes on alone in it, its coached
+learning kept.
 
 Every input is bounded before it is used (:mod:`~reach_rl_ros.node_logic.inputs`): an entry
 point raises :class:`~reach_rl_ros.node_logic.inputs.InputError` (a ValueError) for a value it
@@ -655,18 +656,19 @@ class LearnerLoop:
             self._awaiting = None
             if waiting.begin:
                 cfg = self.config
+                hand_over = cfg.coaching.hand_over_below > 0  # then max_steps hands over too
                 self.agent.begin_trial(self._to_units(waiting.radians),
                                        self._distance(waiting.hand), learn=True,
                                        phase="coached", coach=cfg.coaching.coach_rule,
-                                       step_limit=cfg.coaching.max_steps)
+                                       step_limit=None if hand_over else cfg.coaching.max_steps)
                 self.path = [waiting.hand.copy()]
                 self._origin = waiting.radians
             lead = self._step_to_units(step)
-            if self._hand_over_due(lead):
+            why = self._hand_over_due(lead)
+            if why:
                 cfg = self.config
                 self.agent.release_coach(cfg.coaching.flip_at_release)
-                self._log("info", "the coach arrived at its posture short of the target: "
-                                  "the learner goes on alone in this trial")
+                self._log("info", f"the coach {why}: the learner goes on alone in this trial")
                 self._send(self._to_radians(self.agent.propose()), now, to_start=False)
                 return
             units = self.agent.propose_coached(lead)
@@ -689,12 +691,20 @@ class LearnerLoop:
         if result is not None:
             self._finish(result, now)
 
-    def _hand_over_due(self, lead_units: np.ndarray) -> bool:
-        """Whether the coach can lead no further (coaching.hand_over_below > 0): its step is
-        that short, at its posture. (A step it led into the joint limits is no reason: the
-        arm's random retry and the coach's next step often get round them.)"""
-        share = self.config.coaching.hand_over_below
-        return share > 0 and coach_arrived(lead_units, share * self.config.action.step_length)
+    def _hand_over_due(self, lead_units: np.ndarray) -> str:
+        """Why the coach can lead no further (coaching.hand_over_below > 0), or "": its step
+        is that short (at its posture), or it has led coaching.max_steps steps (round and
+        round a joint limit, say). A step it led into the joint limits is no reason of its
+        own: the arm's random retry and the coach's next step often get round them."""
+        cfg = self.config
+        share = cfg.coaching.hand_over_below
+        if share <= 0:
+            return ""
+        if coach_arrived(lead_units, share * cfg.action.step_length):
+            return "arrived at its posture short of the target"
+        if self.agent.steps >= cfg.coaching.max_steps:
+            return f"led {cfg.coaching.max_steps} steps (coaching.max_steps) without a touch"
+        return ""
 
     def _leave_coaching(self, why: str) -> None:
         if self.config.coaching.flip_at_release:
