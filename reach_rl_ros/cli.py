@@ -404,11 +404,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
                        max_joint_speed=args.max_joint_speed, quiet=args.quiet,
                        real_time_factor=args.real_time_factor,
                        coached_trials=args.coached_trials, next_targets=next_targets)
-    print(f"{summary['trials_done']} trials in {summary['seconds']:.0f} s "
-          f"({summary['arm_commands_per_second']:.0f} arm commands/s); last 10 trials: "
-          f"{100 * summary['reached_last_10']:.0f} % reached, "
-          f"{summary['mean_steps_reached_last_10']:.1f} steps "
-          f"(shortest path {summary['optimal_steps']:.1f})")
+    done = (f"{summary['trials_done']} trials in {summary['seconds']:.0f} s "
+            f"({summary['arm_commands_per_second']:.0f} arm commands/s)")
+    if "targets" in summary:  # the last 10 trials span targets: per target below
+        print(done)
+    else:
+        print(f"{done}; last 10 trials: {100 * summary['reached_last_10']:.0f} % reached, "
+              f"{summary['mean_steps_reached_last_10']:.1f} steps "
+              f"(shortest path {summary['optimal_steps']:.1f})")
     if "targets" in summary:
         later = summary["targets"]["first_trial_reached_after_the_first_target"]
         rows = summary["targets"]["per_target"]
