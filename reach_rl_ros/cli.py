@@ -505,7 +505,8 @@ def cmd_generalize(args: argparse.Namespace) -> int:
     gen = GeneralizeConfig(train_targets=args.train_targets,
                            trials_per_target=args.trials_per_target,
                            test_targets=args.test_targets, test_trials=args.test_trials,
-                           field=field, coach_below_familiarity=args.coach_below_familiarity)
+                           field=field, coach_below_familiarity=args.coach_below_familiarity,
+                           nearest_trained=args.nearest_trained)
     seeds = list(range(args.seed, args.seed + args.seeds))
     bar = _progress(len(seeds), "seeds", args.quiet)
     result = run_generalization(config, gen, seeds, backend_from_args(args),
@@ -530,7 +531,8 @@ def cmd_generalize(args: argparse.Namespace) -> int:
                        ("coached_from_zero", "coach leads, from zero"),
                        ("field_coached", "coach leads, from the field"),
                        ("field_coached_where_unknown", "coach leads where familiarity < "
-                        f"{gen.coach_below_familiarity:g}")):
+                        f"{gen.coach_below_familiarity:g}"),
+                       ("nearest_trained", "per-target learner from the nearest trained")):
         if key in s:
             print(line(label, s[key]))
     if args.out:
@@ -674,6 +676,10 @@ def build_parser() -> argparse.ArgumentParser:
                     metavar=("MIN", "MAX"),
                     default=[GENERALIZE.field.diameter_min, GENERALIZE.field.diameter_max],
                     help="kernel diameters of the field (units)")
+    ge.add_argument("--nearest-trained", dest="nearest_trained", action="store_true",
+                    help="also the second candidate: per-target learners trained on the "
+                         "training targets, each held-out target from the nearest one's "
+                         "weights")
     ge.add_argument("--coach-below-familiarity", dest="coach_below_familiarity", type=float,
                     default=GENERALIZE.coach_below_familiarity, metavar="SHARE",
                     help="field_coached_where_unknown: the coach leads a first trial where the "

@@ -206,3 +206,33 @@ def test_the_robot_arm_runs_the_coached_conditions() -> None:
     # the coach's part of the path is the same whatever the learner knows (the same stream)
     assert (row["coached_from_zero"]["first_coached_steps"]
             == row["field_coached"]["first_coached_steps"])
+
+
+def test_the_neighbour_candidate_starts_from_the_nearest_training_targets_weights(
+        monkeypatch) -> None:
+    """generalize.nearest_trained: each held-out target is met by the paper's learner from
+    the weights learned on the nearest training target (one layout for all of them)."""
+    import reach_rl_ros.experiments.generalize as generalize
+
+    gen = dataclasses.replace(SMALL, nearest_trained=True, trials_per_target=8)
+    starts = []
+
+    def spy(agent, env, trials, *args, **kwargs):
+        starts.append(agent.q.learner_weights(0).copy())
+        return run_trials(agent, env, trials, *args, **kwargs)
+
+    monkeypatch.setattr(generalize, "run_trials", spy)
+    _, weights = generalize.trained_neighbours(
+        CONFIG, gen, make_env(CONFIG), 3, np.array([[0.3, 1.2, 0.9], [-0.5, 1.0, 0.2]]))
+    assert weights.shape[0] == 2 and weights.any() and not np.array_equal(*weights)
+    starts.clear()
+    run = run_seed(CONFIG, gen, 3)
+    train = np.array(run["train_targets"])
+    for row in run["test"]:
+        nearest = int(np.argmin(np.linalg.norm(train - np.array(row["target"]), axis=1)))
+        assert row["nearest_trained"]["nearest"] == nearest
+        assert len(row["nearest_trained"]["steps"]) == gen.test_trials
+    # the training (2 targets), then per held-out target: field, per target, neighbour
+    neighbour_starts = [starts[2 + 2 + 3 * j + 2] for j in range(len(run["test"]))]
+    assert all(w.any() for w in neighbour_starts)  # learned weights, not zero
+    assert "nearest_trained" not in run_seed(CONFIG, SMALL, 3)["test"][0]

@@ -498,6 +498,11 @@ class GeneralizeConfig:
     trial when the field's familiarity there (the share of its kernels at the start posture
     and that target holding learning: the learner node's ``target_field``
     ``coach_below_familiarity``) is below this; at or above it the field goes alone."""
+    nearest_trained: bool = False
+    """Also the second candidate, transfer from a learned neighbour: a per-target learner
+    (the paper's) trained on each training target, and each held-out target met by one that
+    starts from the weights of the nearest of them (one layout for all; memory: one
+    learner's weights per training target, fixed by the training set)."""
     coach_arrived: float = 0.05
     """The coach has arrived at its posture (and the learner takes over) when its step is
     shorter than this share of the step length: its steps shrink toward the posture, and the
@@ -511,6 +516,8 @@ class GeneralizeConfig:
         in_range("generalize.min_start_distance", self.min_start_distance, 0.0, DISTANCE_MAX)
         in_range("generalize.coach_below_familiarity", self.coach_below_familiarity, 0.0, 1.0)
         in_range("generalize.coach_arrived", self.coach_arrived, 0.0, 1.0, low_open=True)
+        if not isinstance(self.nearest_trained, bool):
+            raise ConfigError("generalize.nearest_trained must be true or false")
 
 
 BACKENDS = ("pool", "ray")

@@ -24,6 +24,7 @@ import numpy as np
 
 from reach_rl_ros.config import BackendConfig, ExperimentConfig, GeneralizeConfig
 from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerCoachingConfig
+from reach_rl_ros.core.kernels import KernelLayout
 from reach_rl_ros.envs.base import Environment
 from reach_rl_ros.experiments.backends import Progress, run_calls
 from reach_rl_ros.experiments.optimal import (
@@ -40,6 +41,9 @@ from reach_rl_ros.robot.natural_teacher import NaturalPostureTeacher
 BOX_SAMPLES = 4096
 """Postures drawn (from a fixed stream) to find the box of reachable targets."""
 TRAIN_STREAM, FIELD_STREAM, TEST_STREAM, TEST_SEED_OFFSET = 7, 8, 9, 100_000
+NEIGHBOUR_LAYOUT_SEED, NEIGHBOUR_SEED_OFFSET = 200_000, 300_000
+"""Agent seeds (after the run's seed) of the neighbour learners' shared layout and of each
+training target's neighbour learner."""
 """Spawn keys of the seed's streams: the held-out targets have their own, so that they are
 the same however many training targets a run has (and with none: the coach alone)."""
 COACHING = LearnerCoachingConfig()
@@ -200,6 +204,8 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
         train_trials += len(trained)
         train_steps += sum(int(r.steps) for r in trained)
         field.keep(sliced)
+    neighbours = (trained_neighbours(config, gen, env, seed, train)
+                  if gen.nearest_trained and len(train) else None)
     rows = []
     for j, target in enumerate(test):
         aim(env, target)
@@ -213,6 +219,14 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
                "slice_familiarity": field.familiarity(target),
                "field": _rows(run_trials(sliced.agent, env, gen.test_trials), optimal),
                "per_target": _rows(run_trials(fresh, env, gen.test_trials), optimal)}
+        if neighbours is not None:
+            layout, weights = neighbours
+            nearest = int(np.argmin(np.linalg.norm(train - target, axis=1)))
+            transfer = ReachingAgent(agent_seed, env.dims, config.kernels, layout=layout,
+                                     **kwargs)
+            transfer.q.set_learner_weights(0, weights[nearest])
+            row["nearest_trained"] = {**_rows(run_trials(transfer, env, gen.test_trials),
+                                              optimal), "nearest": nearest}
         coach = coach_alone(env, config, gen, target)
         lead = natural_coach(config, gen, env, target)
         if coach is not None and lead is not None:
@@ -226,6 +240,24 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
         rows.append(row)
     return {"seed": seed, "train_targets": train.tolist(), "train_trials": train_trials,
             "train_steps": train_steps, "memory_bytes": field.memory_bytes, "test": rows}
+
+
+def trained_neighbours(config: ExperimentConfig, gen: GeneralizeConfig, env: Environment,
+                       seed: int, train: np.ndarray) -> tuple[KernelLayout, np.ndarray]:
+    """The second candidate's training: the paper's learner on each training target in turn,
+    ``trials_per_target`` trials, all on one layout (so that weights carry over); returns the
+    layout and each one's learned weights (training targets, kernels, dims, 2)."""
+    kwargs = _agent_kwargs(config, env)
+    layout = ReachingAgent((seed, NEIGHBOUR_LAYOUT_SEED), env.dims, config.kernels,
+                           **kwargs).layout
+    weights = []
+    for i, target in enumerate(train):
+        aim(env, target)
+        agent = ReachingAgent((seed, NEIGHBOUR_SEED_OFFSET + i), env.dims, config.kernels,
+                              layout=layout, **kwargs)
+        run_trials(agent, env, gen.trials_per_target)
+        weights.append(agent.q.committed_weights(0))
+    return layout, np.array(weights)
 
 
 def where_unknown(row: dict[str, Any], threshold: float) -> dict[str, Any]:
@@ -309,13 +341,14 @@ def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: l
                "train_steps_mean": float(np.mean([run["train_steps"] for run in runs])),
                "memory_bytes": int(runs[0]["memory_bytes"]),
                "per_target": summarise(runs, "per_target")}
-    for learner in ("coach_alone", *COACHED):
+    for learner in ("coach_alone", *COACHED, "nearest_trained"):
         if all(learner in row for run in runs for row in run["test"]):
             summary[learner] = summarise(runs, learner)
     summary["by_familiarity"] = by_familiarity(runs)
     return {"summary": summary, "runs": runs,
             "config": {"experiment": config.to_dict(), "generalize": {
                 "train_targets": gen.train_targets, "trials_per_target": gen.trials_per_target,
+                "nearest_trained": gen.nearest_trained,
                 "test_targets": gen.test_targets, "test_trials": gen.test_trials,
                 "field_kernels": gen.field.count, "field_diameters": [
                     gen.field.diameter_min, gen.field.diameter_max],
