@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from reach_rl_ros.config import Armar3Config, KernelConfig, PathLimitConfig
+from reach_rl_ros.config import Armar3Config, ConfigError, KernelConfig, PathLimitConfig
 from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerFieldConfig, LearnerNodeConfig
 from reach_rl_ros.envs import Armar3Arm
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials
@@ -692,3 +692,8 @@ def test_a_coach_that_arrives_short_of_the_target_hands_the_trial_over(env: Arma
             short, hand_over_below=share))
         result = drive_in_process(config, env, target, 1, coach=coach)[1][0]
         assert (result.steps == 4) == ended and result.phase == "coached"
+
+
+def test_field_mode_refuses_gaussian_kernels() -> None:
+    with pytest.raises(ConfigError, match=r"needs kernels\.activation binary"):
+        dataclasses.replace(FIELD, kernels=KernelConfig(count=2000, activation="gaussian"))

@@ -498,6 +498,10 @@ class LearnerNodeConfig:
         positive_int("learner.seed", self.seed, *SEED_RANGE)
         choice("learner.mode", self.mode, LEARNER_MODES)
         choice("learner.target_mode", self.target_mode, TARGET_MODES)
+        if self.target_mode == "field" and self.kernels.activation != "binary":
+            # a ball's slice is a smaller ball; a Gaussian's is not the same Gaussian
+            raise ConfigError("learner.target_mode field needs kernels.activation binary, "
+                              f"got {self.kernels.activation!r}")
         if not isinstance(self.target_field, LearnerFieldConfig):
             raise ConfigError(f"learner.target_field must be a LearnerFieldConfig, got "
                               f"{self.target_field!r}")
