@@ -32,6 +32,7 @@ from reach_rl_ros.learners.agent import ReachingAgent
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.learners.weights import (
     FLOAT,
+    open_checked,
     read_member,
     write_array_member,
     write_atomically,
@@ -164,43 +165,28 @@ class TargetField:
         source = Path(path).expanduser()
         if not source.is_file():
             raise ValueError(f"no weights file at {source}")
-        try:
-            with zipfile.ZipFile(source) as archive:
-                names = sorted(archive.namelist())
-                if names != sorted(FIELD_MEMBERS):
-                    raise ValueError(f"{source} is not a target-field weights file: it holds "
-                                     f"{names!r:.200}, expected {', '.join(FIELD_MEMBERS)}")
-                try:
-                    meta = json.loads(str(read_member(source, archive, "meta.npy", (),
-                                                      "text")))
-                except (json.JSONDecodeError, RecursionError) as exc:
-                    raise ValueError(f"{source}: meta: not JSON: {exc}") from exc
-                schema = meta.get("schema") if isinstance(meta, dict) else None
-                if schema != FIELD_SCHEMA:
-                    raise ValueError(f"{source} is not a target-field weights file: its schema "
-                                     f"is {schema!r:.80}, expected {FIELD_SCHEMA!r} (a "
-                                     "per-target learner's file is for target_mode per_target)")
-                expected = self._meta()
-                if meta != expected:
-                    differ = (sorted(k for k in set(meta) | set(expected)
-                                     if meta.get(k) != expected.get(k))
-                              if isinstance(meta, dict) else ["meta"])
-                    raise ValueError(f"{source}: meta: {', '.join(differ)} differ from this "
-                                     "field's (another schema, kernel configuration or box)")
-                count, dims = self.layout.count, self.dims + TARGET_DIMS
-                centers = read_member(source, archive, "centers.npy", (count, dims), "float")
-                radii = read_member(source, archive, "radii.npy", (count,), "float")
-                if not (np.array_equal(centers, self.layout.centers)
-                        and np.array_equal(radii, self.layout.radii)):
-                    raise ValueError(f"{source}: centers/radii: its kernel layout differs "
-                                     "from this field's (another seed)")
-                weights = read_member(source, archive, "weights.npy", self.weights.shape,
-                                      "float")
-        except ValueError:
-            raise
-        except Exception as exc:  # a damaged archive fails in many ways
-            raise ValueError(f"{source} is not a target-field weights file (damaged or "
-                             f"truncated?): {type(exc).__name__}: {exc}") from exc
+        with open_checked(source, FIELD_MEMBERS, "target-field weights file") as (archive,
+                                                                                 meta):
+            schema = meta.get("schema") if isinstance(meta, dict) else None
+            if schema != FIELD_SCHEMA:
+                raise ValueError(f"{source} is not a target-field weights file: its schema "
+                                 f"is {schema!r:.80}, expected {FIELD_SCHEMA!r} (a "
+                                 "per-target learner's file is for target_mode per_target)")
+            expected = self._meta()
+            if meta != expected:
+                differ = sorted(k for k in set(meta) | set(expected)
+                                if meta.get(k) != expected.get(k))
+                raise ValueError(f"{source}: meta: {', '.join(differ)} differ from this "
+                                 "field's (another schema, kernel configuration or box)")
+            count, dims = self.layout.count, self.dims + TARGET_DIMS
+            centers = read_member(source, archive, "centers.npy", (count, dims), "float")
+            radii = read_member(source, archive, "radii.npy", (count,), "float")
+            if not (np.array_equal(centers, self.layout.centers)
+                    and np.array_equal(radii, self.layout.radii)):
+                raise ValueError(f"{source}: centers/radii: its kernel layout differs "
+                                 "from this field's (another seed)")
+            weights = read_member(source, archive, "weights.npy", self.weights.shape,
+                                  "float")
         self.weights[:] = weights.astype(FLOAT, copy=False)
 
 

@@ -29,7 +29,7 @@ import json
 import os
 import re
 import zipfile
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -343,6 +343,32 @@ def read_member(source: Path, archive: zipfile.ZipFile, name: str,
     return array
 
 
+@contextlib.contextmanager
+def open_checked(source: Path, members: Sequence[str], what: str
+                 ) -> Iterator[tuple[zipfile.ZipFile, Any]]:
+    """The zip of one of our files (``what``, e.g. "reach_rl_ros weights file") with exactly
+    ``members``, and its meta text read as JSON; any failure inside, the reading of the
+    other members included, is a ValueError naming the file (a truncated or damaged archive
+    fails in many ways: BadZipFile, zlib.error, EOF)."""
+    try:
+        with zipfile.ZipFile(source) as archive:
+            names = sorted(archive.namelist())
+            if names != sorted(members):
+                raise ValueError(f"{source} is not a {what}: it holds {names!r:.200}, "
+                                 f"expected {', '.join(members)}")
+            text = read_member(source, archive, "meta.npy", (), "text")
+            try:
+                meta = json.loads(str(text))
+            except (json.JSONDecodeError, RecursionError) as exc:
+                raise ValueError(f"{source}: meta: not JSON: {exc}") from exc
+            yield archive, meta
+    except ValueError:
+        raise
+    except Exception as exc:
+        raise ValueError(f"{source} is not a {what} (damaged or truncated?): "
+                         f"{type(exc).__name__}: {exc}") from exc
+
+
 def read_weights(path: str | Path) -> WeightsFile:
     """Read and check a weights file whole (schema, every metadata field, every array's
     header, shape, dtype and finite values); ValueError naming the file and the field."""
@@ -355,30 +381,14 @@ def read_weights(path: str | Path) -> WeightsFile:
         raise ValueError(f"{source}: cannot read it: {exc}") from exc
     if size == 0:
         raise ValueError(f"{source} is not a reach_rl_ros weights file: it is empty")
-    try:
-        with zipfile.ZipFile(source) as archive:
-            names = sorted(archive.namelist())
-            if names != sorted(MEMBERS):
-                raise ValueError(f"{source} is not a reach_rl_ros weights file: it holds "
-                                 f"{names!r:.200}, expected {', '.join(MEMBERS)}")
-            text = read_member(source, archive, "meta.npy", (), "text")
-            try:
-                meta = json.loads(str(text))
-            except (json.JSONDecodeError, RecursionError) as exc:
-                raise ValueError(f"{source}: meta: not JSON: {exc}") from exc
-            check_meta(source, meta)
-            count, dims = meta["kernels"]["count"], meta["dims"]
-            centers = read_member(source, archive, "centers.npy", (count, dims), "float")
-            radii = read_member(source, archive, "radii.npy", (count,), "float")
-            if np.any(radii <= 0):
-                raise ValueError(f"{source}: radii: not all positive")
-            weights = read_member(source, archive, "weights.npy",
-                                   (len(meta["targets"]), count, dims, 2), "float")
-    except ValueError:
-        raise
-    except Exception as exc:
-        # a truncated or damaged archive fails in many ways (BadZipFile, zlib.error, EOF)
-        raise ValueError(f"{source} is not a reach_rl_ros weights file (damaged or "
-                         f"truncated?): {type(exc).__name__}: {exc}") from exc
+    with open_checked(source, MEMBERS, "reach_rl_ros weights file") as (archive, meta):
+        check_meta(source, meta)
+        count, dims = meta["kernels"]["count"], meta["dims"]
+        centers = read_member(source, archive, "centers.npy", (count, dims), "float")
+        radii = read_member(source, archive, "radii.npy", (count,), "float")
+        if np.any(radii <= 0):
+            raise ValueError(f"{source}: radii: not all positive")
+        weights = read_member(source, archive, "weights.npy",
+                               (len(meta["targets"]), count, dims, 2), "float")
     return WeightsFile(source, meta, centers, radii, weights)
 

@@ -229,11 +229,12 @@ class LearnerLoop:
         self._target_name = key
         self.trials_for_target = 0
         self.coached_for_target = 0
-        self.coach_leads = self._coach_wanted()
-        if self.field is None:
+        familiarity = None if self.field is None else self._familiarity()
+        self.coach_leads = self._coach_wanted(familiarity)
+        if familiarity is None:
             known = f"{len(self.agent.targets)} target(s) known"
         else:
-            known = (f"the field knows {self._familiarity():.0%} of its way from the start"
+            known = (f"the field knows {familiarity:.0%} of its way from the start"
                      + ("" if self.coach_leads or self.config.mode != "coached"
                         else ": no coach for it"))
         self._log("info", f"target {key}: learning for it ({known})")
@@ -255,12 +256,15 @@ class LearnerLoop:
         self.agent = self.field.agent
         return aborted
 
-    def _coach_wanted(self) -> bool:
+    def _coach_wanted(self, familiarity: float | None = None) -> bool:
         """Whether a coach may lead the current target: always per target; in target_mode
-        field only where the field knows too little of the way (its familiarity there)."""
+        field only where the field knows too little of the way (its ``familiarity`` there,
+        computed if not given)."""
         if self.field is None or self.target is None:
             return True
-        return self._familiarity() < self.config.target_field.coach_below_familiarity
+        if familiarity is None:
+            familiarity = self._familiarity()
+        return familiarity < self.config.target_field.coach_below_familiarity
 
     def _familiarity(self) -> float:
         """The share of the field's kernels at the start posture and the current target

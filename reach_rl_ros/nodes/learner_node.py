@@ -270,8 +270,9 @@ class LearnerNode(GuardedLifecycleNode):
                                     f"{self.loop.weights_dir}: {exc}",
                                     throttle_duration_sec=WARN_EVERY_S)
             return False, f"could not save to {name} in {self.loop.weights_dir}: {exc}"
-        if not quiet:
-            self.get_logger().info(f"saved the weights to {path}")
+        if quiet:  # after every trial: no answer to build (it scans the whole field)
+            return True, ""
+        self.get_logger().info(f"saved the weights to {path}")
         return True, f"saved {self.loop.describe_learning()} to {path}"
 
     def _publish_field(self) -> None:
