@@ -506,7 +506,9 @@ def cmd_generalize(args: argparse.Namespace) -> int:
                            trials_per_target=args.trials_per_target,
                            test_targets=args.test_targets, test_trials=args.test_trials,
                            field=field, coach_below_familiarity=args.coach_below_familiarity,
-                           nearest_trained=args.nearest_trained)
+                           nearest_trained=args.nearest_trained,
+                           memory_cell=args.memory_cell,
+                           memory_touch_share=args.memory_touch_share)
     seeds = list(range(args.seed, args.seed + args.seeds))
     bar = _progress(len(seeds), "seeds", args.quiet)
     result = run_generalization(config, gen, seeds, backend_from_args(args),
@@ -527,11 +529,14 @@ def cmd_generalize(args: argparse.Namespace) -> int:
           f"{field.count} kernels, {s['memory_bytes'] / 1e6:.1f} MB")
     print(line("field over posture and target", s))
     print(line("per-target learner, from zero", s["per_target"]))
-    for key, label in (("coach_alone", "natural-posture coach alone"),
+    for key, label in (("field_remembered", "the field, led by its memory of postures"),
+                       ("coach_alone", "natural-posture coach alone"),
                        ("coached_from_zero", "coach leads, from zero"),
                        ("field_coached", "coach leads, from the field"),
                        ("field_coached_where_unknown", "coach leads where familiarity < "
                         f"{gen.coach_below_familiarity:g}"),
+                       ("remembered_else_coached", "memory leads where it knows, else the "
+                        "coach where familiarity is low (the node's rule)"),
                        ("nearest_trained", "per-target learner from the nearest trained")):
         if key in s:
             print(line(label, s[key]))
@@ -684,6 +689,14 @@ def build_parser() -> argparse.ArgumentParser:
                     default=GENERALIZE.coach_below_familiarity, metavar="SHARE",
                     help="field_coached_where_unknown: the coach leads a first trial where the "
                          "field's familiarity with the target is below this (armar3)")
+    ge.add_argument("--memory-cell", dest="memory_cell", type=float,
+                    default=GENERALIZE.memory_cell, metavar="SHARE",
+                    help="field_remembered: the posture memory's cell, a share of the target "
+                         "radius")
+    ge.add_argument("--memory-touch-share", dest="memory_touch_share", type=float,
+                    default=GENERALIZE.memory_touch_share, metavar="SHARE",
+                    help="field_remembered: a remembered hand touches a target within this "
+                         "share of the target radius")
     ge.add_argument("--jobs", type=int, default=None, help="worker processes (default: this "
                     "machine's cores, at most 8)")
     _add_backend_options(ge)

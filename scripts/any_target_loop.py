@@ -12,7 +12,10 @@ the other. Three ways, on the same targets and seeds:
   (:class:`~reach_rl_ros.node_logic.coach.CoachLoop`), which leads only targets the field
   does not know the way to from the start (``target_field.coach_below_familiarity``), for
   ``--coached-trials`` trials each, handing a trial over to the learner where it can lead no
-  further (``--hand-over``, coaching.hand_over_below).
+  further (``--hand-over``, coaching.hand_over_below);
+* ``field_remembered`` and ``remembered_coached``: the last two with the memory of postures
+  leading a target's first trial where it knows a posture that touched it
+  (``target_field.memory_leads``, the node's default; the other field ways are without it).
 
 It prints, over the targets after the first (the ones met with something learned), how often
 the first trial reached and its steps over the shortest path. The numbers in docs/RESULTS.md
@@ -44,14 +47,20 @@ from reach_rl_ros.experiments.protocol import shortest_path_for
 from reach_rl_ros.node_logic.coach import CoachLoop
 from reach_rl_ros.node_logic.learner_loop import drive_in_process
 
-WAYS = ("per_target", "field", "field_coached")
+WAYS = ("per_target", "field", "field_coached", "field_remembered", "remembered_coached")
+COACHED_WAYS = ("field_coached", "remembered_coached")
+REMEMBERING_WAYS = ("field_remembered", "remembered_coached")
+"""The ways with the memory of postures leading (target_field.memory_leads, the node's
+default); the field's other ways are without it."""
 
 
 def node_config(way: str, seed: int, coached_trials: int, threshold: float,
                 hand_over: float) -> LearnerNodeConfig:
     config = LearnerNodeConfig(seed=seed, autosave=False, load_on_start=False,
                                target_mode="per_target" if way == "per_target" else "field")
-    if way == "field_coached":
+    config = dataclasses.replace(config, target_field=dataclasses.replace(
+        config.target_field, memory_leads=way in REMEMBERING_WAYS))
+    if way in COACHED_WAYS:
         config = dataclasses.replace(
             config, mode="coached",
             coaching=dataclasses.replace(config.coaching, trials=coached_trials,
@@ -72,7 +81,7 @@ def run_seed(seed: int, targets: int, trials: int, coached_trials: int, threshol
         {"armar3.target": p})).steps(step) for p in positions]
     row: dict[str, Any] = {"seed": seed, "targets": positions, "optimal_steps": optimal}
     for way in WAYS:
-        coach = CoachLoop(CoachNodeConfig()) if way == "field_coached" else None
+        coach = CoachLoop(CoachNodeConfig()) if way in COACHED_WAYS else None
         _, results = drive_in_process(
             node_config(way, seed, coached_trials, threshold, hand_over),
             Armar3Arm(Armar3Config()),
@@ -88,12 +97,13 @@ def summarise(rows: list[dict[str, Any]], trials: int) -> dict[str, Any]:
     (median, over those that reached), the share coached, and success over all trials."""
     out = {}
     for way in WAYS:
-        first, ratio, coached, every = [], [], [], []
+        first, ratio, coached, remembered, every = [], [], [], [], []
         for row in rows:
             for k in range(1, len(row["targets"])):
                 trial = row[way][k * trials]
                 first.append(trial["reached"])
                 coached.append(trial["phase"] == "coached")
+                remembered.append(trial["phase"] == "remembered")
                 if trial["reached"]:
                     ratio.append(trial["steps"] / row["optimal_steps"][k])
                 every += [t["reached"] for t in row[way][k * trials:(k + 1) * trials]]
@@ -101,6 +111,7 @@ def summarise(rows: list[dict[str, Any]], trials: int) -> dict[str, Any]:
                     "first_over_optimal_median": float(np.median(ratio)) if ratio else None,
                     "first_within_1_5": sum(r <= 1.5 for r in ratio) / len(first),
                     "first_trials_coached": float(np.mean(coached)),
+                    "first_trials_remembered": float(np.mean(remembered)),
                     "all_trials_reached": float(np.mean(every)), "targets": len(first)}
     return out
 

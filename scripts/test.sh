@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Lint and test: bootstrap the venv, run ruff on the code folders that exist, then pytest.
 # Exits non-zero if either fails (pytest's exit code 5, "no tests collected", counts as failure).
-# Extra arguments go to pytest, e.g. `bash scripts/test.sh -m 'not slow'`.
+# Extra arguments go to pytest (one pass), e.g. `bash scripts/test.sh -m 'not slow'`.
 set -euo pipefail
 
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -29,9 +29,19 @@ ruff_rc=0
 echo "test.sh: ruff check ${dirs[*]}"
 .venv/bin/ruff check "${dirs[@]}" || ruff_rc=$?
 
+# With no arguments, two passes: the tests that share nothing machine-wide on all cores
+# (pytest-xdist), then the serial ones (ROS graphs, Ray, colcon, Hypothesis; test/conftest.py
+# marks them) one after the other. With arguments, one pass of exactly what they select.
 pytest_rc=0
-echo "test.sh: pytest"
-.venv/bin/python -m pytest -q "$@" || pytest_rc=$?
+if [[ $# -gt 0 ]]; then
+    echo "test.sh: pytest $*"
+    .venv/bin/python -m pytest -q "$@" || pytest_rc=$?
+else
+    echo "test.sh: pytest, parallel pass"
+    .venv/bin/python -m pytest -q -n auto -m "not serial" || pytest_rc=$?
+    echo "test.sh: pytest, serial pass"
+    .venv/bin/python -m pytest -q -m serial || pytest_rc=$?
+fi
 
 if [[ $ruff_rc -ne 0 ]]; then
     echo "test.sh: FAIL: ruff exited with $ruff_rc" >&2

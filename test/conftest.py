@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Mapping
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -80,6 +82,33 @@ def pytest_report_header(config):
 def pytest_configure(config):
     # Also declared in pyproject.toml; repeated here so the tests run without it.
     config.addinivalue_line("markers", "slow: long-running test (deselect with -m 'not slow')")
+    config.addinivalue_line("markers", SERIAL_MARKER)
+
+
+SERIAL_WORDS = re.compile(r"\b(rclpy|rosgraph|reach_rl_ros\.nodes|hypothesis|ray|colcon)\b")
+"""What makes a test module run in scripts/test.sh's serial pass: ROS graphs and nodes (DDS
+discovery and domain ids are machine-wide), Ray and colcon (each spawns workers of its own),
+and Hypothesis (in the ci profile its draws depend on the modules loaded before, which a
+parallel pass would make depend on the scheduling)."""
+SERIAL_MARKER = ("serial: runs in scripts/test.sh's serial pass (set from the module's source "
+                 "by test/conftest.py; the other tests run in parallel)")
+
+
+def needs_serial_pass(source: str, marked_ros: bool) -> bool:
+    """Whether a test module (its source) belongs in the serial pass."""
+    return marked_ros or SERIAL_WORDS.search(source) is not None
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Mark the serial tests before ``-m`` selects among them."""
+    sources: dict[Path, str] = {}
+    for item in items:
+        path = Path(item.fspath)
+        if path not in sources:
+            sources[path] = path.read_text(encoding="utf-8")
+        if needs_serial_pass(sources[path], item.get_closest_marker("ros") is not None):
+            item.add_marker(pytest.mark.serial)
 
 
 @pytest.fixture(autouse=True)

@@ -85,3 +85,15 @@ def test_a_fresh_process_on_ci_loads_ci_and_keeps_default_random(tmp_path: Path)
         out = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env,
                              capture_output=True, text=True, check=True)
         assert out.stdout.split() == want.split(), out.stderr
+
+
+def test_modules_that_share_something_machine_wide_go_to_the_serial_pass() -> None:
+    """scripts/test.sh runs the others in parallel; a ROS graph, Ray, colcon or Hypothesis
+    (its ci draws depend on the modules loaded before) must not be among them."""
+    for source in ("import rclpy", "from rosgraph import RosGraph",
+                   "from reach_rl_ros.nodes import learner", "from hypothesis import given",
+                   "ray.init(num_cpus=1)", "subprocess.run(['colcon', 'build'])"):
+        assert conftest.needs_serial_pass(source, marked_ros=False), source
+    assert conftest.needs_serial_pass("import numpy", marked_ros=True)
+    for source in ("import numpy as np", "x = np.array([1.0])", "an x-ray_like name"):
+        assert not conftest.needs_serial_pass(source, marked_ros=False), source

@@ -14,8 +14,11 @@ from reach_rl_ros.config import ExperimentConfig, GeneralizeConfig, KernelConfig
 from reach_rl_ros.config.coaching import CoachRule
 from reach_rl_ros.envs.base import Environment
 from reach_rl_ros.experiments.generalize import (
+    aim,
     by_familiarity,
+    posture_memory,
     reachable_hands,
+    remembered_rows,
     run_seed,
     summarise,
     target_box,
@@ -53,6 +56,36 @@ def test_a_run_is_the_seeds_and_held_out_targets_keep_nothing(monkeypatch) -> No
     summary = summarise([first])
     assert summary["held_out_targets"] == 2
     assert 0.0 <= summary["first_trial_success"] <= 1.0
+
+
+def test_the_fields_memory_of_postures_leads_where_it_knows_a_touching_one() -> None:
+    """field_remembered: the postures the field visited in training (and only those: a
+    held-out target adds none) lead a held-out target's first trial where one of them
+    touched it; elsewhere the field goes alone from the start."""
+    gen = dataclasses.replace(SMALL, trials_per_target=6, test_targets=4)
+    run = run_seed(CONFIG, gen, 3)
+    assert run["remembered_cells"] > 1  # more than the start
+    fewer = run_seed(CONFIG, dataclasses.replace(gen, test_targets=1), 3)
+    assert fewer["remembered_cells"] == run["remembered_cells"]
+    assert fewer["posture_memory_bytes"] == run["posture_memory_bytes"]
+    for row in run["test"]:
+        led = row["field_remembered"]
+        assert len(led["steps"]) == gen.test_trials
+        assert (led["first_coached_steps"] > 0) == led["remembered"]
+        if not led["remembered"]:  # the field alone: the same slice and stream
+            assert {k: led[k] for k in row["field"]} == row["field"]
+    assert any(row["field_remembered"]["remembered"] for row in run["test"])
+    # a memory that knows nothing leaves the target to the field alone
+    env = make_env(CONFIG)
+    row = run["test"][0]
+    aim(env, np.array(row["target"]))
+    empty = posture_memory(CONFIG, gen, env, target_box(env))
+    alone = remembered_rows(row, empty, None, env, CONFIG, gen, row["optimal_steps"])
+    assert alone == {**row["field"], "first_coached_steps": 0, "first_handed_over": False,
+                     "remembered": False}
+    summary = summarise([run], "field_remembered")
+    share = np.mean([row["field_remembered"]["remembered"] for row in run["test"]])
+    assert summary["remembered_share"] == share
 
 
 def test_targets_are_reachable_and_away_from_the_start() -> None:
@@ -203,6 +236,10 @@ def test_the_robot_arm_runs_the_coached_conditions() -> None:
     coached = row["familiarity"] < 0.5
     picked = row["field_coached" if coached else "field"]
     assert row["field_coached_where_unknown"] == {**picked, "coached": coached}
+    led = row["field_remembered"]
+    assert row["remembered_else_coached"] == {
+        **(led if led["remembered"] else row["field_coached_where_unknown"]),
+        "remembered": led["remembered"]}
     # the coach's part of the path is the same whatever the learner knows (the same stream)
     assert (row["coached_from_zero"]["first_coached_steps"]
             == row["field_coached"]["first_coached_steps"])
@@ -232,7 +269,8 @@ def test_the_neighbour_candidate_starts_from_the_nearest_training_targets_weight
         nearest = int(np.argmin(np.linalg.norm(train - np.array(row["target"]), axis=1)))
         assert row["nearest_trained"]["nearest"] == nearest
         assert len(row["nearest_trained"]["steps"]) == gen.test_trials
-    # the training (2 targets), then per held-out target: field, per target, neighbour
-    neighbour_starts = [starts[2 + 2 + 3 * j + 2] for j in range(len(run["test"]))]
+    # the training (2 targets), then per held-out target: field, per target, neighbour and
+    # the memory-led field's trials after its led first one
+    neighbour_starts = [starts[2 + 2 + 4 * j + 2] for j in range(len(run["test"]))]
     assert all(w.any() for w in neighbour_starts)  # learned weights, not zero
     assert "nearest_trained" not in run_seed(CONFIG, SMALL, 3)["test"][0]

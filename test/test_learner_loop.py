@@ -620,9 +620,12 @@ def test_field_mode_saves_and_loads_its_field_and_refuses_other_files(
     assert fresh.field is not None and not fresh.field.field.weights.any()
     fresh.load_file(path)
     np.testing.assert_array_equal(fresh.field.field.weights, loop.field.field.weights)
+    # the memory of postures is saved and loaded with the field
+    assert loop.field.memory.remembered > 1
+    np.testing.assert_array_equal(fresh.field.memory.rows(), loop.field.memory.rows())
     per_target = LearnerLoop(dataclasses.replace(SMALL, weights_dir=str(tmp_path)),
                              lambda c: None, lambda r: None)
-    with pytest.raises(ValueError, match=r"unknown schema 'reach_rl_ros\.target_field/1'"):
+    with pytest.raises(ValueError, match="is not a reach_rl_ros weights file"):
         per_target.load_file(path)  # a field is no per-target weights file
     other = dataclasses.replace(config, weights_file="per_target.npz")
     per_target.agent.save(tmp_path / other.weights_file)
@@ -640,9 +643,11 @@ def test_field_mode_saves_and_loads_its_field_and_refuses_other_files(
 def test_in_field_mode_the_coach_leads_only_where_the_field_does_not_know_the_way(
         env: Armar3Arm) -> None:
     """Coached mode stays on across targets: a target the field knows (NEAR, next to the one
-    learned) is learned alone; one it does not (far away, OTHER) is coached again."""
+    learned) is learned alone; one it does not (far away, OTHER) is coached again. (Without
+    the memory of postures, which would lead NEAR's first trial: the next test.)"""
     config = dataclasses.replace(FIELD, mode="coached", coaching=dataclasses.replace(
-        FIELD.coaching, trials=2))  # coach_below_familiarity at its default, 0.5
+        FIELD.coaching, trials=2), target_field=dataclasses.replace(
+        FIELD.target_field, memory_leads=False))  # coach_below_familiarity at its default
     loop, results = drive_in_process(config, env, TARGET, 3, coach=_coach(),
                                      next_targets=[NEAR, OTHER])
     assert loop.field is not None
@@ -655,6 +660,28 @@ def test_in_field_mode_the_coach_leads_only_where_the_field_does_not_know_the_wa
         config.target_field, coach_below_familiarity=0.0))
     _, alone = drive_in_process(never, env, TARGET, 2, coach=_coach())
     assert [r.phase for r in alone] == ["learn", "learn"]
+
+
+def test_in_field_mode_the_memory_leads_a_new_targets_first_trial_where_it_knows_the_way(
+        env: Armar3Arm) -> None:
+    """A target near one learned (NEAR): a posture the hand touched it in is remembered, and
+    its first trial goes straight there (phase "remembered"), much shorter than the field's
+    own first trial without the memory; the trials after it are the field's alone. A target
+    the memory holds nothing for (far away, OTHER) is met by the field alone."""
+    loop, results = drive_in_process(FIELD, env, TARGET, 3, next_targets=[NEAR, OTHER])
+    assert loop.field is not None and loop.field.memory is not None
+    phases = [r.phase for r in results]
+    assert phases[:3] == ["learn"] * 3  # nothing remembered touches the first target yet
+    assert phases[3:6] == ["remembered", "learn", "learn"]
+    assert phases[6:] == ["learn"] * 3
+    assert loop.field.memory.knows(OTHER)  # now it has touched it
+    led = results[3]
+    assert led.reached
+    without = dataclasses.replace(FIELD, target_field=dataclasses.replace(
+        FIELD.target_field, memory_leads=False))
+    _, alone = drive_in_process(without, env, TARGET, 3, next_targets=[NEAR])
+    assert alone[3].phase == "learn" and led.steps < alone[3].steps
+    assert "postures remembered" in loop.describe_learning()
 
 
 def test_field_mode_drops_a_target_no_kernel_reaches() -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,14 @@ from reach_rl_ros.config import ExperimentConfig, KernelConfig
 from reach_rl_ros.core.kernels import brute_force_active
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import run_trials
-from reach_rl_ros.learners.target_field import FieldLearner, TargetBox, TargetField
+from reach_rl_ros.learners.posture_memory import PostureMemory
+from reach_rl_ros.learners.target_field import (
+    FIELD_SCHEMA_BEFORE_MEMORY,
+    FieldLearner,
+    TargetBox,
+    TargetField,
+)
+from reach_rl_ros.learners.weights import write_array_member, write_atomically
 
 FIELD = KernelConfig(count=20_000, diameter_min=4000.0, diameter_max=7000.0)
 BOX = TargetBox(np.full(3, -2.0), np.full(3, 2.0))
@@ -120,3 +129,56 @@ def test_a_field_learner_refuses_a_target_no_kernel_reaches_and_keeps_its_agent(
     with pytest.raises(ValueError, match="no kernel of the field reaches"):
         learner.aim(np.array([400.0, 0.0, 0.0]), *args)
     assert learner.agent is agent and learner.aims == 1
+
+
+def _memory() -> PostureMemory:
+    return PostureMemory(BOX.low, BOX.high, 0.1, 4, np.zeros(4), 0.42, 1.0, 400.0)
+
+
+def test_a_field_file_holds_the_memory_of_postures_and_one_without_it_still_loads(
+        tmp_path) -> None:
+    field, memory = _field(), _memory()
+    field.weights[:] = np.random.default_rng(2).normal(size=field.weights.shape)
+    rng = np.random.default_rng(3)
+    memory.observe(rng.uniform(0, 10_000, (300, 4)), rng.uniform(-1.9, 1.9, (300, 3)))
+    path = tmp_path / "field.npz"
+    field.save(path, memory)
+    same, again = _field(), _memory()
+    same.load(path, again)
+    np.testing.assert_array_equal(same.weights, field.weights)
+    np.testing.assert_array_equal(again.rows(), memory.rows())
+    assert again.remembered == memory.remembered > 0
+    # a memory of other cells refuses the file, and nothing changes
+    coarse = PostureMemory(BOX.low, BOX.high, 0.2, 4, np.zeros(4), 0.42, 1.0, 400.0)
+    with pytest.raises(ValueError, match="memory"):
+        _field().load(path, coarse)
+    assert coarse.remembered == 0
+    # a file of the schema before the memory (reach_rl_ros.target_field/1) loads its weights
+    with np.load(path) as saved:
+        meta = {**json.loads(str(saved["meta"])), "schema": FIELD_SCHEMA_BEFORE_MEMORY}
+    del meta["memory"]
+
+    def members(archive) -> None:
+        write_array_member(archive, "meta.npy", np.array(json.dumps(meta)))
+        write_array_member(archive, "centers.npy", field.layout.centers)
+        write_array_member(archive, "radii.npy", field.layout.radii)
+        write_array_member(archive, "weights.npy", field.weights)
+
+    older = tmp_path / "older.npz"
+    write_atomically(older, members)
+    loaded = _memory()
+    loaded.set_rows(memory.rows())
+    _field().load(older, loaded)
+    assert loaded.remembered == 0  # the memory starts empty: the file had none
+
+
+def test_memory_rows_that_do_not_fit_the_cells_are_refused() -> None:
+    memory = _memory()
+    memory.observe(np.ones((1, 4)), np.zeros((1, 3)))
+    rows = memory.rows()
+    another_cell = rows + np.eye(1, 8)  # the same hand, under the next cell's id
+    for bad in (rows[:, :5], np.vstack([rows, rows]), another_cell,
+                np.where(np.arange(8) == 5, np.nan, rows)):
+        with pytest.raises(ValueError):
+            memory.set_rows(bad)
+        np.testing.assert_array_equal(memory.rows(), rows)  # nothing changed

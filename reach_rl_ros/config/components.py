@@ -507,6 +507,14 @@ class GeneralizeConfig:
     """The coach has arrived at its posture (and the learner takes over) when its step is
     shorter than this share of the step length: its steps shrink toward the posture, and the
     motor noise keeps the arm from landing on it exactly."""
+    memory_cell: float = 0.25
+    """field_remembered: the posture memory's cell, as a share of the target radius, over
+    the target box; per cell it keeps the visited posture nearest to the start
+    (learners.posture_memory). On ARMAR-III (radius 8 cm) 2 cm cells."""
+    memory_touch_share: float = 1.0
+    """field_remembered: a remembered hand touches a target within this share of the target
+    radius (1: it touched it; a pilot of 3 seeds x 10 targets gave 70.0 % of first trials
+    within 1.5 x the shortest at 1, 66.7 % at 0.9 and 46.7 % at 0.6: docs/DECISIONS.md)."""
 
     def __post_init__(self) -> None:
         positive_int("generalize.train_targets", self.train_targets, minimum=0)
@@ -516,6 +524,9 @@ class GeneralizeConfig:
         in_range("generalize.min_start_distance", self.min_start_distance, 0.0, DISTANCE_MAX)
         in_range("generalize.coach_below_familiarity", self.coach_below_familiarity, 0.0, 1.0)
         in_range("generalize.coach_arrived", self.coach_arrived, 0.0, 1.0, low_open=True)
+        in_range("generalize.memory_cell", self.memory_cell, 0.0, 1.0, low_open=True)
+        in_range("generalize.memory_touch_share", self.memory_touch_share, 0.0, 1.0,
+                 low_open=True)
         if not isinstance(self.nearest_trained, bool):
             raise ConfigError("generalize.nearest_trained must be true or false")
 

@@ -340,6 +340,8 @@ class LearnerCoachingConfig:
 
 
 _FIELD = target_field_kernels()
+MEMORY_CELLS_MAX = 4_000_000
+"""Cells the learner's memory of postures may have (64 bytes each)."""
 FIELD_BOX_LOW = (-0.544, -0.922, 0.671)
 FIELD_BOX_HIGH = (0.818, 0.128, 1.888)
 """The box of the packaged ARMAR-III hand's reach in base_link (m): the reachable hands of
@@ -371,6 +373,15 @@ class LearnerFieldConfig:
         "the field's kernels active at the start posture and that target hold learning (the "
         "field does not know the way from the start yet); 0: the coach never leads",
         range=(0.0, 1.0))
+    memory_leads: bool = param(
+        True, "A target's first trial goes straight to the remembered posture nearest the "
+        "start that touched it, where the memory of postures holds one (it leads as a coach "
+        "would; the learner takes over where the arm arrives without touching or is refused); "
+        "false: the field alone (coached mode's coach where it may lead)")
+    memory_cell_m: float = param(
+        0.02, "Cell of the memory of postures (m): per cell of the target box the posture "
+        "nearest the start that put the hand there (64 bytes a cell, fixed: 14 MB with the "
+        "packaged box)", read_only=True, range=(0.01, 1.0))
 
     def __post_init__(self) -> None:
         positive_int("learner.target_field.count", self.count, maximum=COUNT_MAX)
@@ -390,6 +401,21 @@ class LearnerFieldConfig:
         object.__setattr__(self, "box_high", high)
         in_range("learner.target_field.coach_below_familiarity", self.coach_below_familiarity,
                  0.0, 1.0)
+        if not isinstance(self.memory_leads, bool):
+            raise ConfigError("learner.target_field.memory_leads must be true or false")
+        in_range("learner.target_field.memory_cell_m", self.memory_cell_m, 0.01, 1.0)
+        if self.memory_cells > MEMORY_CELLS_MAX:
+            raise ConfigError(
+                f"learner.target_field: the memory of postures would have "
+                f"{self.memory_cells:,} cells (the box in cells of memory_cell_m), above "
+                f"{MEMORY_CELLS_MAX:,} (256 MB): raise memory_cell_m or shrink "
+                "box_low/box_high")
+
+    @property
+    def memory_cells(self) -> int:
+        """Cells of the memory of postures over the box."""
+        return math.prod(math.ceil((high - low) / self.memory_cell_m)
+                         for low, high in zip(self.box_low, self.box_high))
 
     def kernel_config(self, posture: KernelConfig) -> KernelConfig:
         """The field's kernels: the posture kernels' kind, with this count and these

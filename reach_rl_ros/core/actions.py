@@ -128,6 +128,14 @@ def normalised_steps(deltas: np.ndarray, step_length: float, fallback: np.ndarra
     return step_length * direction, explore
 
 
+def step_toward(state: np.ndarray, goal: np.ndarray, step_length: float) -> np.ndarray:
+    """A straight step from ``state`` toward ``goal``: the step length, or what is left (a
+    coach's step toward its posture)."""
+    left = np.asarray(goal, dtype=float) - np.asarray(state, dtype=float)
+    norm = float(np.linalg.norm(left))
+    return left if norm <= step_length else left * (step_length / norm)
+
+
 def smooth(current: np.ndarray, previous: np.ndarray, c: float) -> np.ndarray:
     """Eq. 4: Δ_final = c·Δ_current + (1 − c)·Δ_previous."""
     return c * current + (1.0 - c) * previous

@@ -12,6 +12,9 @@ coach), it also leads first trials, handing over to the learner where it cannot 
 (:func:`~reach_rl_ros.learners.led_trial.led_trial`): of a learner from zero
 (``coached_from_zero``), of the field's slice (``field_coached``), and of the field's slice
 only where the field's familiarity with the target is low (``field_coached_where_unknown``).
+The field's own memory of the postures it visited in training leads first trials the same
+way (``field_remembered``, :mod:`~reach_rl_ros.learners.posture_memory`): straight to the
+remembered posture nearest the start that touched the target, where there is one.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from reach_rl_ros.experiments.optimal import (
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials
 from reach_rl_ros.learners.led_trial import Lead, coach_lead, led_trial
+from reach_rl_ros.learners.posture_memory import PostureMemory
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.learners.target_field import TargetBox, TargetField
 from reach_rl_ros.robot.natural_teacher import NaturalPostureTeacher
@@ -169,7 +173,10 @@ def coached_rows(agent: ReachingAgent, env: Environment, lead: Lead, trials: int
             "first_handed_over": first.handed_over}
 
 
-def _agent_kwargs(config: ExperimentConfig, env: Environment) -> dict[str, Any]:
+def agent_kwargs(config: ExperimentConfig, env: Environment) -> dict[str, Any]:
+    """The keyword arguments every learner of a run is built with (the run's learner, on
+    ``env``'s box and target radius), so that a script retracing the training builds the
+    same ones."""
     return {"action": config.action, "learning": config.learning, "reward": config.reward,
             "path_limit": config.path_limit, "low": env.low, "high": env.high,
             "touch_distance": getattr(env, "radius", None), "engine": config.protocol.engine}
@@ -195,12 +202,18 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
              if gen.train_targets else np.zeros((0, 3)))
     test = held_out_targets(env, gen, seed)
     field = TargetField(gen.field, env.dims, box, seed_stream(seed, FIELD_STREAM))
-    kwargs = _agent_kwargs(config, env)
+    kwargs = agent_kwargs(config, env)
+    memory = posture_memory(config, gen, env, box)
+
+    def remember(_step: np.ndarray, posture: np.ndarray, _distance: float,
+                 _touched: bool) -> None:
+        memory.observe(posture[None], env.hand(posture[None]))
+
     train_trials = train_steps = 0
     for i, target in enumerate(train):
         aim(env, target)
         sliced = field.agent_for(target, (seed, i), **kwargs)
-        trained = run_trials(sliced.agent, env, gen.trials_per_target)
+        trained = run_trials(sliced.agent, env, gen.trials_per_target, watcher=remember)
         train_trials += len(trained)
         train_steps += sum(int(r.steps) for r in trained)
         field.keep(sliced)
@@ -227,6 +240,8 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
             transfer.q.set_learner_weights(0, weights[nearest])
             row["nearest_trained"] = {**_rows(run_trials(transfer, env, gen.test_trials),
                                               optimal), "nearest": nearest}
+        row["field_remembered"] = remembered_rows(row, memory, field.agent_for(
+            target, agent_seed, **kwargs).agent, env, config, gen, optimal)
         coach = coach_alone(env, config, gen, target)
         lead = natural_coach(config, gen, env, target)
         if coach is not None and lead is not None:
@@ -237,9 +252,39 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
             row["field_coached"] = coached_rows(coached, env, lead, gen.test_trials, optimal)
             row["field_coached_where_unknown"] = where_unknown(row,
                                                                gen.coach_below_familiarity)
+            row["remembered_else_coached"] = remembered_else_coached(row)
         rows.append(row)
     return {"seed": seed, "train_targets": train.tolist(), "train_trials": train_trials,
-            "train_steps": train_steps, "memory_bytes": field.memory_bytes, "test": rows}
+            "train_steps": train_steps, "memory_bytes": field.memory_bytes,
+            "posture_memory_bytes": memory.memory_bytes,
+            "remembered_cells": memory.remembered, "test": rows}
+
+
+def remembered_rows(row: dict[str, Any], memory: PostureMemory, agent: ReachingAgent,
+                    env: Environment, config: ExperimentConfig, gen: GeneralizeConfig,
+                    optimal: float) -> dict[str, Any]:
+    """field_remembered on a held-out target: where the memory knows a posture that touched
+    it, the field's slice (``agent``) led there in its first trial; elsewhere the field's own
+    trials (``row["field"]``, from the same slice and stream: the very run of a learner
+    whose memory knows nothing, as the node's)."""
+    target = np.asarray(env.target, dtype=float)  # type: ignore[attr-defined]
+    if not memory.knows(target):
+        return {**row["field"], "first_coached_steps": 0, "first_handed_over": False,
+                "remembered": False}
+    lead = coach_lead(memory, target, env, gen.coach_arrived * config.action.step_length)
+    return {**coached_rows(agent, env, lead, gen.test_trials, optimal), "remembered": True}
+
+
+def posture_memory(config: ExperimentConfig, gen: GeneralizeConfig, env: Environment,
+                   box: TargetBox) -> PostureMemory:
+    """An empty memory of postures over the target box, nearest to the start counting, that
+    holds the start posture already."""
+    start = np.asarray(env.start, dtype=float)
+    radius = float(env.radius)  # type: ignore[attr-defined]
+    memory = PostureMemory(box.low, box.high, gen.memory_cell * radius, env.dims, start, radius,
+                           gen.memory_touch_share, config.action.step_length)
+    memory.observe(start[None], env.hand(start[None]))
+    return memory
 
 
 def trained_neighbours(config: ExperimentConfig, gen: GeneralizeConfig, env: Environment,
@@ -247,7 +292,7 @@ def trained_neighbours(config: ExperimentConfig, gen: GeneralizeConfig, env: Env
     """The second candidate's training: the paper's learner on each training target in turn,
     ``trials_per_target`` trials, all on one layout (so that weights carry over); returns the
     layout and each one's learned weights (training targets, kernels, dims, 2)."""
-    kwargs = _agent_kwargs(config, env)
+    kwargs = agent_kwargs(config, env)
     layout = ReachingAgent((seed, NEIGHBOUR_LAYOUT_SEED), env.dims, config.kernels,
                            **kwargs).layout
     weights = []
@@ -268,6 +313,16 @@ def where_unknown(row: dict[str, Any], threshold: float) -> dict[str, Any]:
     very run the condition would make)."""
     coached = row["familiarity"] < threshold
     return {**row["field_coached" if coached else "field"], "coached": bool(coached)}
+
+
+def remembered_else_coached(row: dict[str, Any]) -> dict[str, Any]:
+    """The learner node's target_mode field in coached mode on a held-out target: the
+    memory leads where it knows a touching posture (field_remembered), else the coach where
+    the field does not know the way (field_coached_where_unknown); each is run from the same
+    slice and stream, so either is the very run the node's rule would make."""
+    led = row["field_remembered"]
+    return {**(led if led["remembered"] else row["field_coached_where_unknown"]),
+            "remembered": bool(led["remembered"])}
 
 
 def by_familiarity(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -327,7 +382,9 @@ def summarise(runs: list[dict[str, Any]], learner: str = "field") -> dict[str, A
                 [r["first_handed_over"] for r in rows]))}
                if all("first_handed_over" in r for r in rows) else {}),
             **({"coached_share": float(np.mean([r["coached"] for r in rows]))}
-               if all("coached" in r for r in rows) else {})}
+               if all("coached" in r for r in rows) else {}),
+            **({"remembered_share": float(np.mean([r["remembered"] for r in rows]))}
+               if all("remembered" in r for r in rows) else {})}
 
 
 def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: list[int],
@@ -341,7 +398,9 @@ def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: l
                "train_steps_mean": float(np.mean([run["train_steps"] for run in runs])),
                "memory_bytes": int(runs[0]["memory_bytes"]),
                "per_target": summarise(runs, "per_target")}
-    for learner in ("coach_alone", *COACHED, "nearest_trained"):
+    summary["posture_memory_bytes"] = int(runs[0]["posture_memory_bytes"])
+    for learner in ("field_remembered", "coach_alone", *COACHED, "remembered_else_coached",
+                    "nearest_trained"):
         if all(learner in row for run in runs for row in run["test"]):
             summary[learner] = summarise(runs, learner)
     summary["by_familiarity"] = by_familiarity(runs)
@@ -355,5 +414,6 @@ def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: l
                 "min_start_distance": gen.min_start_distance,
                 "coach_below_familiarity": gen.coach_below_familiarity,
                 "coach_arrived": gen.coach_arrived,
+                "memory_cell": gen.memory_cell, "memory_touch_share": gen.memory_touch_share,
                 "coach_rule": dataclasses.asdict(COACHING.coach_rule),
                 "flip_at_release": COACHING.flip_at_release}, "seeds": seeds}}

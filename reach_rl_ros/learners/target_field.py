@@ -29,6 +29,7 @@ from reach_rl_ros.config import (
 )
 from reach_rl_ros.core.kernels import KernelLayout, slice_layout
 from reach_rl_ros.learners.agent import ReachingAgent
+from reach_rl_ros.learners.posture_memory import PostureMemory
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.learners.weights import (
     FLOAT,
@@ -40,8 +41,12 @@ from reach_rl_ros.learners.weights import (
 
 TARGET_DIMS = 3
 """A target is a point in the base frame (metres)."""
-FIELD_SCHEMA = "reach_rl_ros.target_field/1"
+FIELD_SCHEMA = "reach_rl_ros.target_field/2"
+FIELD_SCHEMA_BEFORE_MEMORY = "reach_rl_ros.target_field/1"
+"""The schema before the posture memory: such a file loads, with the memory left empty."""
 FIELD_MEMBERS = ("meta.npy", "centers.npy", "radii.npy", "weights.npy")
+MEMORY_MEMBER = "memory.npy"
+"""The posture memory's rows (:meth:`PostureMemory.rows`), in files of a field that has one."""
 FIELD_LAYOUT_KEY = 8
 """Spawn key of a seed's stream for the field's layout."""
 
@@ -141,43 +146,54 @@ class TargetField:
         self.weights[:] = 0.0
 
     # -- files ---------------------------------------------------------------------------------
-    def _meta(self) -> dict:
+    def _meta(self, memory: PostureMemory | None = None) -> dict:
         return {"schema": FIELD_SCHEMA, "dims": self.dims, "target_dims": TARGET_DIMS,
                 "kernels": dataclasses.asdict(self.kernels),
-                "box_low": self.box.low.tolist(), "box_high": self.box.high.tolist()}
+                "box_low": self.box.low.tolist(), "box_high": self.box.high.tolist(),
+                "memory": None if memory is None else {"cell": memory.cell,
+                                                       "shape": list(memory.shape)}}
 
-    def save(self, path: str | Path) -> None:
-        """Write the field (layout, box and weights) atomically to an .npz (never pickle)."""
-        text = json.dumps(self._meta())
+    def save(self, path: str | Path, memory: PostureMemory | None = None) -> None:
+        """Write the field (layout, box and weights), and ``memory`` if given, atomically to
+        an .npz (never pickle)."""
+        text = json.dumps(self._meta(memory))
 
         def members(archive: zipfile.ZipFile) -> None:
             write_array_member(archive, "meta.npy", np.array(text))
             write_array_member(archive, "centers.npy", self.layout.centers)
             write_array_member(archive, "radii.npy", self.layout.radii)
             write_array_member(archive, "weights.npy", self.weights)
+            if memory is not None:
+                write_array_member(archive, MEMORY_MEMBER, memory.rows())
 
         write_atomically(Path(path), members)
 
-    def load(self, path: str | Path) -> None:
-        """Replace the weights with a file written by :meth:`save` for this very field (the
-        same kernels, layout and box: the same seed and configuration). The file is checked
-        whole first; ValueError naming the file and what differs, and nothing changes."""
+    def load(self, path: str | Path, memory: PostureMemory | None = None) -> None:
+        """Replace the weights (and ``memory``'s postures) with a file written by
+        :meth:`save` for this very field (the same kernels, layout and box: the same seed and
+        configuration; a memory of the same cells). The file is checked whole first;
+        ValueError naming the file and what differs, and nothing changes. A file of the
+        schema before the memory loads too, the memory then empty."""
         source = Path(path).expanduser()
         if not source.is_file():
             raise ValueError(f"no weights file at {source}")
-        with open_checked(source, FIELD_MEMBERS, "target-field weights file") as (archive,
-                                                                                 meta):
+        with open_checked(source, FIELD_MEMBERS, "target-field weights file",
+                          optional=(MEMORY_MEMBER,)) as (archive, meta):
             schema = meta.get("schema") if isinstance(meta, dict) else None
-            if schema != FIELD_SCHEMA:
+            if schema not in (FIELD_SCHEMA, FIELD_SCHEMA_BEFORE_MEMORY):
                 raise ValueError(f"{source} is not a target-field weights file: its schema "
                                  f"is {schema!r:.80}, expected {FIELD_SCHEMA!r} (a "
                                  "per-target learner's file is for target_mode per_target)")
-            expected = self._meta()
+            expected = self._meta(memory)
+            if schema == FIELD_SCHEMA_BEFORE_MEMORY:
+                expected = {**expected, "schema": schema}
+                del expected["memory"]
             if meta != expected:
                 differ = sorted(k for k in set(meta) | set(expected)
                                 if meta.get(k) != expected.get(k))
                 raise ValueError(f"{source}: meta: {', '.join(differ)} differ from this "
-                                 "field's (another schema, kernel configuration or box)")
+                                 "field's (another schema, kernel configuration, box or "
+                                 "memory cell)")
             count, dims = self.layout.count, self.dims + TARGET_DIMS
             centers = read_member(source, archive, "centers.npy", (count, dims), "float")
             radii = read_member(source, archive, "radii.npy", (count,), "float")
@@ -187,6 +203,16 @@ class TargetField:
                                  "from this field's (another seed)")
             weights = read_member(source, archive, "weights.npy", self.weights.shape,
                                   "float")
+            rows = (read_member(source, archive, MEMORY_MEMBER, None, "float")
+                    if MEMORY_MEMBER in archive.namelist() else None)
+        if memory is not None:
+            if rows is None:
+                memory.clear()
+            else:
+                try:
+                    memory.set_rows(rows)  # checked before anything changes
+                except ValueError as exc:
+                    raise ValueError(f"{source}: memory: {exc}") from exc
         self.weights[:] = weights.astype(FLOAT, copy=False)
 
 
@@ -196,8 +222,11 @@ class FieldLearner:
     changes or the learning is saved. The learner node's ``target_mode: field``."""
 
     def __init__(self, field: TargetField, seed: int, low: np.ndarray | None = None,
-                 high: np.ndarray | None = None, touch_distance: float | None = None) -> None:
+                 high: np.ndarray | None = None, touch_distance: float | None = None,
+                 memory: PostureMemory | None = None) -> None:
         self.field = field
+        self.memory = memory
+        """Where the hand has been (saved and loaded with the field), if kept."""
         self.seed = seed
         self.low, self.high = low, high
         self.touch_distance = touch_distance
@@ -238,20 +267,28 @@ class FieldLearner:
         self.keep()
         return self.field.familiarity(target, at)
 
+    def remember(self, posture: np.ndarray, hand: np.ndarray) -> None:
+        """A posture reached (units) and its hand (metres), for the memory (if kept)."""
+        if self.memory is not None:
+            self.memory.observe(np.asarray(posture, dtype=float)[None],
+                                np.asarray(hand, dtype=float)[None])
+
     def reset(self) -> None:
         """Forget everything, for every target; the current target starts again from zero."""
         if self.sliced is not None:
             self.sliced.agent.reset()
         self.field.clear()
+        if self.memory is not None:
+            self.memory.clear()
 
     def save(self, path: str | Path) -> None:
         self.keep()
-        self.field.save(path)
+        self.field.save(path, self.memory)
 
     def load(self, path: str | Path) -> None:
-        """The field's weights from ``path`` (checked first: on failure nothing changes);
-        the current target's agent, if any, restarts from them."""
-        self.field.load(path)
+        """The field's weights (and memory) from ``path`` (checked first: on failure nothing
+        changes); the current target's agent, if any, restarts from them."""
+        self.field.load(path, self.memory)
         if self.sliced is not None:
             agent = self.sliced.agent
             agent.abort_trial()

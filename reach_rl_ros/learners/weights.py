@@ -344,18 +344,19 @@ def read_member(source: Path, archive: zipfile.ZipFile, name: str,
 
 
 @contextlib.contextmanager
-def open_checked(source: Path, members: Sequence[str], what: str
-                 ) -> Iterator[tuple[zipfile.ZipFile, Any]]:
+def open_checked(source: Path, members: Sequence[str], what: str,
+                 optional: Sequence[str] = ()) -> Iterator[tuple[zipfile.ZipFile, Any]]:
     """The zip of one of our files (``what``, e.g. "reach_rl_ros weights file") with exactly
-    ``members``, and its meta text read as JSON; any failure inside, the reading of the
-    other members included, is a ValueError naming the file (a truncated or damaged archive
-    fails in many ways: BadZipFile, zlib.error, EOF)."""
+    ``members``, or those and all of ``optional`` (what an older schema lacked), and its
+    meta text read as JSON; any failure inside, the reading of the other members included,
+    is a ValueError naming the file (a truncated or damaged archive fails in many ways:
+    BadZipFile, zlib.error, EOF)."""
     try:
         with zipfile.ZipFile(source) as archive:
             names = sorted(archive.namelist())
-            if names != sorted(members):
+            if names not in (sorted(members), sorted([*members, *optional])):
                 raise ValueError(f"{source} is not a {what}: it holds {names!r:.200}, "
-                                 f"expected {', '.join(members)}")
+                                 f"expected {', '.join([*members, *optional])}")
             text = read_member(source, archive, "meta.npy", (), "text")
             try:
                 meta = json.loads(str(text))

@@ -60,6 +60,7 @@ import numpy as np
 from reach_rl_ros.config.nodes import LearnerNodeConfig
 from reach_rl_ros.learners.agent import ReachingAgent
 from reach_rl_ros.learners.led_trial import coach_arrived
+from reach_rl_ros.learners.posture_memory import LEAD_ARRIVED, PostureMemory
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.learners.target_field import FieldLearner, TargetBox, TargetField, field_rng
 from reach_rl_ros.learners.weights import target_key, weights_dir_for, weights_path
@@ -67,6 +68,8 @@ from reach_rl_ros.node_logic import inputs
 from reach_rl_ros.node_logic.coach import CoachLoop
 from reach_rl_ros.node_logic.robust import readable
 
+KEPT_PHASES = ("coached", "remembered")
+"""Phases whose learning an abandoned trial keeps (the coach's and the memory's leads)."""
 HANDS_KEPT = 64
 """Hand poses kept to pair with parameter states of the same stamp."""
 STEPS_KEPT = 512
@@ -171,9 +174,13 @@ class LearnerLoop:
         if config.target_mode == "field":
             fc = config.target_field
             box = TargetBox(np.array(fc.box_low), np.array(fc.box_high))
+            start = self.bounds.to_units(np.asarray(config.start_deg, dtype=float))
+            memory = PostureMemory(box.low, box.high, fc.memory_cell_m, 4, start,
+                                   config.target_radius, 1.0, config.action.step_length)
             self.field = FieldLearner(TargetField(fc.kernel_config(config.kernels), 4, box,
                                                   field_rng(config.seed)),
-                                      config.seed, touch_distance=config.target_radius)
+                                      config.seed, touch_distance=config.target_radius,
+                                      memory=memory)
         self._target_name = "default"
         self.coach_leads = True
         """Whether the coach may lead this target (in target_mode field: only where the field
@@ -191,6 +198,8 @@ class LearnerLoop:
         self._coach_at = -np.inf
         self._coach_stamp: Any = None
         self._awaiting: _AwaitCoach | None = None
+        self._memory_leads = False  # this trial is led by the memory of postures
+        self._lead_retries = 0  # the agent's retries before the memory's last led step
         self.coach_missing = 0
         """How often the coach was missing when a coached step was due."""
         self.coach_connected: bool | None = None
@@ -223,7 +232,7 @@ class LearnerLoop:
                 agent.target = key  # the first target: nothing learned to keep as "default"
             aborted = agent.switch_target(key)
         if aborted is not None:
-            kept = "kept" if aborted.phase == "coached" else "undone"
+            kept = "kept" if aborted.phase in KEPT_PHASES else "undone"
             self._log("info", f"trial {aborted.trial} abandoned for the new target ({kept})")
         self.target = p
         self._target_name = key
@@ -286,8 +295,10 @@ class LearnerLoop:
         self.field.keep()
         field = self.field.field
         share = float(np.any(field.weights != 0.0, axis=(1, 2)).mean())
+        memory = self.field.memory
+        remembered = "" if memory is None else f", {memory.remembered} postures remembered"
         return (f"a field of {field.kernels.count} kernels over (posture, target), "
-                f"{share:.1%} of them holding learning")
+                f"{share:.1%} of them holding learning{remembered}")
 
     @property
     def targets_known(self) -> int:
@@ -321,10 +332,17 @@ class LearnerLoop:
             agent.set_max_targets(config.max_targets)
         if config.start_deg != old.start_deg:
             self.bounds = config.bounds()
+        if self.field is not None and self.field.memory is not None:
+            memory = self.field.memory
+            memory.reach = config.target_radius  # the memory's touch: the target's
+            memory.step_length = config.action.step_length
+            if config.start_deg != old.start_deg:
+                memory.set_reference(self.bounds.to_units(np.asarray(config.start_deg,
+                                                                     dtype=float)))
         if config.mode != old.mode:
             aborted = agent.abort_trial()
             if aborted is not None:
-                kept = "kept" if aborted.phase == "coached" else "undone"
+                kept = "kept" if aborted.phase in KEPT_PHASES else "undone"
                 self._log("info", f"trial {aborted.trial} abandoned ({kept}): mode is now "
                                   f"{config.mode}")
             if old.mode == "coached":
@@ -340,7 +358,7 @@ class LearnerLoop:
         self.enabled = False
         aborted = self.agent.abort_trial()
         if aborted is not None:
-            kept = "kept" if aborted.phase == "coached" else "undone"
+            kept = "kept" if aborted.phase in KEPT_PHASES else "undone"
             self._log("info", f"trial {aborted.trial} abandoned ({kept}): commanding stopped")
         self._restart(now)
 
@@ -499,6 +517,7 @@ class LearnerLoop:
     def _restart(self, now: float) -> None:
         self._command = None
         self._awaiting = None
+        self._memory_leads = False
         self.path = []
         if self.active:
             self._command_start(now)
@@ -548,6 +567,11 @@ class LearnerLoop:
             self._send(self._to_radians(self.agent.retry()), now, to_start=False)
 
     def _begin_trial(self, radians: np.ndarray, hand: np.ndarray, now: float) -> None:
+        if self.field is not None:
+            self.field.remember(self._to_units(radians), hand)
+        if self._memory_knows_the_way():
+            self._begin_remembered(radians, hand, now)
+            return
         if self.config.mode == "coached" and self.coach_leads:
             self._awaiting = _AwaitCoach(True, now, radians, hand)
             self._serve_coached(now)
@@ -567,6 +591,8 @@ class LearnerLoop:
         assert self.target is not None
         distance = self._distance(hand)
         units = self._to_units(radians)
+        if self.field is not None:
+            self.field.remember(units, hand)
         if self._origin is not None and self.path:
             self.observed.append(ObservedStep(self._to_units(self._origin), self.path[-1],
                                               units, hand.copy()))
@@ -575,6 +601,8 @@ class LearnerLoop:
         self._origin = radians
         if result is not None:
             self._finish(result, now)
+        elif self._memory_leads:
+            self._lead_from_memory(now)
         elif self.agent.coached:
             self._awaiting = _AwaitCoach(False, now, radians, hand)
             self._serve_coached(now)
@@ -586,6 +614,7 @@ class LearnerLoop:
         self.last_path = self.path
         self._command = None
         self._awaiting = None
+        self._memory_leads = False
         if result.phase == "coached":
             self.coached_for_target += 1
         self._send_trial(result)
@@ -636,6 +665,53 @@ class LearnerLoop:
             tail = steps[i].hand_from
             field.append((tail.copy(), tail + step @ fit))
         return field
+
+    # -- the memory of postures (target_mode field) -----------------------------------------------
+    def _memory_knows_the_way(self) -> bool:
+        """Whether the memory leads this trial: a target's first, while learning, where the
+        memory holds a posture that touched it (target_field.memory_leads)."""
+        field, cfg = self.field, self.config
+        return (field is not None and field.memory is not None and self.target is not None
+                and cfg.target_field.memory_leads and self.trials_for_target == 0
+                and cfg.mode in ("learn", "coached") and field.memory.knows(self.target))
+
+    def _begin_remembered(self, radians: np.ndarray, hand: np.ndarray, now: float) -> None:
+        """A trial the memory leads straight to its touching posture, as a coach leads: the
+        agent learns from the difference to its own virtual step (coaching.coach_rule)."""
+        self.agent.begin_trial(self._to_units(radians), self._distance(hand), learn=True,
+                               phase="remembered", coach=self.config.coaching.coach_rule)
+        self.path = [hand.copy()]
+        self._origin = radians
+        self._memory_leads = True
+        self._log("info", "the memory of postures knows one that touched this target: it "
+                          "leads the first trial there")
+        self._lead_from_memory(now)
+
+    def _lead_from_memory(self, now: float) -> None:
+        """The memory's next step, or the hand-over to the learner alone in this trial where
+        the arm is at the remembered posture without a touch, refused the last led step, or
+        was led coaching.max_steps steps."""
+        field, cfg, agent = self.field, self.config, self.agent
+        assert field is not None and field.memory is not None and self.target is not None
+        assert self._origin is not None
+        units = self._to_units(self._origin)
+        new = np.clip(units + field.memory.step_units(units, self.target), agent.low,
+                      agent.high)
+        why = ""
+        if coach_arrived(new - units, LEAD_ARRIVED * cfg.action.step_length):
+            why = "arrived at the remembered posture short of the target"
+        elif agent.steps and agent.retries > self._lead_retries:
+            why = "led into a posture the arm refused"
+        elif agent.steps >= cfg.coaching.max_steps:
+            why = f"led {cfg.coaching.max_steps} steps (coaching.max_steps) without a touch"
+        if why:
+            self._memory_leads = False
+            agent.release_coach(cfg.coaching.flip_at_release)
+            self._log("info", f"the memory {why}: the learner goes on alone in this trial")
+            self._send(self._to_radians(agent.propose()), now, to_start=False)
+            return
+        self._lead_retries = agent.retries
+        self._send(self._to_radians(agent.propose_coached(new - units)), now, to_start=False)
 
     # -- coaching ------------------------------------------------------------------------------
     def _fresh_coach_step(self) -> np.ndarray | None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from reach_rl_ros.config.nodes import CoachNodeConfig
+from reach_rl_ros.core.actions import step_toward
 from reach_rl_ros.robot.sf_params import directions, natural_posture, points_at
 
 SCALES = np.geomspace(0.25, 4.0, 241)
@@ -67,7 +68,4 @@ class NaturalPostureTeacher:
         key = tuple(np.asarray(target, dtype=float).tolist())
         if self._goal is None or self._goal[0] != key:
             self._goal = (key, self.bounds.to_units(self.posture_deg(target)))
-        left = self._goal[1] - np.asarray(state_units, dtype=float)
-        norm = float(np.linalg.norm(left))
-        length = self.config.step_length
-        return left if norm <= length else left * (length / norm)
+        return step_toward(state_units, self._goal[1], self.config.step_length)

@@ -1,0 +1,114 @@
+"""reach_rl_ros.learners.posture_memory: the visited posture nearest the start per cell of the
+hand's place, and its lead straight to a remembered touching posture."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reach_rl_ros.config import ExperimentConfig
+from reach_rl_ros.config.coaching import CoachRule
+from reach_rl_ros.experiments.protocol import make_env
+from reach_rl_ros.learners.agent import ReachingAgent
+from reach_rl_ros.learners.led_trial import coach_lead, led_trial
+from reach_rl_ros.learners.posture_memory import PostureMemory
+from reach_rl_ros.learners.target_field import TargetBox
+
+BOX = TargetBox(np.zeros(3), np.ones(3))
+REFERENCE = np.zeros(2)
+
+
+def memory(**changes: float) -> PostureMemory:
+    values = {"cell": 0.1, "radius": 0.2, "touch_share": 0.5, "step_length": 1.0, **changes}
+    return PostureMemory(BOX.low, BOX.high, values["cell"], 2, REFERENCE, values["radius"],
+                         values["touch_share"], values["step_length"])
+
+
+def test_a_cell_keeps_the_posture_nearest_the_reference() -> None:
+    m = memory()
+    hand = np.array([[0.55, 0.55, 0.55]])
+    m.observe(np.array([[3.0, 4.0]]), hand)  # 5 from the reference
+    m.observe(np.array([[6.0, 8.0]]), hand + 0.01)  # same cell, farther: not kept
+    assert m.remembered == 1
+    assert np.allclose(m.touching(hand[0]), [3.0, 4.0])
+    m.observe(np.array([[0.0, 2.0]]), hand - 0.01)  # same cell, nearer: replaces
+    assert m.remembered == 1
+    assert np.allclose(m.touching(hand[0]), [0.0, 2.0])
+    m.observe(np.array([[1.0, 1.0]]), np.array([[0.15, 0.15, 0.15]]))  # another cell
+    assert m.remembered == 2
+
+
+def test_another_reference_changes_which_posture_leads_not_what_is_kept() -> None:
+    m = memory()
+    m.observe(np.array([[5.0, 0.0], [2.0, 0.0]]),
+              np.array([[0.50, 0.5, 0.5], [0.61, 0.5, 0.5]]))  # two cells
+    target = np.array([0.555, 0.5, 0.5])
+    assert np.allclose(m.touching(target), [2.0, 0.0])
+    m.set_reference(np.array([6.0, 0.0]))
+    assert np.allclose(m.touching(target), [5.0, 0.0]) and m.remembered == 2
+
+
+def test_touching_is_the_nearest_to_the_reference_within_reach() -> None:
+    m = memory()  # reach 0.1 m
+    m.observe(np.array([[5.0, 0.0], [2.0, 0.0], [1.0, 0.0]]),
+              np.array([[0.50, 0.5, 0.5], [0.58, 0.5, 0.5], [0.75, 0.5, 0.5]]))
+    assert np.allclose(m.touching(np.array([0.52, 0.5, 0.5])), [2.0, 0.0])  # not [1, 0]: 0.23 away
+    assert np.allclose(m.touching(np.array([0.70, 0.5, 0.5])), [1.0, 0.0])
+    assert m.touching(np.array([0.2, 0.2, 0.2])) is None  # nothing remembered near
+    assert m.touching(np.array([5.0, 5.0, 5.0])) is None  # outside the box
+
+
+def test_hands_outside_the_box_and_non_finite_postures_are_not_kept() -> None:
+    m = memory()
+    m.observe(np.array([[1.0, 1.0], [np.nan, 0.0]]),
+              np.array([[1.5, 0.5, 0.5], [0.5, 0.5, 0.5]]))
+    assert m.remembered == 0
+
+
+def test_memory_is_fixed_by_the_box_and_the_cell() -> None:
+    m = memory()
+    before = m.memory_bytes
+    rng = np.random.default_rng(0)
+    m.observe(rng.uniform(0, 10, (5000, 2)), rng.uniform(0, 1, (5000, 3)))
+    assert m.memory_bytes == before == 1000 * (2 + 3 + 1) * 8  # 10 x 10 x 10 cells
+    assert 0 < m.remembered <= 1000
+
+
+def test_the_lead_steps_straight_to_the_remembered_posture() -> None:
+    m = memory(step_length=1.0)
+    m.observe(np.array([[3.0, 4.0]]), np.array([[0.5, 0.5, 0.5]]))
+    target = np.array([0.52, 0.5, 0.5])
+    assert m.knows(target) and not m.knows(np.array([0.1, 0.1, 0.1]))
+    assert np.allclose(m.step_units(np.zeros(2), target), [0.6, 0.8])  # the step length
+    assert np.allclose(m.step_units(np.array([3.0, 3.5]), target), [0.0, 0.5])  # what is left
+    assert np.allclose(m.step_units(np.zeros(2), np.array([0.1, 0.1, 0.1])), 0.0)  # none known
+
+
+@pytest.mark.parametrize("changes", [{"cell": 0.0}, {"cell": np.nan}, {"touch_share": 0.0},
+                                     {"touch_share": 1.5}])
+def test_bad_settings_are_refused(changes: dict[str, float]) -> None:
+    with pytest.raises(ValueError):
+        memory(**changes)
+
+
+def test_a_remembered_touching_posture_leads_the_first_trial_to_the_target() -> None:
+    """On the paper arm: a memory that saw the hand at the target leads the learner's first
+    trial there (a learner from zero would walk at random), as a coach would."""
+    config = ExperimentConfig(env="paper-arm").with_overrides({"path_limit.initial": 200})
+    env = make_env(config)
+    goal = np.array([6000.0, 3000.0, 6000.0, 3000.0])
+    target = env.hand(goal[None])[0]
+    env.target = target
+    box = TargetBox(np.full(3, -2.1), np.full(3, 2.1))
+    step = config.action.step_length
+    m = PostureMemory(box.low, box.high, 0.25 * env.radius, 4, env.start, env.radius, 0.6, step)
+    m.observe(goal[None], target[None])
+    agent = ReachingAgent(0, 4, config.kernels, action=config.action,
+                          learning=config.learning, reward=config.reward,
+                          path_limit=config.path_limit, low=env.low, high=env.high,
+                          touch_distance=env.radius)
+    led = led_trial(agent, env, coach_lead(m, target, env, 0.05 * step),
+                    CoachRule())
+    assert led.result.reached
+    straight = np.linalg.norm(goal - env.start) / step
+    assert led.coached_steps >= 1 and led.result.steps <= straight + 3
