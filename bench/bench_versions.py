@@ -443,7 +443,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--ros-trials", dest="ros_trials", type=int, default=3,
                         help="bench_ros_loop.py --trials for each run")
     parser.add_argument("--ros-seed", dest="ros_seed", type=int, default=0,
-                        help="bench_ros_loop.py --seed (3: a short first trial, for a quick "
+                        help="bench_ros_loop.py --seed (6: a short first trial, for a quick "
                              "run in wall time at the URDF's pace)")
     parser.add_argument("--skip-ros", dest="skip_ros", action="store_true")
     parser.add_argument("--domain-base", dest="domain_base", type=int, default=215,

@@ -125,8 +125,9 @@ def test_subprocess_environment_points_at_one_tree(tmp_path: Path,
 @pytest.mark.slow
 def test_ros_loop_side_by_side(tmp_path: Path) -> None:
     out = tmp_path / "versions.json"
-    # seed 3: a 40-step first trial (seed 0's is a 1000-step walk, minutes at the URDF's pace)
-    done = run_bench([*TINY, "--warmups", "0", "--ros-trials", "1", "--ros-seed", "3",
+    # seed 6: a 31-step first trial with the learner node's defaults (seed 3's, once 40 steps,
+    # is 788 since: over four minutes at the URDF's pace, near the timeout)
+    done = run_bench([*TINY, "--warmups", "0", "--ros-trials", "1", "--ros-seed", "6",
                       "--domain-base", "86", "--out", str(out)], timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     ros = json.loads(out.read_text())["ros_loop"]
