@@ -80,7 +80,10 @@ def test_the_fields_memory_of_postures_leads_where_it_knows_a_touching_one() -> 
     row = run["test"][0]
     aim(env, np.array(row["target"]))
     empty = posture_memory(CONFIG, gen, env, target_box(env))
-    alone = remembered_rows(row, empty, None, env, CONFIG, gen, row["optimal_steps"])
+    def no_agent() -> object:
+        raise AssertionError("no slice is needed where the memory knows nothing")
+
+    alone = remembered_rows(row, empty, no_agent, env, CONFIG, gen, row["optimal_steps"])
     assert alone == {**row["field"], "first_coached_steps": 0, "first_handed_over": False,
                      "remembered": False}
     summary = summarise([run], "field_remembered")

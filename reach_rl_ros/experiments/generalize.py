@@ -20,7 +20,9 @@ remembered posture nearest the start that touched the target, where there is one
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -39,7 +41,7 @@ from reach_rl_ros.learners.agent import ReachingAgent, run_trials
 from reach_rl_ros.learners.led_trial import Lead, coach_lead, led_trial
 from reach_rl_ros.learners.posture_memory import PostureMemory
 from reach_rl_ros.learners.records import TrialResult
-from reach_rl_ros.learners.target_field import TargetBox, TargetField
+from reach_rl_ros.learners.target_field import SlicedAgent, TargetBox, TargetField
 from reach_rl_ros.robot.natural_teacher import NaturalPostureTeacher
 
 BOX_SAMPLES = 4096
@@ -240,8 +242,9 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
             transfer.q.set_learner_weights(0, weights[nearest])
             row["nearest_trained"] = {**_rows(run_trials(transfer, env, gen.test_trials),
                                               optimal), "nearest": nearest}
-        row["field_remembered"] = remembered_rows(row, memory, field.agent_for(
-            target, agent_seed, **kwargs).agent, env, config, gen, optimal)
+        row["field_remembered"] = remembered_rows(
+            row, memory, functools.partial(field.agent_for, target, agent_seed, **kwargs), env,
+            config, gen, optimal)
         coach = coach_alone(env, config, gen, target)
         lead = natural_coach(config, gen, env, target)
         if coach is not None and lead is not None:
@@ -260,19 +263,21 @@ def run_seed(config: ExperimentConfig, gen: GeneralizeConfig, seed: int,
             "remembered_cells": memory.remembered, "test": rows}
 
 
-def remembered_rows(row: dict[str, Any], memory: PostureMemory, agent: ReachingAgent,
-                    env: Environment, config: ExperimentConfig, gen: GeneralizeConfig,
+def remembered_rows(row: dict[str, Any], memory: PostureMemory,
+                    slice_agent: Callable[[], SlicedAgent], env: Environment,
+                    config: ExperimentConfig, gen: GeneralizeConfig,
                     optimal: float) -> dict[str, Any]:
     """field_remembered on a held-out target: where the memory knows a posture that touched
-    it, the field's slice (``agent``) led there in its first trial; elsewhere the field's own
-    trials (``row["field"]``, from the same slice and stream: the very run of a learner
-    whose memory knows nothing, as the node's)."""
+    it, the field's slice (``slice_agent()``, built only then) led there in its first trial;
+    elsewhere the field's own trials (``row["field"]``, from the same slice and stream: the
+    very run of a learner whose memory knows nothing, as the node's)."""
     target = np.asarray(env.target, dtype=float)  # type: ignore[attr-defined]
     if not memory.knows(target):
         return {**row["field"], "first_coached_steps": 0, "first_handed_over": False,
                 "remembered": False}
     lead = coach_lead(memory, target, env, gen.coach_arrived * config.action.step_length)
-    return {**coached_rows(agent, env, lead, gen.test_trials, optimal), "remembered": True}
+    return {**coached_rows(slice_agent().agent, env, lead, gen.test_trials, optimal),
+            "remembered": True}
 
 
 def posture_memory(config: ExperimentConfig, gen: GeneralizeConfig, env: Environment,
