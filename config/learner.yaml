@@ -199,11 +199,18 @@
     # kernels active at the start posture and that target hold learning (the field does not know the
     # way from the start yet); 0: the coach never leads; range [0.0, 1.0]
     target_field.coach_below_familiarity: 0.5
-    # A target's first trial goes straight to the remembered posture nearest the start that touched
-    # it, where the memory of postures holds one (it leads as a coach would; the learner takes over
-    # where the arm arrives without touching or is refused); false: the field alone (coached mode's
-    # coach where it may lead)
+    # A target's first trial is led by the memory of postures where it knows a way there: to the
+    # remembered posture nearest the start that touched it, or first to the one it plans
+    # (memory_plans); it leads as a coach would, and the learner takes over where the arm arrives
+    # without touching or is refused; false: the field alone (coached mode's coach where it may
+    # lead)
     target_field.memory_leads: true
+    # The memory plans a posture nearer the start from hand models fitted to the postures it
+    # remembers, and leads there first (on to the remembered touching posture where the arm refuses
+    # it or arrives without a touch); it plans also for a target no remembered posture touched, from
+    # the remembered hand nearest it (within 2 target radii); false: straight to a remembered
+    # touching posture only
+    target_field.memory_plans: true
     # Cell of the memory of postures (m): per cell of the target box the posture nearest the start
     # that put the hand there (64 bytes a cell, fixed: 14 MB with the packaged box); range [0.01,
     # 1.0]; read-only at run time

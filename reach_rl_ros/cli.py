@@ -508,7 +508,8 @@ def cmd_generalize(args: argparse.Namespace) -> int:
                            field=field, coach_below_familiarity=args.coach_below_familiarity,
                            nearest_trained=args.nearest_trained,
                            memory_cell=args.memory_cell,
-                           memory_touch_share=args.memory_touch_share)
+                           memory_touch_share=args.memory_touch_share,
+                           memory_plans=args.memory_plans)
     seeds = list(range(args.seed, args.seed + args.seeds))
     bar = _progress(len(seeds), "seeds", args.quiet)
     result = run_generalization(config, gen, seeds, backend_from_args(args),
@@ -697,6 +698,9 @@ def build_parser() -> argparse.ArgumentParser:
                     default=GENERALIZE.memory_touch_share, metavar="SHARE",
                     help="field_remembered: a remembered hand touches a target within this "
                          "share of the target radius")
+    ge.add_argument("--no-memory-plan", dest="memory_plans", action="store_false",
+                    help="field_remembered: lead straight to the remembered touching posture, "
+                         "without planning a nearer one from hand models fitted to the memory")
     ge.add_argument("--jobs", type=int, default=None, help="worker processes (default: this "
                     "machine's cores, at most 8)")
     _add_backend_options(ge)

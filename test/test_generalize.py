@@ -201,6 +201,36 @@ def test_the_coach_cannot_lead_unknown_arrived_or_refused() -> None:
     assert coach_lead(_Teacher(True, step), np.zeros(3), robot, 20.0)(state) is None
 
 
+def test_a_lead_goes_on_with_its_fallback_where_its_teacher_cannot() -> None:
+    """Arrived (a step too short), refused or knowing nothing, the first teacher gives way to
+    the next that knows the target, for the rest of the trial; the last one's end ends the
+    lead. Without fallbacks the lead stays as it was (it asks its one teacher again)."""
+    env = make_env(CONFIG)
+    state = np.full(4, 5000.0)
+    step, other = np.array([400.0, 0.0, 0.0, 0.0]), np.array([0.0, 400.0, 0.0, 0.0])
+    arrived = _Teacher(True, step / 40)
+    lead = coach_lead(arrived, np.zeros(3), env, 20.0, [_Teacher(False, step),
+                                                         _Teacher(True, other)])
+    assert np.allclose(lead(state), other)
+    arrived.step = step  # the first teacher could lead again: the lead stays with the second
+    assert np.allclose(lead(state), other)
+    assert coach_lead(_Teacher(False, step), np.zeros(3), env, 20.0,
+                      [_Teacher(True, other)])(state) is not None
+    ended = coach_lead(_Teacher(True, step / 40), np.zeros(3), env, 20.0,
+                       [_Teacher(True, other / 40)])
+    assert ended(state) is None
+    robot = make_env(ExperimentConfig(env="armar3"))
+    robot.feasible = lambda states, origins=None: states[:, 0] <= 5000.0  # x may not grow
+    refused = coach_lead(_Teacher(True, step), np.zeros(3), robot, 20.0,
+                         [_Teacher(True, other)])
+    assert np.allclose(refused(state), other)
+    alone = _Teacher(True, step / 40)
+    single = coach_lead(alone, np.zeros(3), env, 20.0)
+    assert single(state) is None
+    alone.step = step
+    assert np.allclose(single(state), step)
+
+
 def _row(familiarity: float, field: bool, coached: bool) -> dict:
     def trial(reached: bool) -> dict:
         return {"first_reached": reached, "first_over_optimal": 2.0, "first_steps": 10,

@@ -11,6 +11,7 @@ from reach_rl_ros.config import Armar3Config, ConfigError, KernelConfig, PathLim
 from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerFieldConfig, LearnerNodeConfig
 from reach_rl_ros.envs import Armar3Arm
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials
+from reach_rl_ros.learners.posture_memory import PostureGoal, PostureMemory
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.node_logic.coach import CoachLoop
 from reach_rl_ros.node_logic.inputs import InputError
@@ -682,6 +683,38 @@ def test_in_field_mode_the_memory_leads_a_new_targets_first_trial_where_it_knows
     _, alone = drive_in_process(without, env, TARGET, 3, next_targets=[NEAR])
     assert alone[3].phase == "learn" and led.steps < alone[3].steps
     assert "postures remembered" in loop.describe_learning()
+
+
+def test_the_memory_leads_on_to_its_touching_posture_where_the_arm_refuses_the_planned_one(
+        env: Armar3Arm, monkeypatch: pytest.MonkeyPatch) -> None:
+    """NEAR's first way is made one the arm cannot realise (the planned posture at 9000 units
+    on every axis): the led steps toward it are refused, and the memory leads on to the
+    remembered touching posture, which touches; with that way alone, the refusal hands the
+    trial over to the learner."""
+    unreachable = np.full(4, 9000.0)
+    assert not env.feasible(unreachable[None])[0]
+    original = PostureMemory.ways
+    runs = {}
+    for keep_touching in (True, False):
+        def ways(memory: PostureMemory, target: np.ndarray,
+                 keep: bool = keep_touching) -> list[PostureGoal]:
+            found = original(memory, target)
+            if not np.allclose(target, NEAR):
+                return found
+            return [PostureGoal(unreachable, memory.step_length), *(found[-1:] if keep else [])]
+
+        monkeypatch.setattr(PostureMemory, "ways", ways)
+        logged: list[str] = []
+        _, results = drive_in_process(FIELD, env, TARGET, 3, next_targets=[NEAR],
+                                      log=lambda _level, text, into=logged: into.append(text))
+        runs[keep_touching] = (results[3], logged)
+    led, logged = runs[True]
+    assert led.phase == "remembered" and led.reached
+    assert any("refused: it leads on to the remembered touching posture" in t for t in logged)
+    assert not any("the learner goes on alone" in t for t in logged)
+    alone, logged = runs[False]
+    assert alone.phase == "remembered"
+    assert any("refused: the learner goes on alone" in t for t in logged)
 
 
 def test_field_mode_drops_a_target_no_kernel_reaches() -> None:

@@ -11,7 +11,12 @@ from reach_rl_ros.config.coaching import CoachRule
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import ReachingAgent
 from reach_rl_ros.learners.led_trial import coach_lead, led_trial
-from reach_rl_ros.learners.posture_memory import PostureMemory
+from reach_rl_ros.learners.posture_memory import (
+    PLAN_AIM,
+    PostureMemory,
+    local_hand_model,
+    nearest_into_ball,
+)
 from reach_rl_ros.learners.target_field import TargetBox
 
 BOX = TargetBox(np.zeros(3), np.ones(3))
@@ -74,14 +79,93 @@ def test_memory_is_fixed_by_the_box_and_the_cell() -> None:
     assert 0 < m.remembered <= 1000
 
 
-def test_the_lead_steps_straight_to_the_remembered_posture() -> None:
-    m = memory(step_length=1.0)
+def test_the_ways_step_straight_to_the_remembered_posture() -> None:
+    m = memory(step_length=1.0)  # no plan_within: the remembered touching posture only
     m.observe(np.array([[3.0, 4.0]]), np.array([[0.5, 0.5, 0.5]]))
     target = np.array([0.52, 0.5, 0.5])
     assert m.knows(target) and not m.knows(np.array([0.1, 0.1, 0.1]))
-    assert np.allclose(m.step_units(np.zeros(2), target), [0.6, 0.8])  # the step length
-    assert np.allclose(m.step_units(np.array([3.0, 3.5]), target), [0.0, 0.5])  # what is left
-    assert np.allclose(m.step_units(np.zeros(2), np.array([0.1, 0.1, 0.1])), 0.0)  # none known
+    assert m.ways(np.array([0.1, 0.1, 0.1])) == [] and m.planned(target) is None
+    (way,) = m.ways(target)
+    assert way.knows(target)
+    assert np.allclose(way.step_units(np.zeros(2), target), [0.6, 0.8])  # the step length
+    assert np.allclose(way.step_units(np.array([3.0, 3.5]), target), [0.0, 0.5])  # what is left
+
+
+def test_local_hand_model_recovers_an_affine_map_and_needs_enough_postures() -> None:
+    rng = np.random.default_rng(3)
+    jacobian = np.array([[1.0, 0.5], [0.0, 2.0], [-1.0, 0.3]])
+    postures = rng.uniform(-1.0, 1.0, (40, 2))
+    hands = postures @ jacobian.T + np.array([0.1, 0.2, 0.3])
+    at = np.array([0.2, -0.1])
+    fitted = local_hand_model(postures, hands, at, 5.0, 8)
+    assert fitted is not None
+    assert np.allclose(fitted[0], jacobian) and np.allclose(fitted[1], at @ jacobian.T
+                                                              + [0.1, 0.2, 0.3])
+    assert local_hand_model(postures[:7], hands[:7], at, 5.0, 8) is None  # too few
+    assert local_hand_model(postures, hands, np.array([9.0, 9.0]), 1.0, 8) is None  # none near
+
+
+def test_nearest_into_ball_is_the_nearest_change_that_reaches_the_ball() -> None:
+    """Against a brute-force search: the change nearest ``toward`` whose modelled hand lies
+    within the radius of the goal (on its boundary when ``toward`` itself misses)."""
+    jacobian = np.array([[1.0, 0.0], [0.0, 0.5], [0.0, 0.0]])
+    offset, toward, radius = np.array([2.0, 1.0, 0.0]), np.zeros(2), 0.5
+    change = nearest_into_ball(jacobian, offset, toward, radius)
+    assert np.linalg.norm(jacobian @ change - offset) == pytest.approx(radius, abs=1e-6)
+    grid = np.stack(np.meshgrid(np.linspace(-1, 4, 501), np.linspace(-1, 4, 501)),
+                    axis=-1).reshape(-1, 2)
+    inside = np.linalg.norm(grid @ jacobian.T - offset, axis=1) <= radius
+    best = np.min(np.linalg.norm(grid[inside] - toward, axis=1))
+    assert np.linalg.norm(change - toward) == pytest.approx(best, abs=0.02)
+    assert np.array_equal(nearest_into_ball(jacobian, offset, np.array([2.0, 2.0]), radius),
+                          [2.0, 2.0])  # already there: no change from toward
+
+
+def _linear_arm_memory(plan: bool) -> tuple[PostureMemory, np.ndarray]:
+    """A memory of a 2-parameter 'arm' whose hand is affine in its posture, that has seen
+    postures only far from the reference (the start, at the origin)."""
+    jacobian = np.array([[0.1, 0.0], [0.0, 0.1], [0.05, 0.05]])
+    m = PostureMemory(np.zeros(3), np.ones(3), 0.025, 2, np.zeros(2), 0.1, 1.0, 1.0,
+                      plan_within=(np.zeros(2), np.full(2, 10.0)) if plan else None)
+    grid = np.stack(np.meshgrid(np.linspace(4, 8, 41), np.linspace(4, 8, 41)),
+                    axis=-1).reshape(-1, 2)
+    m.observe(grid, grid @ jacobian.T)
+    return m, jacobian
+
+
+def test_the_plan_goes_nearer_the_start_than_any_remembered_touching_posture() -> None:
+    """The remembered touching posture nearest the start is as near as the postures seen go;
+    the hand model, fitted to them, plans one nearer the start whose hand is within
+    PLAN_AIM of the radius; the ways lead there first, then to the remembered one."""
+    m, jacobian = _linear_arm_memory(plan=True)
+    target = np.array([3.6, 3.6]) @ jacobian.T  # a posture never seen
+    remembered = m.touching(target)
+    planned = m.planned(target)
+    assert remembered is not None and planned is not None
+    assert np.linalg.norm(planned) < np.linalg.norm(remembered) - 1.0
+    assert np.linalg.norm(planned @ jacobian.T - target) <= PLAN_AIM * 0.1 + 1e-6
+    exact = np.linalg.norm(np.array([3.6, 3.6])) - PLAN_AIM * 0.1 / np.linalg.norm(
+        jacobian @ np.ones(2) / np.sqrt(2))  # along the diagonal: the nearest such posture
+    assert np.linalg.norm(planned) == pytest.approx(exact, abs=0.05)
+    first, then = m.ways(target)
+    assert np.allclose(first.posture, planned) and np.allclose(then.posture, remembered)
+    assert [w.posture.tolist() for w in m.ways(target)] == [first.posture.tolist(),
+                                                           then.posture.tolist()]
+    unplanned, _ = _linear_arm_memory(plan=False)
+    assert unplanned.planned(target) is None and len(unplanned.ways(target)) == 1
+
+
+def test_the_plan_reaches_a_target_no_remembered_posture_touched_only_if_near() -> None:
+    m, jacobian = _linear_arm_memory(plan=True)
+    near = np.array([2.9, 4.0]) @ jacobian.T  # beyond the radius (0.1) of every hand seen
+    assert m.touching(near) is None and m.knows(near)
+    planned = m.planned(near)
+    assert np.linalg.norm(planned @ jacobian.T - near) <= PLAN_AIM * 0.1 + 1e-6
+    assert len(m.ways(near)) == 1
+    far = np.array([1.0, 1.0]) @ jacobian.T  # more than PLAN_FROM_WITHIN radii away
+    assert not m.knows(far) and m.planned(far) is None
+    m.set_plan_within(None)
+    assert not m.knows(near)
 
 
 @pytest.mark.parametrize("changes", [{"cell": 0.0}, {"cell": np.nan}, {"touch_share": 0.0},
@@ -107,8 +191,8 @@ def test_a_remembered_touching_posture_leads_the_first_trial_to_the_target() -> 
                           learning=config.learning, reward=config.reward,
                           path_limit=config.path_limit, low=env.low, high=env.high,
                           touch_distance=env.radius)
-    led = led_trial(agent, env, coach_lead(m, target, env, 0.05 * step),
-                    CoachRule())
+    (way,) = m.ways(target)
+    led = led_trial(agent, env, coach_lead(way, target, env, 0.05 * step), CoachRule())
     assert led.result.reached
     straight = np.linalg.norm(goal - env.start) / step
     assert led.coached_steps >= 1 and led.result.steps <= straight + 3

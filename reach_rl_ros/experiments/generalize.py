@@ -275,9 +275,11 @@ def remembered_rows(row: dict[str, Any], memory: PostureMemory,
     if not memory.knows(target):
         return {**row["field"], "first_coached_steps": 0, "first_handed_over": False,
                 "remembered": False}
-    lead = coach_lead(memory, target, env, gen.coach_arrived * config.action.step_length)
+    first, *then = memory.ways(target)
+    lead = coach_lead(first, target, env, gen.coach_arrived * config.action.step_length, then)
     return {**coached_rows(slice_agent().agent, env, lead, gen.test_trials, optimal),
-            "remembered": True}
+            "remembered": True, "touched_before": memory.touching(target) is not None,
+            "ways": 1 + len(then)}
 
 
 def posture_memory(config: ExperimentConfig, gen: GeneralizeConfig, env: Environment,
@@ -287,7 +289,8 @@ def posture_memory(config: ExperimentConfig, gen: GeneralizeConfig, env: Environ
     start = np.asarray(env.start, dtype=float)
     radius = float(env.radius)  # type: ignore[attr-defined]
     memory = PostureMemory(box.low, box.high, gen.memory_cell * radius, env.dims, start, radius,
-                           gen.memory_touch_share, config.action.step_length)
+                           gen.memory_touch_share, config.action.step_length,
+                           plan_within=(env.low, env.high) if gen.memory_plans else None)
     memory.observe(start[None], env.hand(start[None]))
     return memory
 
@@ -420,5 +423,6 @@ def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: l
                 "coach_below_familiarity": gen.coach_below_familiarity,
                 "coach_arrived": gen.coach_arrived,
                 "memory_cell": gen.memory_cell, "memory_touch_share": gen.memory_touch_share,
+                "memory_plans": gen.memory_plans,
                 "coach_rule": dataclasses.asdict(COACHING.coach_rule),
                 "flip_at_release": COACHING.flip_at_release}, "seeds": seeds}}

@@ -13,7 +13,7 @@ step rule is repeated here.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -45,26 +45,36 @@ def coach_arrived(step_units: np.ndarray, least: float) -> bool:
 
 
 def coach_lead(teacher: Teacher, target: np.ndarray, env: Environment,
-               arrived: float) -> Lead:
+               arrived: float, fallbacks: Sequence[Teacher] = ()) -> Lead:
     """The teacher's steps toward ``target`` on ``env``, inside the posture box, and where it
     cannot get further: it knows no posture for the target, it has arrived at its posture
     (its step, inside the box, is shorter than ``arrived`` units), or the environment refuses
-    the step (the arm's joint limits: the teacher would ask for it for ever)."""
-    known = teacher.knows(target)
+    the step (the arm's joint limits: the teacher would ask for it for ever). From there the
+    next of ``fallbacks`` that knows the target leads on, until none can get further (a lead
+    with fallbacks remembers which one leads: build one per trial)."""
+    chain = [t for t in (teacher, *fallbacks) if t.knows(target)]
     feasible = getattr(env, "feasible", None)
     low, high = np.asarray(env.low, dtype=float), np.asarray(env.high, dtype=float)
     least = max(float(arrived), 1e-9)
+    leading = 0
 
-    def lead(state: np.ndarray) -> np.ndarray | None:
-        if not known:
-            return None
-        s = np.asarray(state, dtype=float)
-        new = np.clip(s + teacher.step_units(s, target), low, high)
+    def step_of(current: Teacher, s: np.ndarray) -> np.ndarray | None:
+        new = np.clip(s + current.step_units(s, target), low, high)
         if coach_arrived(new - s, least):
             return None
         if feasible is not None and not feasible(new[None], s[None])[0]:
             return None
         return new - s
+
+    def lead(state: np.ndarray) -> np.ndarray | None:
+        nonlocal leading
+        s = np.asarray(state, dtype=float)
+        while leading < len(chain):
+            step = step_of(chain[leading], s)
+            if step is not None or leading == len(chain) - 1:
+                return step
+            leading += 1
+        return None
 
     return lead
 

@@ -60,7 +60,7 @@ import numpy as np
 from reach_rl_ros.config.nodes import LearnerNodeConfig
 from reach_rl_ros.learners.agent import ReachingAgent
 from reach_rl_ros.learners.led_trial import coach_arrived
-from reach_rl_ros.learners.posture_memory import LEAD_ARRIVED, PostureMemory
+from reach_rl_ros.learners.posture_memory import LEAD_ARRIVED, PostureGoal, PostureMemory
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.learners.target_field import FieldLearner, TargetBox, TargetField, field_rng
 from reach_rl_ros.learners.weights import target_key, weights_dir_for, weights_path
@@ -176,7 +176,8 @@ class LearnerLoop:
             box = TargetBox(np.array(fc.box_low), np.array(fc.box_high))
             start = self.bounds.to_units(np.asarray(config.start_deg, dtype=float))
             memory = PostureMemory(box.low, box.high, fc.memory_cell_m, 4, start,
-                                   config.target_radius, 1.0, config.action.step_length)
+                                   config.target_radius, 1.0, config.action.step_length,
+                                   plan_within=self._plan_box(config))
             self.field = FieldLearner(TargetField(fc.kernel_config(config.kernels), 4, box,
                                                   field_rng(config.seed)),
                                       config.seed, touch_distance=config.target_radius,
@@ -200,6 +201,7 @@ class LearnerLoop:
         self._awaiting: _AwaitCoach | None = None
         self._memory_leads = False  # this trial is led by the memory of postures
         self._lead_retries = 0  # the agent's retries before the memory's last led step
+        self._memory_ways: list[PostureGoal] = []  # where the memory leads, in turn
         self.coach_missing = 0
         """How often the coach was missing when a coached step was due."""
         self.coach_connected: bool | None = None
@@ -336,6 +338,8 @@ class LearnerLoop:
             memory = self.field.memory
             memory.reach = config.target_radius  # the memory's touch: the target's
             memory.step_length = config.action.step_length
+            if config.target_field.memory_plans != old.target_field.memory_plans:
+                memory.set_plan_within(self._plan_box(config))
             if config.start_deg != old.start_deg:
                 memory.set_reference(self.bounds.to_units(np.asarray(config.start_deg,
                                                                      dtype=float)))
@@ -675,34 +679,51 @@ class LearnerLoop:
                 and cfg.target_field.memory_leads and self.trials_for_target == 0
                 and cfg.mode in ("learn", "coached") and field.memory.knows(self.target))
 
+    def _plan_box(self, config: LearnerNodeConfig) -> tuple[np.ndarray, np.ndarray] | None:
+        """The posture box the memory plans in (target_field.memory_plans), or None."""
+        return ((self.agent.low, self.agent.high) if config.target_field.memory_plans
+                else None)
+
     def _begin_remembered(self, radians: np.ndarray, hand: np.ndarray, now: float) -> None:
-        """A trial the memory leads straight to its touching posture, as a coach leads: the
-        agent learns from the difference to its own virtual step (coaching.coach_rule)."""
+        """A trial the memory leads, as a coach leads, along its ways (the planned posture,
+        then the remembered touching one): the agent learns from the difference to its own
+        virtual step (coaching.coach_rule)."""
+        assert self.field is not None and self.field.memory is not None
+        assert self.target is not None
+        self._memory_ways = self.field.memory.ways(self.target)
         self.agent.begin_trial(self._to_units(radians), self._distance(hand), learn=True,
                                phase="remembered", coach=self.config.coaching.coach_rule)
         self.path = [hand.copy()]
         self._origin = radians
         self._memory_leads = True
-        self._log("info", "the memory of postures knows one that touched this target: it "
-                          "leads the first trial there")
+        self._lead_retries = self.agent.retries
+        self._log("info", "the memory of postures knows a way to this target: it leads the "
+                          f"first trial ({len(self._memory_ways)} posture(s) on the way)")
         self._lead_from_memory(now)
 
     def _lead_from_memory(self, now: float) -> None:
         """The memory's next step, or the hand-over to the learner alone in this trial where
-        the arm is at the remembered posture without a touch, refused the last led step, or
-        was led coaching.max_steps steps."""
-        field, cfg, agent = self.field, self.config, self.agent
-        assert field is not None and field.memory is not None and self.target is not None
-        assert self._origin is not None
+        the arm is at the memory's last posture without a touch, refused the last led step
+        toward it, or was led coaching.max_steps steps. Arrived at or refused on the way to
+        an earlier posture (the planned one), the lead goes on to the next."""
+        cfg, agent = self.config, self.agent
+        assert self.target is not None and self._origin is not None
         units = self._to_units(self._origin)
-        new = np.clip(units + field.memory.step_units(units, self.target), agent.low,
-                      agent.high)
-        why = ""
-        if coach_arrived(new - units, LEAD_ARRIVED * cfg.action.step_length):
-            why = "arrived at the remembered posture short of the target"
-        elif agent.steps and agent.retries > self._lead_retries:
-            why = "led into a posture the arm refused"
-        elif agent.steps >= cfg.coaching.max_steps:
+        while True:
+            way = self._memory_ways[0]
+            new = np.clip(units + way.step_units(units, self.target), agent.low, agent.high)
+            why = ""
+            if coach_arrived(new - units, LEAD_ARRIVED * cfg.action.step_length):
+                why = "arrived at its posture short of the target"
+            elif agent.steps and agent.retries > self._lead_retries:
+                why = "led into a posture the arm refused"
+            if not why or len(self._memory_ways) == 1:
+                break
+            self._memory_ways = self._memory_ways[1:]
+            self._lead_retries = agent.retries
+            self._log("info", f"the memory {why}: it leads on to the remembered touching "
+                              "posture")
+        if not why and agent.steps >= cfg.coaching.max_steps:
             why = f"led {cfg.coaching.max_steps} steps (coaching.max_steps) without a touch"
         if why:
             self._memory_leads = False
@@ -875,6 +896,7 @@ class LearnerTopics:
 def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
                      trials: int, dt: float = 0.001, coach: CoachLoop | None = None,
                      next_targets: Sequence[np.ndarray] = (),
+                     log: Callable[[str, str], None] | None = None,
                      ) -> tuple[LearnerLoop, list[TrialResult]]:
     """Run a loop of ``config`` against an environment with an ideal arm, in-process (no
     ROS): the reference the DDS loop is benchmarked against, and a test of the loop's logic.
@@ -886,11 +908,12 @@ def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
     :class:`~.coach.CoachLoop`, its output unused) sees every state right after
     the learner and answers it at once, as the coach node would a moment later. Returns the
     loop and its trials. ``next_targets``: after ``trials`` trials for a target, the next
-    of them comes as a target_pose (``trials`` each; the coach is told too).
+    of them comes as a target_pose (``trials`` each; the coach is told too). ``log``: the
+    loop's log (level, text).
     """
     results: list[TrialResult] = []
     commands: list[np.ndarray] = []
-    loop = LearnerLoop(config, commands.append, results.append)
+    loop = LearnerLoop(config, commands.append, results.append, log=log)
     to_units = env.config.to_units  # type: ignore[attr-defined]
     state = np.radians(np.asarray(loop.config.start_deg, dtype=float))
     now = 0.0
