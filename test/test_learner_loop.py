@@ -717,6 +717,19 @@ def test_the_memory_leads_on_to_its_touching_posture_where_the_arm_refuses_the_p
     assert any("refused: the learner goes on alone" in t for t in logged)
 
 
+def test_memory_plans_and_the_target_radius_change_at_run_time() -> None:
+    rec = Recorder(FIELD)
+    memory = rec.loop.field.memory
+    assert memory.plan_within is not None
+    np.testing.assert_array_equal(memory.plan_within[1], rec.loop.agent.high)
+    off = dataclasses.replace(FIELD, target_field=dataclasses.replace(
+        FIELD.target_field, memory_plans=False))
+    rec.loop.set_config(off, 0.0)
+    assert memory.plan_within is None
+    rec.loop.set_config(dataclasses.replace(FIELD, target_radius=0.05), 0.1)
+    assert memory.plan_within is not None and memory.radius == memory.reach == 0.05
+
+
 def test_field_mode_drops_a_target_no_kernel_reaches() -> None:
     rec = Recorder(FIELD)
     rec.loop.set_target(TARGET, 0.0)

@@ -300,7 +300,8 @@ class PostureMemory:
         """The lead to ``target``: first to the planned posture (if any), then, where the arm
         refuses it or arrives there without a touch, to the remembered touching posture (if
         any); empty where the memory knows no way."""
-        key = np.append(np.asarray(target, dtype=float), self.step_length).tobytes()
+        key = np.append(np.asarray(target, dtype=float),
+                        [self.step_length, self.radius, self.reach]).tobytes()
         if self._ways is None or self._ways[0] != key:
             goals = [self.planned(target), self.touching(target)]
             self._ways = (key, [PostureGoal(goal, self.step_length)

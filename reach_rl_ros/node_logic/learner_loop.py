@@ -336,7 +336,7 @@ class LearnerLoop:
             self.bounds = config.bounds()
         if self.field is not None and self.field.memory is not None:
             memory = self.field.memory
-            memory.reach = config.target_radius  # the memory's touch: the target's
+            memory.reach = memory.radius = config.target_radius  # its touch: the target's
             memory.step_length = config.action.step_length
             if config.target_field.memory_plans != old.target_field.memory_plans:
                 memory.set_plan_within(self._plan_box(config))
