@@ -205,11 +205,12 @@
     # without touching or is refused; false: the field alone (coached mode's coach where it may
     # lead)
     target_field.memory_leads: true
-    # The memory plans a posture nearer the start from hand models fitted to the postures it
-    # remembers, and leads there first (on to the remembered touching posture where the arm refuses
-    # it or arrives without a touch); it plans also for a target no remembered posture touched, from
-    # the remembered hand nearest it (within 2 target radii); false: straight to a remembered
-    # touching posture only
+    # The memory plans a posture nearer the start from one hand model fitted to the postures it
+    # remembers (a polynomial in the four parameters; the joint limits it meets as refusals), and
+    # leads there first (on to the remembered touching posture where the arm refuses it or arrives
+    # without a touch); it plans also for a target no remembered posture touched, from the
+    # remembered hand nearest it (within 2 target radii); false: straight to a remembered touching
+    # posture only
     target_field.memory_plans: true
     # Cell of the memory of postures (m): per cell of the target box the posture nearest the start
     # that put the hand there (64 bytes a cell, fixed: 14 MB with the packaged box); range [0.01,

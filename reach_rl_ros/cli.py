@@ -509,7 +509,8 @@ def cmd_generalize(args: argparse.Namespace) -> int:
                            nearest_trained=args.nearest_trained,
                            memory_cell=args.memory_cell,
                            memory_touch_share=args.memory_touch_share,
-                           memory_plans=args.memory_plans)
+                           memory_plans=args.memory_plans,
+                           memory_feasibility=args.memory_feasibility)
     seeds = list(range(args.seed, args.seed + args.seeds))
     bar = _progress(len(seeds), "seeds", args.quiet)
     result = run_generalization(config, gen, seeds, backend_from_args(args),
@@ -700,7 +701,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "share of the target radius")
     ge.add_argument("--no-memory-plan", dest="memory_plans", action="store_false",
                     help="field_remembered: lead straight to the remembered touching posture, "
-                         "without planning a nearer one from hand models fitted to the memory")
+                         "without planning a nearer one from a hand model fitted to the memory")
+    ge.add_argument("--no-memory-feasibility", dest="memory_feasibility", action="store_false",
+                    help="field_remembered: plan without asking the environment which postures "
+                         "the arm can take (its joint limits), as the learner node over ROS")
     ge.add_argument("--jobs", type=int, default=None, help="worker processes (default: this "
                     "machine's cores, at most 8)")
     _add_backend_options(ge)

@@ -170,10 +170,16 @@ def test_coached_trials_over_topics_are_the_in_process_ones_and_speed_up_learnin
         graph: RosGraph, tmp_path: Path, seed: int) -> None:
     """arm_sim, kinematics, coach (natural posture) and learner in four processes, in fast
     simulation with the arm at its URDF velocity limits: five coached trials, then alone,
-    and the same seed alone from the start. Each run is, trial for trial, the loop driven
-    in-process against an arm that jumps (node_logic.learner_loop.drive_in_process), and the
-    coached learner converges (3 reached in a row) sooner than the one alone, or both at once
-    with the coached one in fewer steps. (Seeds 2 and 8: with the default learner, coaching
+    and the same seed alone from the start. The run alone and the five coached trials are,
+    trial for trial, the loop driven in-process against an arm that jumps
+    (node_logic.learner_loop.drive_in_process), and after them the coached learner converges
+    (3 reached in a row) sooner than the one alone, or both at once with the coached one in
+    fewer steps. The free trials after coaching are not held to the in-process ones: seed 2's
+    first (95 steps and 11 constraint retries in-process) took 96 and 90 steps over DDS in two
+    fresh-clone CI runs, right after the Ray and ROS benchmark tests, and seed 8's parted
+    there once too, while alone and with the rest of this file it ran 95 every time; near
+    the joint limits the kinematics node's IK, warm-started from the arm's measured joints,
+    depends on when the states arrive. (Seeds 2 and 8: with the default learner, coaching
     does that in 8 of 20 seeds in-process and raises success over all 20, docs/RESULTS.md
     "Coaching over topics"; in seed 8 it converges strictly sooner, in seed 2 both at once.
     Of those 8 they have the fewest constraint retries (79 and 50 in the two runs) and short
@@ -197,7 +203,7 @@ def test_coached_trials_over_topics_are_the_in_process_ones_and_speed_up_learnin
         coach=CoachLoop(CoachNodeConfig()))
     print(f"seed {seed}: over topics alone {_outline(alone)}, coached {_outline(coached)}")
     assert _outline(alone) == _outline(alone_in_process)
-    assert _outline(coached) == _outline(coached_in_process)
+    assert _outline(coached)[:5] == _outline(coached_in_process)[:5]
     assert [r["phase"] for r in coached] == ["coached"] * 5 + ["learn"] * 6, coached
     assert all(r["reached"] for r in coached[:5]), coached  # the coach leads to the target
     free = coached[5:]

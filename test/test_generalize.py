@@ -8,9 +8,15 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from reach_rl_ros.cli import main
-from reach_rl_ros.config import ExperimentConfig, GeneralizeConfig, KernelConfig
+from reach_rl_ros.config import (
+    ConfigError,
+    ExperimentConfig,
+    GeneralizeConfig,
+    KernelConfig,
+)
 from reach_rl_ros.config.coaching import CoachRule
 from reach_rl_ros.envs.base import Environment
 from reach_rl_ros.experiments.generalize import (
@@ -91,6 +97,27 @@ def test_the_fields_memory_of_postures_leads_where_it_knows_a_touching_one() -> 
     assert summary["remembered_share"] == share
 
 
+def test_the_memory_plans_with_the_arms_check_of_its_postures_unless_told_not_to() -> None:
+    """generalize's memory plans within the environment's box and, on the robot arm, with its
+    feasible (the joint limits); memory_feasibility false or the paper arm (no limits):
+    without; memory_plans false: no plan."""
+    arm = ExperimentConfig(env="armar3")
+    env = make_env(arm)
+    box = TargetBox(np.full(3, -1.0), np.full(3, 1.0))  # any box: no IK sweep for the test
+    memory = posture_memory(arm, SMALL, env, box)
+    assert memory.feasible is not None and memory.feasible == env.feasible
+    assert memory.plan_within is not None and np.array_equal(memory.plan_within[0], env.low)
+    off = posture_memory(arm, dataclasses.replace(SMALL, memory_feasibility=False), env, box)
+    assert off.feasible is None and off.plan_within is not None
+    unplanned = posture_memory(arm, dataclasses.replace(SMALL, memory_plans=False), env, box)
+    assert unplanned.plan_within is None
+    paper = make_env(CONFIG)
+    assert posture_memory(CONFIG, SMALL, paper, target_box(paper)).feasible is None
+    for flag in ("memory_plans", "memory_feasibility"):
+        with pytest.raises(ConfigError, match=flag):
+            GeneralizeConfig(**{flag: "yes"})
+
+
 def test_targets_are_reachable_and_away_from_the_start() -> None:
     env = make_env(CONFIG)
     hands = reachable_hands(env, 200, np.random.default_rng(0), min_start_distance=0.5)
@@ -107,9 +134,12 @@ def test_the_command_writes_the_contract_summary_and_the_figure(tmp_path: Path) 
     code = main(["generalize", "--env", "paper-arm", "--seeds", "2", "--train-targets", "2",
                  "--trials-per-target", "2", "--test-targets", "2", "--test-trials", "1",
                  "--field-kernels", "5000", "--jobs", "1", "--quiet",
-                 "--set", "path_limit.initial=200", "--out", str(out), "--plot", str(figure)])
+                 "--set", "path_limit.initial=200", "--no-memory-feasibility",
+                 "--out", str(out), "--plot", str(figure)])
     assert code == 0
-    summary = json.loads(out.read_text())["summary"]
+    written = json.loads(out.read_text())
+    assert written["config"]["generalize"]["memory_feasibility"] is False
+    summary = written["summary"]
     for key in ("first_trial_success", "first_trial_steps_over_optimal", "test_success",
                 "train_trials_total", "memory_bytes"):
         assert key in summary, key

@@ -1,5 +1,5 @@
 """reach_rl_ros.learners.posture_memory: the visited posture nearest the start per cell of the
-hand's place, and its lead straight to a remembered touching posture."""
+hand's place, its hand model and plan, and its lead to a planned or remembered posture."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from reach_rl_ros.learners.agent import ReachingAgent
 from reach_rl_ros.learners.led_trial import coach_lead, led_trial
 from reach_rl_ros.learners.posture_memory import (
     PLAN_AIM,
+    HandModel,
     PostureMemory,
-    local_hand_model,
     nearest_into_ball,
 )
 from reach_rl_ros.learners.target_field import TargetBox
@@ -91,18 +91,45 @@ def test_the_ways_step_straight_to_the_remembered_posture() -> None:
     assert np.allclose(way.step_units(np.array([3.0, 3.5]), target), [0.0, 0.5])  # what is left
 
 
-def test_local_hand_model_recovers_an_affine_map_and_needs_enough_postures() -> None:
+def _cubic(postures: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A hand cubic in a 2-parameter posture, and its jacobians (n, 3, 2)."""
+    x, y = postures[:, 0], postures[:, 1]
+    hands = np.column_stack([x**3 - y, x * y, 0.5 + y**2])
+    jacobians = np.stack([np.column_stack([3 * x**2, -np.ones_like(x)]),
+                          np.column_stack([y, x]),
+                          np.column_stack([np.zeros_like(x), 2 * y])], axis=1)
+    return hands, jacobians
+
+
+def test_the_hand_model_recovers_a_polynomial_hand_and_its_jacobian() -> None:
     rng = np.random.default_rng(3)
-    jacobian = np.array([[1.0, 0.5], [0.0, 2.0], [-1.0, 0.3]])
-    postures = rng.uniform(-1.0, 1.0, (40, 2))
-    hands = postures @ jacobian.T + np.array([0.1, 0.2, 0.3])
-    at = np.array([0.2, -0.1])
-    fitted = local_hand_model(postures, hands, at, 5.0, 8)
-    assert fitted is not None
-    assert np.allclose(fitted[0], jacobian) and np.allclose(fitted[1], at @ jacobian.T
-                                                              + [0.1, 0.2, 0.3])
-    assert local_hand_model(postures[:7], hands[:7], at, 5.0, 8) is None  # too few
-    assert local_hand_model(postures, hands, np.array([9.0, 9.0]), 1.0, 8) is None  # none near
+    postures = rng.uniform(-1.0, 2.0, (300, 2)) * 100.0  # units far from 1: scaled inside
+    hands, _ = _cubic(postures / 100.0)
+    model = HandModel.fit(postures, hands, 5)
+    assert model is not None and model.powers.sum(axis=1).max() == 5
+    away = np.array([[250.0, -150.0], [30.0, 40.0]])  # one beyond every posture fitted
+    want, slopes = _cubic(away / 100.0)
+    for posture, hand, slope in zip(away, want, slopes):
+        jacobian, modelled = model.at(posture)
+        assert np.allclose(modelled, hand, atol=1e-6)
+        assert np.allclose(jacobian, slope / 100.0, atol=1e-8)
+
+
+def test_the_hand_model_lowers_its_degree_for_few_postures_and_needs_some() -> None:
+    rng = np.random.default_rng(4)
+    postures = rng.uniform(-1.0, 1.0, (30, 2))
+    hands, _ = _cubic(postures)
+    model = HandModel.fit(postures, hands, 5)  # 21 terms need 42: degree 4 has 15
+    assert model is not None and model.powers.sum(axis=1).max() == 4
+    assert HandModel.fit(postures[:5], hands[:5], 5) is None  # 3 linear terms need 6
+
+
+def test_the_memory_refits_its_hand_model_after_it_remembers_more() -> None:
+    m, jacobian = _linear_arm_memory(plan=True)
+    model = m.hand_model()
+    assert model is not None and m.hand_model() is model
+    m.observe(np.array([[9.5, 9.5]]), np.array([[9.5, 9.5]]) @ jacobian.T)
+    assert m.hand_model() is not model
 
 
 def test_nearest_into_ball_is_the_nearest_change_that_reaches_the_ball() -> None:
@@ -166,6 +193,32 @@ def test_the_plan_reaches_a_target_no_remembered_posture_touched_only_if_near() 
     assert not m.knows(far) and m.planned(far) is None
     m.set_plan_within(None)
     assert not m.knows(near)
+
+
+def test_the_plan_keeps_to_the_postures_the_arm_can_take() -> None:
+    """With the arm's feasible, the plan is its last posture that the arm can take on a
+    straight line from the start, each posture of the line checked from the one before;
+    none such: no plan."""
+    m, jacobian = _linear_arm_memory(plan=True)
+    target = np.array([4.5, 3.0]) @ jacobian.T
+    free = m.planned(target)
+    asked: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def above(postures: np.ndarray, origins: np.ndarray) -> np.ndarray:
+        asked.append((postures, origins))
+        return postures[:, 1] >= 0.7 * postures[:, 0]
+
+    assert free is not None and not above(free[None], free[None])[0]
+    m.set_feasible(above)
+    kept = m.planned(target)
+    assert kept is not None and above(kept[None], kept[None])[0]
+    assert np.linalg.norm(kept) > np.linalg.norm(free)  # an earlier posture of the plan
+    line, origins = asked[-2]
+    assert np.allclose(line[-1], kept) and np.allclose(origins[0], REFERENCE)
+    assert np.allclose(origins[1:], line[:-1])
+    assert np.all(np.diff(np.linalg.norm(line, axis=1)) <= 1.0 + 1e-9)  # a step length
+    m.set_feasible(lambda postures, _origins: np.zeros(len(postures), dtype=bool))
+    assert m.planned(target) is None and not m.knows(target)  # none touched it either
 
 
 @pytest.mark.parametrize("changes", [{"cell": 0.0}, {"cell": np.nan}, {"touch_share": 0.0},

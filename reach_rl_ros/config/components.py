@@ -516,10 +516,14 @@ class GeneralizeConfig:
     radius (1: it touched it; a pilot of 3 seeds x 10 targets gave 70.0 % of first trials
     within 1.5 x the shortest at 1, 66.7 % at 0.9 and 46.7 % at 0.6: docs/DECISIONS.md)."""
     memory_plans: bool = True
-    """field_remembered: the memory plans a goal posture nearer the start from hand models
+    """field_remembered: the memory plans a goal posture nearer the start from a hand model
     fitted to its remembered postures, and leads there first (then to the remembered
     touching posture, where the arm refuses the planned one or arrives without a touch);
     false: straight to the remembered touching posture (learners.posture_memory)."""
+    memory_feasibility: bool = True
+    """field_remembered: the plan asks the environment which postures the arm can take (its
+    ``feasible``: on ARMAR-III the joint limits) and keeps to them; false: it plans without
+    the limits, as the learner node over ROS does, and the lead meets them as refusals."""
 
     def __post_init__(self) -> None:
         positive_int("generalize.train_targets", self.train_targets, minimum=0)
@@ -536,6 +540,8 @@ class GeneralizeConfig:
             raise ConfigError("generalize.nearest_trained must be true or false")
         if not isinstance(self.memory_plans, bool):
             raise ConfigError("generalize.memory_plans must be true or false")
+        if not isinstance(self.memory_feasibility, bool):
+            raise ConfigError("generalize.memory_feasibility must be true or false")
 
 
 BACKENDS = ("pool", "ray")

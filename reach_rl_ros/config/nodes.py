@@ -380,8 +380,9 @@ class LearnerFieldConfig:
         "where the arm arrives without touching or is refused; false: the field alone "
         "(coached mode's coach where it may lead)")
     memory_plans: bool = param(
-        True, "The memory plans a posture nearer the start from hand models fitted to the "
-        "postures it remembers, and leads there first (on to the remembered touching posture "
+        True, "The memory plans a posture nearer the start from one hand model fitted to the "
+        "postures it remembers (a polynomial in the four parameters; the joint limits it "
+        "meets as refusals), and leads there first (on to the remembered touching posture "
         "where the arm refuses it or arrives without a touch); it plans also for a target no "
         "remembered posture touched, from the remembered hand nearest it (within 2 target "
         "radii); false: straight to a remembered touching posture only")

@@ -290,7 +290,9 @@ def posture_memory(config: ExperimentConfig, gen: GeneralizeConfig, env: Environ
     radius = float(env.radius)  # type: ignore[attr-defined]
     memory = PostureMemory(box.low, box.high, gen.memory_cell * radius, env.dims, start, radius,
                            gen.memory_touch_share, config.action.step_length,
-                           plan_within=(env.low, env.high) if gen.memory_plans else None)
+                           plan_within=(env.low, env.high) if gen.memory_plans else None,
+                           feasible=(getattr(env, "feasible", None) if gen.memory_feasibility
+                                     else None))
     memory.observe(start[None], env.hand(start[None]))
     return memory
 
@@ -424,5 +426,6 @@ def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: l
                 "coach_arrived": gen.coach_arrived,
                 "memory_cell": gen.memory_cell, "memory_touch_share": gen.memory_touch_share,
                 "memory_plans": gen.memory_plans,
+                "memory_feasibility": gen.memory_feasibility,
                 "coach_rule": dataclasses.asdict(COACHING.coach_rule),
                 "flip_at_release": COACHING.flip_at_release}, "seeds": seeds}}

@@ -14,15 +14,19 @@ memory knows nothing or where the arm arrives without touching.
 
 A remembered posture is only the nearest *visited* one, often a step or more farther from the
 start than the nearest touching posture. With ``plan_within`` (a posture box) the memory also
-plans: from the remembered postures near a posture it fits how the hand moves with the posture
-(an affine model, :func:`local_hand_model`), steps toward the posture nearest the start that
-this model puts within ``PLAN_AIM`` of the radius of the target (:func:`nearest_into_ball`),
-and fits again there, a few dozen times. It plans from the remembered touching posture, or
-where none is remembered, from the remembered hand nearest the target within
-``PLAN_FROM_WITHIN`` radii. The lead then goes first to the planned posture and, where the arm
-refuses it or arrives without a touch, on to the remembered touching posture
-(:meth:`PostureMemory.ways`, :func:`~reach_rl_ros.learners.led_trial.coach_lead`'s
-fallbacks). Nothing more is stored: the model is fitted from the memory when a target comes.
+plans: it fits one model of how the hand moves with the posture to all its remembered
+postures (:class:`HandModel`, a polynomial in the posture), steps toward the posture nearest
+the start that the model's linearisation puts within ``PLAN_AIM`` of the radius of the target
+(:func:`nearest_into_ball`), and linearises again there, a few dozen times, never farther
+than ``PLAN_WITHIN`` step lengths from a remembered posture. It plans from the remembered
+touching posture, or where none is remembered, from the remembered hand nearest the target
+within ``PLAN_FROM_WITHIN`` radii. Given the arm's ``feasible`` (which postures its joint
+limits let it take, each from the one before), the planned posture is the last one on the
+plan that the arm can take and reach from the start on a straight line. The lead then goes
+first to the planned posture and, where the arm refuses it or arrives without a touch, on to
+the remembered touching posture (:meth:`PostureMemory.ways`,
+:func:`~reach_rl_ros.learners.led_trial.coach_lead`'s fallbacks). Nothing more is stored: the
+model is fitted from the memory when a target comes.
 
 Memory is fixed by the box and the cell: it does not grow with the targets seen, nor with the
 steps taken.
@@ -30,23 +34,28 @@ steps taken.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
 from reach_rl_ros.core.actions import step_toward
+from reach_rl_ros.learners.batch import Feasible
 
 HAND_DIMS = 3
 LEAD_ARRIVED = 0.05
 """The lead has arrived at its posture (the learner takes over) when its step is shorter
 than this share of the step length (generalize's coach_arrived, at its default)."""
-PLAN_NEIGHBOURHOOD = 3.0
-"""The hand model at a posture is fitted to the remembered postures within this many step
-lengths of it (Gaussian weights of half that width)."""
-PLAN_LEAST_POSTURES = 8
-"""Fewer remembered postures than this in the neighbourhood: no model there (the plan stops)."""
+PLAN_DEGREE = 5
+"""The hand model's degree in the four parameters (126 terms): on the robot arm it put the
+hand at 18 of 20 held-out targets' nearest touching postures within 0.13 of the target
+radius, up to 4 step lengths from any remembered posture (degree 4: median 0.20 of it;
+docs/RESULTS.md, "One hand model for the whole memory")."""
+PLAN_WITHIN = 6.0
+"""The plan goes no farther than this many step lengths from a remembered posture: beyond
+the data the model is not trusted."""
 PLAN_STEP = 0.75
-"""The plan moves at most this many step lengths between two fits (where the model holds)."""
+"""The plan moves at most this many step lengths between two linearisations."""
 PLAN_ITERATIONS = 40
 PLAN_AIM = 0.6
 """The plan puts the modelled hand within this share of the target radius (its margin for
@@ -54,24 +63,67 @@ the model's error and the arm's noise; the trial ends at the first touch on the 
 PLAN_FROM_WITHIN = 2.0
 """Where no remembered posture touches the target, the plan starts from the remembered hand
 nearest it if that lies within this many target radii (else the memory knows no way)."""
-# The seven settings above were chosen on 6 seeds x 10 held-out targets of ARMAR-III
-# (docs/RESULTS.md, "The memory plans its goal posture").
+# PLAN_STEP, PLAN_ITERATIONS, PLAN_AIM and PLAN_FROM_WITHIN were chosen on 6 seeds x 10
+# held-out targets of ARMAR-III (docs/RESULTS.md, "The memory plans its goal posture"),
+# PLAN_DEGREE and PLAN_WITHIN on seeds 0-19 ("One hand model for the whole memory").
 
 
-def local_hand_model(postures: np.ndarray, hands: np.ndarray, at: np.ndarray,
-                     neighbourhood: float, least: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """The affine map from a posture change at ``at`` to the hand, fitted by weighted least
-    squares to the ``postures`` (n, dims) within ``neighbourhood`` of ``at`` and their
-    ``hands`` (n, 3): (jacobian (3, dims), hand at ``at``), or None with fewer than ``least``
-    postures there."""
-    distance = np.linalg.norm(postures - at, axis=1)
-    near = distance <= neighbourhood
-    if np.count_nonzero(near) < max(least, postures.shape[1] + 1):
-        return None
-    weight = np.sqrt(np.exp(-0.5 * (distance[near] / (0.5 * neighbourhood)) ** 2))[:, None]
-    design = np.column_stack([postures[near] - at, np.ones(np.count_nonzero(near))])
-    fitted, *_ = np.linalg.lstsq(design * weight, hands[near] * weight, rcond=None)
-    return fitted[:-1].T, fitted[-1]
+def exponents(dims: int, degree: int) -> np.ndarray:
+    """The exponents (terms, dims) of every monomial in ``dims`` variables up to ``degree``."""
+    rows = [np.bincount(np.array(combo, dtype=int), minlength=dims)
+            for total in range(degree + 1)
+            for combo in itertools.combinations_with_replacement(range(dims), total)]
+    return np.array(rows, dtype=int).reshape(-1, dims)
+
+
+@dataclass(frozen=True)
+class HandModel:
+    """The hand (metres) as a polynomial in the posture, fitted by least squares: the
+    Soechting-Flanders parameters move the hand smoothly, so one polynomial over everything
+    remembered carries the hand into postures the arm never took, where a linear fit to the
+    few remembered ones near them cannot."""
+
+    centre: np.ndarray
+    scale: np.ndarray
+    powers: np.ndarray
+    weights: np.ndarray
+    """(terms, 3): each monomial's share of each hand coordinate."""
+
+    @classmethod
+    def fit(cls, postures: np.ndarray, hands: np.ndarray, degree: int) -> HandModel | None:
+        """The model of the highest degree up to ``degree`` that has at least two postures
+        (n, dims) per term, with their hands (n, 3); None for fewer than two per linear
+        term."""
+        postures, hands = np.asarray(postures, dtype=float), np.asarray(hands, dtype=float)
+        dims = postures.shape[1]
+        for trial in range(degree, 0, -1):
+            powers = exponents(dims, trial)
+            if postures.shape[0] >= 2 * powers.shape[0]:
+                break
+        else:
+            return None
+        centre = postures.mean(axis=0)
+        scale = postures.std(axis=0)
+        scale = np.where(scale > 0.0, scale, 1.0)
+        terms = cls._terms((postures - centre) / scale, powers)
+        weights, *_ = np.linalg.lstsq(terms, hands, rcond=None)
+        return cls(centre, scale, powers, weights)
+
+    @staticmethod
+    def _terms(scaled: np.ndarray, powers: np.ndarray) -> np.ndarray:
+        return np.prod(scaled[:, None, :] ** powers[None], axis=2)
+
+    def at(self, posture: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(jacobian (3, dims), hand (3,)) of the model at ``posture``."""
+        scaled = (np.asarray(posture, dtype=float) - self.centre) / self.scale
+        hand = self._terms(scaled[None], self.powers)[0] @ self.weights
+        jacobian = np.empty((self.weights.shape[1], scaled.size))
+        for axis in range(scaled.size):
+            lowered = self.powers.copy()
+            lowered[:, axis] = np.maximum(lowered[:, axis] - 1, 0)
+            slope = self.powers[:, axis] * self._terms(scaled[None], lowered)[0]
+            jacobian[:, axis] = slope @ self.weights / self.scale[axis]
+        return jacobian, hand
 
 
 def nearest_into_ball(jacobian: np.ndarray, offset: np.ndarray, toward: np.ndarray,
@@ -122,12 +174,16 @@ class PostureMemory:
     def __init__(self, low: np.ndarray, high: np.ndarray, cell: float, dims: int,
                  reference: np.ndarray, radius: float, touch_share: float,
                  step_length: float, *,
-                 plan_within: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+                 plan_within: tuple[np.ndarray, np.ndarray] | None = None,
+                 feasible: Feasible | None = None) -> None:
         """A memory over the box ``low``-``high`` of hands (metres; a field's target box) in
         cells of ``cell`` metres, for postures of ``dims`` parameters, nearest to
         ``reference`` (the start posture) counting. ``plan_within``: the posture box (low,
         high) a planned posture must lie in; None: the memory does not plan, it leads to the
-        remembered touching posture only."""
+        remembered touching posture only. ``feasible(postures, origins)``: which postures
+        the arm can take, each from its origin (an environment's ``feasible``: ARMAR-III's
+        joint limits), which the plan then keeps to; None: the plan does not know the joint
+        limits (the lead meets them as the arm refuses)."""
         if not (np.isfinite(cell) and cell > 0.0):
             raise ValueError(f"a memory cell must be a positive length, got {cell}")
         if not 0.0 < touch_share <= 1.0:
@@ -146,6 +202,8 @@ class PostureMemory:
         self.radius = float(radius)
         self.step_length = float(step_length)
         self.plan_within: tuple[np.ndarray, np.ndarray] | None = None
+        self.feasible = feasible
+        self._model: tuple[HandModel | None] | None = None  # fitted since the last change
         self.set_plan_within(plan_within)
         cells = int(np.prod(self.shape))
         self.postures = np.zeros((cells, dims))
@@ -184,7 +242,7 @@ class PostureMemory:
                 self.distances[cell] = distance[row]
                 self.postures[cell] = postures[row]
                 self.hands[cell] = hands[row]
-        self._ways = None
+        self._ways = self._model = None
 
     def touching(self, target: np.ndarray) -> np.ndarray | None:
         """The remembered posture nearest the reference whose hand lies within ``reach`` of
@@ -215,7 +273,7 @@ class PostureMemory:
     def clear(self) -> None:
         """Forget every posture."""
         self.distances[:] = np.inf
-        self._ways = None
+        self._ways = self._model = None
 
     def rows(self) -> np.ndarray:
         """What the memory holds, one row per cell holding a posture: (cell id, posture,
@@ -257,10 +315,24 @@ class PostureMemory:
         self._ways = None
 
     # -- the ways to a new target ----------------------------------------------------------
+    def set_feasible(self, feasible: Feasible | None) -> None:
+        """Plan with this check of postures from now on (None: without one)."""
+        self.feasible = feasible
+        self._ways = None
+
+    def hand_model(self) -> HandModel | None:
+        """The :class:`HandModel` of everything remembered (refitted after a change), or
+        None while the memory holds too few postures for one."""
+        if self._model is None:
+            held = np.isfinite(self.distances)
+            self._model = (HandModel.fit(self.postures[held], self.hands[held], PLAN_DEGREE),)
+        return self._model[0]
+
     def planned(self, target: np.ndarray) -> np.ndarray | None:
-        """The posture nearest the reference that the hand models fitted to the memory put
-        within ``PLAN_AIM`` of the radius of ``target`` (see the module doc), or None where
-        the memory does not plan, knows no posture to plan from, or has no model there."""
+        """The posture nearest the reference that the hand model puts within ``PLAN_AIM`` of
+        the radius of ``target`` (see the module doc), or None where the memory does not
+        plan, knows no posture to plan from, has no model, or (with ``feasible``) the arm
+        can take no posture of the plan on a straight line from the reference."""
         if self.plan_within is None:
             return None
         target = np.asarray(target, dtype=float).reshape(HAND_DIMS)
@@ -274,27 +346,38 @@ class PostureMemory:
             if gap.min() > PLAN_FROM_WITHIN * self.radius:
                 return None
             posture = postures[np.argmin(gap)].copy()
+        model = self.hand_model()
+        if model is None:
+            return None
         low, high = self.plan_within
-        neighbourhood = PLAN_NEIGHBOURHOOD * self.step_length
-        planned = False
+        plan = []
         for _ in range(PLAN_ITERATIONS):
-            model = local_hand_model(postures, hands, posture, neighbourhood,
-                                     PLAN_LEAST_POSTURES)
-            if model is None:
-                break
-            jacobian, hand = model
+            jacobian, hand = model.at(posture)
             change = nearest_into_ball(jacobian, target - hand, self.reference - posture,
                                        PLAN_AIM * self.radius)
             length = float(np.linalg.norm(change))
             if length > PLAN_STEP * self.step_length:
                 change *= PLAN_STEP * self.step_length / length
             moved = np.clip(posture + change, low, high)
-            planned = True
+            if np.min(np.linalg.norm(postures - moved, axis=1)) > PLAN_WITHIN * self.step_length:
+                break
+            plan.append(moved)
             if np.linalg.norm(moved - posture) < 1e-3 * self.step_length:
-                posture = moved
                 break
             posture = moved
-        return posture if planned else None
+        if self.feasible is None:
+            return plan[-1] if plan else None
+        return next((p for p in reversed(plan) if self._reachable(p)), None)
+
+    def _reachable(self, posture: np.ndarray) -> bool:
+        """Whether ``feasible`` lets the arm go from the reference to ``posture`` on a
+        straight line, checked every step length, each posture from the one before."""
+        assert self.feasible is not None
+        count = max(1, int(np.ceil(np.linalg.norm(posture - self.reference)
+                                   / self.step_length)))
+        line = self.reference + np.outer(np.arange(count + 1) / count,
+                                         posture - self.reference)
+        return bool(np.all(self.feasible(line[1:], line[:-1])))
 
     def ways(self, target: np.ndarray) -> list[PostureGoal]:
         """The lead to ``target``: first to the planned posture (if any), then, where the arm
