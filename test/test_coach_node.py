@@ -175,11 +175,12 @@ def test_coached_trials_over_topics_are_the_in_process_ones_and_speed_up_learnin
     (node_logic.learner_loop.drive_in_process), and after them the coached learner converges
     (3 reached in a row) sooner than the one alone, or both at once with the coached one in
     fewer steps. The free trials after coaching are not held to the in-process ones: seed 2's
-    first (95 steps and 11 constraint retries in-process) took 96 and 90 steps over DDS in two
-    fresh-clone CI runs, right after the Ray and ROS benchmark tests, and seed 8's parted
-    there once too, while alone and with the rest of this file it ran 95 every time; near
-    the joint limits the kinematics node's IK, warm-started from the arm's measured joints,
-    depends on when the states arrive. (Seeds 2 and 8: with the default learner, coaching
+    first (95 steps and 11 constraint retries in-process) took 96 steps over DDS in a
+    fresh-clone CI run and 90 when run right after the Ray and ROS benchmark tests, and seed
+    8's parted there once too (another CI run), while alone and with the rest of this file
+    it ran 95 every time (4 runs). I did not find the cause; near the joint limits the
+    kinematics node's IK, warm-started from the arm's measured joints, depends on when the
+    states arrive. (Seeds 2 and 8: with the default learner, coaching
     does that in 8 of 20 seeds in-process and raises success over all 20, docs/RESULTS.md
     "Coaching over topics"; in seed 8 it converges strictly sooner, in seed 2 both at once.
     Of those 8 they have the fewest constraint retries (79 and 50 in the two runs) and short
