@@ -488,7 +488,7 @@ def cmd_coach_experiment(args: argparse.Namespace) -> int:
 def cmd_generalize(args: argparse.Namespace) -> int:
     """Learn some targets on one field over posture and target, then held-out ones."""
     from reach_rl_ros.config import KernelConfig
-    from reach_rl_ros.experiments.generalize import run_generalization
+    from reach_rl_ros.experiments.generalize import learners, run_generalization
 
     overrides: dict[str, Any] = {"env": args.env}
     for item in args.set or []:
@@ -511,6 +511,9 @@ def cmd_generalize(args: argparse.Namespace) -> int:
                            memory_touch_share=args.memory_touch_share,
                            memory_plans=args.memory_plans,
                            memory_feasibility=args.memory_feasibility)
+    if args.plot and args.plot_learner not in learners(config, gen):
+        raise ConfigError(f"--plot-learner {args.plot_learner}: a {config.env} run of these "
+                          f"options writes rows of {', '.join(learners(config, gen))}")
     seeds = list(range(args.seed, args.seed + args.seeds))
     bar = _progress(len(seeds), "seeds", args.quiet)
     result = run_generalization(config, gen, seeds, backend_from_args(args),
@@ -548,7 +551,7 @@ def cmd_generalize(args: argparse.Namespace) -> int:
     if args.plot:
         from reach_rl_ros.experiments.plots import plot_generalization
 
-        plot_generalization(result, args.plot)
+        plot_generalization(result, args.plot, args.plot_learner)
         print(f"wrote {args.plot}")
     return 0
 
@@ -712,6 +715,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="any experiment config field (the learner's, e.g. learning.discount=0)")
     ge.add_argument("--out", help="write the JSON result here")
     ge.add_argument("--plot", help="draw the held-out targets in the workspace (PNG)")
+    ge.add_argument("--plot-learner", dest="plot_learner", default="field", metavar="LEARNER",
+                    help="whose first trials the figure colours: a learner of the JSON's rows, "
+                         "e.g. field_remembered (default: field, the field alone)")
     ge.add_argument("--quiet", action="store_true", help="no progress bar")
     ge.set_defaults(func=cmd_generalize)
     cf = sub.add_parser("coach-figures", help="the report's Figs. 3 and 4 (vector fields) "

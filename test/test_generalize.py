@@ -22,6 +22,7 @@ from reach_rl_ros.envs.base import Environment
 from reach_rl_ros.experiments.generalize import (
     aim,
     by_familiarity,
+    learners,
     posture_memory,
     reachable_hands,
     remembered_rows,
@@ -32,7 +33,7 @@ from reach_rl_ros.experiments.generalize import (
 )
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials
-from reach_rl_ros.learners.led_trial import coach_lead, led_trial
+from reach_rl_ros.learners.led_trial import coach_lead, led_trial, slide_step
 from reach_rl_ros.learners.target_field import TargetBox, TargetField
 
 CONFIG = ExperimentConfig(env="paper-arm").with_overrides({"path_limit.initial": 200})
@@ -118,6 +119,51 @@ def test_the_memory_plans_with_the_arms_check_of_its_postures_unless_told_not_to
             GeneralizeConfig(**{flag: "yes"})
 
 
+def test_the_memorys_lead_slides_where_it_knows_the_limits_and_leads_on_after_refusals(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """remembered_rows builds the memory's lead with LEAD_SLIDES slides where the memory has
+    the arm's feasible (none without), and its trial goes on leading after LEAD_REFUSALS
+    refused steps either way."""
+    from reach_rl_ros.experiments import generalize
+    from reach_rl_ros.learners.posture_memory import LEAD_REFUSALS, LEAD_SLIDES, PostureGoal
+
+    seen: dict[str, list[int]] = {"slides": [], "refusals": []}
+
+    def lead(*args: object, slides: int = 0) -> object:
+        seen["slides"].append(slides)
+        return lambda state: None
+
+    def rows(agent: object, env: object, lead: object, trials: int, optimal: float,
+             refusals: int = 0) -> dict:
+        seen["refusals"].append(refusals)
+        return {}
+
+    monkeypatch.setattr(generalize, "coach_lead", lead)
+    monkeypatch.setattr(generalize, "coached_rows", rows)
+
+    class Memory:
+        def __init__(self, feasible: object) -> None:
+            self.feasible = feasible
+
+        def knows(self, target: np.ndarray) -> bool:
+            return True
+
+        def ways(self, target: np.ndarray) -> list[PostureGoal]:
+            return [PostureGoal(np.zeros(4), 400.0)]
+
+        def touching(self, target: np.ndarray) -> None:
+            return None
+
+    class Sliced:
+        agent = None
+
+    env = make_env(CONFIG)
+    for feasible in (lambda states, origins: np.ones(len(states), dtype=bool), None):
+        remembered_rows({}, Memory(feasible), Sliced, env, CONFIG, SMALL, 10.0)
+    assert seen == {"slides": [LEAD_SLIDES, 0], "refusals": [LEAD_REFUSALS] * 2}
+    assert LEAD_SLIDES > 0 and LEAD_REFUSALS > 0
+
+
 def test_targets_are_reachable_and_away_from_the_start() -> None:
     env = make_env(CONFIG)
     hands = reachable_hands(env, 200, np.random.default_rng(0), min_start_distance=0.5)
@@ -135,7 +181,8 @@ def test_the_command_writes_the_contract_summary_and_the_figure(tmp_path: Path) 
                  "--trials-per-target", "2", "--test-targets", "2", "--test-trials", "1",
                  "--field-kernels", "5000", "--jobs", "1", "--quiet",
                  "--set", "path_limit.initial=200", "--no-memory-feasibility",
-                 "--out", str(out), "--plot", str(figure)])
+                 "--out", str(out), "--plot", str(figure),
+                 "--plot-learner", "field_remembered"])
     assert code == 0
     written = json.loads(out.read_text())
     assert written["config"]["generalize"]["memory_feasibility"] is False
@@ -148,6 +195,22 @@ def test_the_command_writes_the_contract_summary_and_the_figure(tmp_path: Path) 
     assert summary["per_target"]["held_out_targets"] == 4
     assert figure.stat().st_size > 10_000
     assert main(["generalize", "--env", "paper-arm", "--seeds", "0"]) == 2
+    # a learner the run writes no rows of is refused before the run (the coach is the robot's)
+    for learner in ("coach_alone", "nearest_trained", "fieldd"):
+        assert main(["generalize", "--env", "paper-arm", "--plot", str(figure),
+                     "--plot-learner", learner]) == 2
+
+
+def test_the_learners_of_a_run_are_the_rows_it_writes() -> None:
+    run = run_seed(CONFIG, dataclasses.replace(SMALL, test_targets=1), 3)
+    [row] = run["test"]
+    written = {key for key, value in row.items()
+               if isinstance(value, dict) and "first_reached" in value}
+    assert set(learners(CONFIG, SMALL)) == written
+    robot = ExperimentConfig(env="armar3")
+    assert {"coach_alone", "remembered_else_coached"} <= set(learners(robot, SMALL))
+    asked = dataclasses.replace(SMALL, nearest_trained=True)
+    assert learners(CONFIG, asked)[-1] == "nearest_trained"
 
 
 def test_the_coach_alone_walks_to_the_natural_posture_on_the_robot_arm() -> None:
@@ -261,6 +324,44 @@ def test_a_lead_goes_on_with_its_fallback_where_its_teacher_cannot() -> None:
     assert np.allclose(single(state), step)
 
 
+def test_a_refused_lead_slides_along_the_limit_as_often_as_allowed() -> None:
+    """Where the arm refuses the teacher's step, a lead with slides takes the least-turned
+    step of the same length the arm takes (here 60 degrees off: x may not grow, and the step
+    is 45 degrees off x), which still gains on the teacher's direction; without slides, or
+    once they are used up, the lead ends there."""
+    robot = make_env(ExperimentConfig(env="armar3"))
+    robot.feasible = lambda states, origins=None: np.asarray(states)[:, 0] <= 5000.0
+    state = np.full(4, 5000.0)
+    step = np.array([400.0, 400.0, 0.0, 0.0])
+    assert coach_lead(_Teacher(True, step), np.zeros(3), robot, 20.0)(state) is None
+    lead = coach_lead(_Teacher(True, step), np.zeros(3), robot, 20.0, slides=1)
+    turned = lead(state)
+    assert turned is not None and turned[0] <= 0.0
+    assert np.linalg.norm(turned) == pytest.approx(np.linalg.norm(step))
+    cosine = turned @ step / np.linalg.norm(step) ** 2
+    assert cosine == pytest.approx(np.cos(np.radians(60.0)))
+    assert lead(state) is None  # its one slide is used
+    free = np.array([4000.0, 5000.0, 5000.0, 5000.0])
+    assert np.allclose(coach_lead(_Teacher(True, step), np.zeros(3), robot, 20.0,
+                                  slides=1)(free), step)  # nothing refused: no slide
+    walled = np.array([400.0, 0.0, 0.0, 0.0])  # every turn below 90 degrees still grows x
+    assert slide_step(walled, state, robot.feasible, robot.low, robot.high) is None
+
+
+def test_a_led_trial_goes_on_leading_after_as_many_refusals_as_allowed() -> None:
+    """A coach that leads into the border is refused there; with refusals=2 it leads on
+    after its first two refused steps, so at least two led steps more."""
+    def outward(_state: np.ndarray) -> np.ndarray:
+        return np.array([-400.0, 0.0, 0.0, 0.0])
+
+    agent, env = _paper_agent()
+    once = led_trial(agent, env, outward, CoachRule())
+    agent, env = _paper_agent()
+    thrice = led_trial(agent, env, outward, CoachRule(), refusals=2)
+    assert once.handed_over and thrice.handed_over
+    assert thrice.coached_steps >= once.coached_steps + 2
+
+
 def _row(familiarity: float, field: bool, coached: bool) -> dict:
     def trial(reached: bool) -> dict:
         return {"first_reached": reached, "first_over_optimal": 2.0, "first_steps": 10,
@@ -306,6 +407,8 @@ def test_the_robot_arm_runs_the_coached_conditions() -> None:
     # the coach's part of the path is the same whatever the learner knows (the same stream)
     assert (row["coached_from_zero"]["first_coached_steps"]
             == row["field_coached"]["first_coached_steps"])
+    assert set(learners(robot, gen)) == {key for key, value in row.items()
+                                         if isinstance(value, dict) and "first_reached" in value}
 
 
 def test_the_neighbour_candidate_starts_from_the_nearest_training_targets_weights(

@@ -14,7 +14,9 @@ coach), it also leads first trials, handing over to the learner where it cannot 
 only where the field's familiarity with the target is low (``field_coached_where_unknown``).
 The field's own memory of the postures it visited in training leads first trials the same
 way (``field_remembered``, :mod:`~reach_rl_ros.learners.posture_memory`): straight to the
-remembered posture nearest the start that touched the target, where there is one.
+posture it plans or remembers nearest the start that touches the target, where it knows one;
+where it knows the joint limits (memory_feasibility) its lead slides along them, and it
+leads on after a refused step (``LEAD_SLIDES``, ``LEAD_REFUSALS``).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from reach_rl_ros.experiments.optimal import (
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials
 from reach_rl_ros.learners.led_trial import Lead, coach_lead, led_trial
-from reach_rl_ros.learners.posture_memory import PostureMemory
+from reach_rl_ros.learners.posture_memory import LEAD_REFUSALS, LEAD_SLIDES, PostureMemory
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.learners.target_field import SlicedAgent, TargetBox, TargetField
 from reach_rl_ros.robot.natural_teacher import NaturalPostureTeacher
@@ -165,11 +167,12 @@ def coach_alone(env: Environment, config: ExperimentConfig, gen: GeneralizeConfi
 
 
 def coached_rows(agent: ReachingAgent, env: Environment, lead: Lead, trials: int,
-                 optimal: float) -> dict[str, Any]:
+                 optimal: float, refusals: int = 0) -> dict[str, Any]:
     """``trials`` trials of ``agent``: the first led by the coach (the learner taking over
-    where it cannot get further), the others alone; the rows, and how far the coach led."""
+    where it cannot get further, or after more than ``refusals`` refused led steps), the
+    others alone; the rows, and how far the coach led."""
     first = led_trial(agent, env, lead, COACHING.coach_rule, COACHING.flip_at_release,
-                      COACHING.max_steps)
+                      COACHING.max_steps, refusals=refusals)
     rest = run_trials(agent, env, trials - 1) if trials > 1 else []
     return {**_rows([first.result, *rest], optimal), "first_coached_steps": first.coached_steps,
             "first_handed_over": first.handed_over}
@@ -276,8 +279,10 @@ def remembered_rows(row: dict[str, Any], memory: PostureMemory,
         return {**row["field"], "first_coached_steps": 0, "first_handed_over": False,
                 "remembered": False}
     first, *then = memory.ways(target)
-    lead = coach_lead(first, target, env, gen.coach_arrived * config.action.step_length, then)
-    return {**coached_rows(slice_agent().agent, env, lead, gen.test_trials, optimal),
+    lead = coach_lead(first, target, env, gen.coach_arrived * config.action.step_length, then,
+                      slides=LEAD_SLIDES if memory.feasible is not None else 0)
+    return {**coached_rows(slice_agent().agent, env, lead, gen.test_trials, optimal,
+                           LEAD_REFUSALS),
             "remembered": True, "touched_before": memory.touching(target) is not None,
             "ways": 1 + len(then)}
 
@@ -395,6 +400,14 @@ def summarise(runs: list[dict[str, Any]], learner: str = "field") -> dict[str, A
                if all("coached" in r for r in rows) else {}),
             **({"remembered_share": float(np.mean([r["remembered"] for r in rows]))}
                if all("remembered" in r for r in rows) else {})}
+
+
+def learners(config: ExperimentConfig, gen: GeneralizeConfig) -> tuple[str, ...]:
+    """The learners a run of ``config`` and ``gen`` writes a row of for every held-out
+    target (the coach's only on the robot arm, nearest_trained only if asked for)."""
+    coached = ("coach_alone", *COACHED, "remembered_else_coached") if config.env == "armar3" else ()
+    nearest = ("nearest_trained",) if gen.nearest_trained and gen.train_targets else ()
+    return ("field", "per_target", "field_remembered", *coached, *nearest)
 
 
 def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: list[int],

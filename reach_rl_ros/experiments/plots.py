@@ -392,7 +392,9 @@ def plot_generalization(result: dict[str, Any], out: str, learner: str = "field"
     gen = result["config"]["generalize"]
     fig.suptitle(textwrap.fill(
         f"{config.env}: {len(rows)} held-out targets ({len(result['runs'])} seeds) after "
-        f"{gen['train_targets']} training targets × {gen['trials_per_target']} trials; first "
-        f"trial reached {100 * s['first_trial_success']:.0f} %", 110), fontsize=9)
+        f"{gen['train_targets']} training targets × {gen['trials_per_target']} trials; "
+        f"{learner}'s first trial reached {100 * s['first_trial_success']:.1f} %, within "
+        f"1.5 × the shortest {100 * s['first_trial_within_1_5_optimal']:.1f} %", 110),
+        fontsize=9)
     fig.savefig(out, dpi=120)
     plt.close(fig)

@@ -46,6 +46,18 @@ HAND_DIMS = 3
 LEAD_ARRIVED = 0.05
 """The lead has arrived at its posture (the learner takes over) when its step is shorter
 than this share of the step length (generalize's coach_arrived, at its default)."""
+LEAD_SLIDES = 20
+"""A lead the joint limits refuse slides along them
+(:func:`~reach_rl_ros.learners.led_trial.slide_step`) up to this many times in a trial: the
+straight line to a remembered touching posture often crosses a limit that training's path
+went around (generalize with memory_feasibility). 20 is the only count tried; LEAD_REFUSALS
+3 was chosen over 1 and 0 on seeds 0-39 of ARMAR-III (docs/RESULTS.md, "The lead slides
+along the joint limits")."""
+LEAD_REFUSALS = 3
+"""generalize's memory goes on leading after this many refused executed steps (the
+teacher's step smoothed and noisy, beside a limit the plan keeps close to). The learner node
+keeps its rule, a refusal at the last way hands over: the same count there reached fewer
+first trials (docs/DECISIONS.md, "Reaching targets never trained on", point 14)."""
 PLAN_DEGREE = 5
 """The hand model's degree in the four parameters (126 terms): on the robot arm it put the
 hand at 18 of 20 held-out targets' nearest touching postures within 0.13 of the target
