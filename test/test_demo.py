@@ -64,9 +64,13 @@ def test_any_target_demo_over_topics_is_the_field_learner_in_process(tmp_path: P
     (Seed 12: its nine trials take 1130 steps and 106 constraint retries in-process, and the
     memory leads two. Since the memory plans with one hand model, seeds 0 and 8 part from
     the in-process run over DDS in 2 runs of 2 and seed 15 in its 1 run, each in a trial of
-    21-139 retries in-process: near the joint limits the kinematics node's IK, warm-started
-    from the arm's measured joints, can take another posture than the in-process arm's.
-    Seeds 6 and 12 did not part in 2 runs each.)"""
+    21-139 retries in-process. Not another posture at a limit: on seed 0 the IK's answers do
+    not change with its seed moved by 1e-10 rad (803 checks), yet two in-process arms whose
+    joints differ by at most 3e-11 rad (IK seeded by posture or by the arm's current joints)
+    part in the same trial, 232 against 347 steps, where DDS took 171. By the 465th check
+    their commands differed by 1.4e-6 units; my reading is that the learning carries such
+    differences on until a check goes the other way. Seeds 6 and 12 did not part in 2 runs
+    each.)"""
     from reach_rl_ros.cli import demo_targets
 
     first = Armar3Config().target
