@@ -19,12 +19,12 @@ from std_msgs.msg import Float64MultiArray, String
 from reach_rl_ros.coaching.protocol import convergence_trial
 from reach_rl_ros.config import Armar3Config, ExperimentConfig
 from reach_rl_ros.config.nodes import CoachNodeConfig, LearnerNodeConfig
-from reach_rl_ros.envs import Armar3Arm
 from reach_rl_ros.experiments.protocol import make_env
 from reach_rl_ros.learners.agent import ReachingAgent, run_trials
 from reach_rl_ros.learners.weights import target_key
 from reach_rl_ros.node_logic.coach import CoachLoop
 from reach_rl_ros.node_logic.inputs import labelled_stamp
+from reach_rl_ros.node_logic.kinematics import NodeArm
 from reach_rl_ros.node_logic.learner_loop import drive_in_process
 from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
 
@@ -169,25 +169,25 @@ def _learn(graph: RosGraph, weights: Path, trials: int, **params: object) -> lis
 def test_coached_trials_over_topics_are_the_in_process_ones_and_speed_up_learning(
         graph: RosGraph, tmp_path: Path, seed: int) -> None:
     """arm_sim, kinematics, coach (natural posture) and learner in four processes, in fast
-    simulation with the arm at its URDF velocity limits: five coached trials, then alone,
-    and the same seed alone from the start. The run alone and the five coached trials are,
-    trial for trial, the loop driven in-process against an arm that jumps
-    (node_logic.learner_loop.drive_in_process), and after them the coached learner converges
-    (3 reached in a row) sooner than the one alone, or both at once with the coached one in
-    fewer steps. The free trials after coaching are not held to the in-process ones: seed 2's
-    first (95 steps and 11 constraint retries in-process) took 96 steps over DDS in a
-    fresh-clone CI run and 90 when run right after the Ray and ROS benchmark tests, and seed
-    8's parted there once too (another CI run), while alone and with the rest of this file
-    it ran 95 every time (4 runs). I did not find the cause; near the joint limits the
-    kinematics node's IK, warm-started from the arm's measured joints, depends on when the
-    states arrive. (Seeds 2 and 8: with the default learner, coaching
-    does that in 8 of 20 seeds in-process and raises success over all 20, docs/RESULTS.md
-    "Coaching over topics"; in seed 8 it converges strictly sooner, in seed 2 both at once.
-    Of those 8 they have the fewest constraint retries (79 and 50 in the two runs) and short
-    trials, which keeps them clear of timing: seed 12, with a 581-step free trial of 33
-    retries, parted from the in-process run over DDS in 1 of 3 runs on a quiet machine
-    (167 retries), and seed 1 learning alone parts at its sixth trial, where the kinematics
-    node's IK, warm-started from the arm's joints, finds another posture.)"""
+    simulation with the arm at its URDF velocity limits: five coached trials, then alone, and
+    the same seed alone from the start. The run alone and the five coached trials are, trial for
+    trial, the loop driven in-process against an arm that jumps
+    (node_logic.learner_loop.drive_in_process on the kinematics node's logic, NodeArm; on a
+    quiet machine all 11 coached trials of seed 2 were the in-process ones), and after them the
+    coached learner converges (3 reached in a row) sooner than the one alone, or both at once
+    with the coached one in fewer steps. The free trials after coaching are not held to the
+    in-process ones: seed 2's first (95 steps and 11 constraint retries in-process) took 96
+    steps over DDS in a fresh-clone CI run and 90 when run right after the Ray and ROS benchmark
+    tests, and seed 8's parted there once too (another CI run), while alone and with the rest of
+    this file it ran 95 every time (4 runs). That was against the environment's arm; NodeArm
+    takes its IK differences out of the reference; a parting that comes only under load points
+    to timing, which it cannot take out. (Seeds 2 and 8: with the default learner, coaching does
+    that in 8 of 20 seeds in-process and raises success over all 20, docs/RESULTS.md "Coaching
+    over topics"; in seed 8 it converges strictly sooner, in seed 2 both at once. Of those 8
+    they have the fewest constraint retries (79 and 50 in the two runs) and short trials, which
+    keeps them clear of timing: seed 12, with a 581-step free trial of 33 retries, parted from
+    the in-process run over DDS in 1 of 3 runs on a quiet machine (167 retries), and seed 1
+    learning alone parted at its sixth trial against the environment's arm.)"""
     graph.fast_simulation()
     alone = _learn(graph, tmp_path / "alone.npz", 6, seed=seed)
     # the coach's first answer for a new target (its IK) takes 100 ms of wall time, and on a
@@ -197,12 +197,12 @@ def test_coached_trials_over_topics_are_the_in_process_ones_and_speed_up_learnin
                      **{"coaching.trials": 5, "coaching.coach_timeout_s": 15.0})
     config = LearnerNodeConfig(seed=seed, autosave=False, load_on_start=False)
     five = dataclasses.replace(config.coaching, trials=5)
-    env = Armar3Arm(Armar3Config())
-    _, alone_in_process = drive_in_process(config, env, np.array(TARGET), 6)
+    _, alone_in_process = drive_in_process(config, NodeArm(), np.array(TARGET), 6)
     _, coached_in_process = drive_in_process(
-        dataclasses.replace(config, mode="coached", coaching=five), env, np.array(TARGET), 11,
-        coach=CoachLoop(CoachNodeConfig()))
-    print(f"seed {seed}: over topics alone {_outline(alone)}, coached {_outline(coached)}")
+        dataclasses.replace(config, mode="coached", coaching=five), NodeArm(),
+        np.array(TARGET), 11, coach=CoachLoop(CoachNodeConfig()))
+    print(f"seed {seed}: over topics alone {_outline(alone)}, coached {_outline(coached)}; "
+          f"in-process {_outline(alone_in_process)}, {_outline(coached_in_process)}")
     assert _outline(alone) == _outline(alone_in_process)
     assert _outline(coached)[:5] == _outline(coached_in_process)[:5]
     assert [r["phase"] for r in coached] == ["coached"] * 5 + ["learn"] * 6, coached

@@ -14,6 +14,7 @@ from reach_rl_ros.config import Armar3Config
 from reach_rl_ros.config.nodes import LearnerNodeConfig
 from reach_rl_ros.demo import run_demo
 from reach_rl_ros.envs import Armar3Arm
+from reach_rl_ros.node_logic.kinematics import NodeArm
 from reach_rl_ros.node_logic.learner_loop import drive_in_process
 
 pytestmark = pytest.mark.ros
@@ -54,23 +55,20 @@ def test_demo_arguments_are_checked(capsys: pytest.CaptureFixture[str]) -> None:
     assert "--any-target" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("seed", [12])
+@pytest.mark.parametrize("seed", [8, 12])
 def test_any_target_demo_over_topics_is_the_field_learner_in_process(tmp_path: Path,
                                                                       seed: int) -> None:
     """``reach-rl demo --any-target 3``: three targets published in turn over DDS, the
     learner in target_mode field, trial for trial the loop driven in-process with the same
-    targets; every trial result names its target, the memory of postures leads where it
-    knows a way, and the later targets start from what the field learned (not from zero).
-    (Seed 12: its nine trials take 1130 steps and 106 constraint retries in-process, and the
-    memory leads two. Since the memory plans with one hand model, seeds 0 and 8 part from
-    the in-process run over DDS in 2 runs of 2 and seed 15 in its 1 run, each in a trial of
-    21-139 retries in-process. Not another posture at a limit: on seed 0 the IK's answers do
-    not change with its seed moved by 1e-10 rad (803 checks), yet two in-process arms whose
-    joints differ by at most 3e-11 rad (IK seeded by posture or by the arm's current joints)
-    part in the same trial, 232 against 347 steps, where DDS took 171. By the 465th check
-    their commands differed by 1.4e-6 units; my reading is that the learning carries such
-    differences on until a check goes the other way. Seeds 6 and 12 did not part in 2 runs
-    each.)"""
+    targets on the kinematics node's own logic (``NodeArm``); every trial result names its
+    target, the memory of postures leads where it knows a way, and the later targets start
+    from what the field learned (not from zero). (Seed 8: nine trials of 640 steps and 241
+    constraint retries, one led by the memory; seed 12: 1130 steps, 106 retries, two led.
+    Against the environment's arm, whose IK is seeded by posture and not by the measured
+    joints, seeds 0, 8 and 15 parted from DDS in one of their constraint-heavy trials: the
+    joints differ within the IK's tolerance, at most 3e-11 rad on seed 0, and the learning
+    carries that on until a check goes the other way; through ``NodeArm`` all four seeds
+    0, 8, 12 and 15 gave the DDS trials, once each.)"""
     from reach_rl_ros.cli import demo_targets
 
     first = Armar3Config().target
@@ -80,11 +78,11 @@ def test_any_target_demo_over_topics_is_the_field_learner_in_process(tmp_path: P
     assert summary["finished"]
     over_dds = json.loads((tmp_path / "trials.json").read_text())["trials"]
     loop, in_process = drive_in_process(
-        LearnerNodeConfig(seed=seed, target_mode="field"), Armar3Arm(Armar3Config()),
+        LearnerNodeConfig(seed=seed, target_mode="field"), NodeArm(),
         np.array(first), 3, next_targets=[np.array(t) for t in later])
-    assert [(t["steps"], t["reached"], t["retries"]) for t in over_dds] == [
-        (r.steps, r.reached, r.retries) for r in in_process]
-    assert [t["phase"] for t in over_dds].count("remembered") == 2
+    assert [(t["steps"], t["reached"], t["retries"], t["phase"]) for t in over_dds] == [
+        (r.steps, r.reached, r.retries, r.phase) for r in in_process]
+    assert [t["phase"] for t in over_dds].count("remembered") == {8: 1, 12: 2}[seed]
     names = [t["target"] for t in over_dds]
     assert [len(set(names[k:k + 3])) for k in (0, 3, 6)] == [1, 1, 1]
     assert len(set(names)) == 3 and names[-1] == loop.target_name

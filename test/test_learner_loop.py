@@ -15,6 +15,7 @@ from reach_rl_ros.learners.posture_memory import PostureGoal, PostureMemory
 from reach_rl_ros.learners.records import TrialResult
 from reach_rl_ros.node_logic.coach import CoachLoop
 from reach_rl_ros.node_logic.inputs import InputError
+from reach_rl_ros.node_logic.kinematics import NodeArm
 from reach_rl_ros.node_logic.learner_loop import LearnerLoop, drive_in_process
 
 SMALL = LearnerNodeConfig(seed=3, kernels=KernelConfig(count=2000),
@@ -60,6 +61,30 @@ def test_the_loop_over_an_ideal_arm_equals_the_agent_in_process(env: Armar3Arm) 
     assert [(r.steps, r.reached, r.retries) for r in results] == [
         (r.steps, r.reached, r.retries) for r in reference]
     assert sum(r.retries for r in results) > 0  # the joint limits came into play
+
+
+def test_the_kinematics_nodes_logic_as_the_in_process_arm(env: Armar3Arm) -> None:
+    """NodeArm measures what the kinematics node publishes for its joints (arm_sim's all-zero
+    start, clamped), takes a command its IK reaches (the measurement is then that posture,
+    to the IK's tolerance) and refuses one beyond the joint limits (the joints stay, the
+    refusal is counted); drive_in_process learns on it as on the environment's arm."""
+    arm = NodeArm()
+    kinematics = arm.logic.kinematics
+    _, first_hand = arm.measure()
+    zero = np.clip(np.zeros(len(kinematics.joint_names)), kinematics.lower, kinematics.upper)
+    np.testing.assert_allclose(first_hand, kinematics.forward(zero).tcp_position)
+    start = np.radians(np.asarray(SMALL.start_deg, dtype=float))
+    assert arm.command(start)
+    radians, hand = arm.measure()
+    np.testing.assert_allclose(radians, start, atol=1e-6)
+    units = env.config.to_units(np.asarray(SMALL.start_deg, dtype=float))
+    np.testing.assert_allclose(hand, env.hand(units[None])[0], atol=1e-6)
+    joints = arm.joints.copy()
+    assert not arm.command(np.radians([170.0, 80.0, 170.0, 170.0]))  # beyond the limits
+    np.testing.assert_array_equal(arm.joints, joints)
+    assert arm.faults.counts["arm_parameter_command:not_commanded"] == 1
+    _, results = drive_in_process(SMALL, NodeArm(), TARGET, 6)
+    assert sum(r.retries for r in results) > 0 and any(r.reached for r in results)
 
 
 def test_a_trial_starts_at_the_start_posture() -> None:

@@ -24,17 +24,20 @@ parameters and the hand pose come from a posture inside them.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from reach_rl_ros.config.nodes import KinematicsNodeConfig
 from reach_rl_ros.node_logic.inputs import MAX_ANGLE_RAD, values_problem
 from reach_rl_ros.node_logic.robust import FaultLog, readable
 from reach_rl_ros.robot.joint_motion import InputError, positions_by_name
 from reach_rl_ros.robot.kinematics import ArmKinematics
 from reach_rl_ros.robot.sf_params import PARAMETER_NAMES
+from reach_rl_ros.robot.urdf import urdf_text
 
 STATES_TOPIC = "joint_states"
 COMMAND_TOPIC = "arm_parameter_command"
@@ -193,3 +196,49 @@ class KinematicsLogic:
                          f"{COMMAND_TOPIC} {readable(np.degrees(params))}° not commanded: "
                          f"{reason}")
         return CommandOutcome(refused=params)
+
+
+class NodeArm:
+    """The kinematics node's logic on an ideal arm, in-process: a command the node commands is
+    reached at once, and every measurement is what the node publishes for the arm's joints
+    (the forward kinematics of the joints its IK chose from the measured ones, starting at
+    arm_sim's default posture, all joints zero, clamped to the limits).
+
+    So :func:`~reach_rl_ros.node_logic.learner_loop.drive_in_process` driven by it sees the
+    numbers the learner sees over DDS, to the last bit: the IK's answers depend on its seed
+    within its tolerance, and over hundreds of steps the learning carries such differences
+    on, so a reference through the environment's IK (seeded by posture) parts from the
+    graph in long constraint-heavy runs."""
+
+    def __init__(self, config: KinematicsNodeConfig | None = None) -> None:
+        config = KinematicsNodeConfig() if config is None else config
+        kinematics = ArmKinematics(urdf_text(config.urdf_path, config.robot_description),
+                                   config.arm)
+        quiet = logging.getLogger(f"{__name__}.NodeArm")
+        quiet.addHandler(logging.NullHandler())
+        quiet.propagate = False
+        self.faults = FaultLog(quiet)
+        """The node's faults (its refusals counted under ``...:not_commanded``)."""
+        self.logic = KinematicsLogic(kinematics, np.radians(config.yaw_reference_deg),
+                                     self.faults)
+        self.joints = np.clip(np.zeros(len(kinematics.joint_names)), kinematics.lower,
+                              kinematics.upper)
+        self._states = 0
+
+    def measure(self) -> tuple[np.ndarray, np.ndarray]:
+        """The arm parameters (radians) and the hand (m) the node publishes for the joints."""
+        self._states += 1
+        names = self.logic.kinematics.joint_names
+        state = self.logic.on_joint_states(names, self.joints.tolist(), (self._states, 0))
+        if state is None:
+            raise RuntimeError(f"the kinematics logic dropped the arm's joints {self.joints}")
+        return state.parameters.copy(), state.tcp_position.copy()
+
+    def command(self, radians: np.ndarray) -> bool:
+        """Whether the node commands these arm parameters (the arm is then there) or refuses
+        them (the arm stays)."""
+        outcome = self.logic.on_command(np.asarray(radians, dtype=float).tolist())
+        if outcome is None or outcome.joints is None:
+            return False
+        self.joints = outcome.joints
+        return True

@@ -53,7 +53,7 @@ from collections import OrderedDict, deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -893,43 +893,78 @@ class LearnerTopics:
         self.loop.on_reached(data, now, stamp)
 
 
+class InProcessArm(Protocol):
+    """What :func:`drive_in_process` drives: measurements, and commands taken or refused
+    (:class:`~reach_rl_ros.node_logic.kinematics.NodeArm`: the kinematics node's logic)."""
+
+    def measure(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def command(self, radians: np.ndarray) -> bool: ...
+
+
+class EnvArm:
+    """An environment as the in-process arm: a command is taken exactly where the
+    environment can take it from the current posture (and inside the posture box), and a
+    measurement is that posture with the environment's hand."""
+
+    def __init__(self, env: object, start_radians: np.ndarray) -> None:
+        self.env = env
+        self.state = np.asarray(start_radians, dtype=float)
+        self._to_units = env.config.to_units  # type: ignore[attr-defined]
+
+    def measure(self) -> tuple[np.ndarray, np.ndarray]:
+        units = self._to_units(np.degrees(self.state))
+        return self.state, self.env.hand(units[None])[0]  # type: ignore[attr-defined]
+
+    def command(self, radians: np.ndarray) -> bool:
+        units = self._to_units(np.degrees(radians))
+        inside = np.all((units >= 0.0) & (units <= 10000.0))
+        origin = self._to_units(np.degrees(self.state))
+        if inside and self.env.feasible(units[None], origin[None])[0]:  # type: ignore[attr-defined]
+            self.state = radians
+            return True
+        return False
+
+
 def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
                      trials: int, dt: float = 0.001, coach: CoachLoop | None = None,
                      next_targets: Sequence[np.ndarray] = (),
                      log: Callable[[str, str], None] | None = None,
                      ) -> tuple[LearnerLoop, list[TrialResult]]:
-    """Run a loop of ``config`` against an environment with an ideal arm, in-process (no
-    ROS): the reference the DDS loop is benchmarked against, and a test of the loop's logic.
+    """Run a loop of ``config`` against an ideal arm, in-process (no ROS): the reference the
+    DDS loop is benchmarked against, and a test of the loop's logic.
 
-    ``env`` is an :class:`~reach_rl_ros.envs.armar3.Armar3Arm` (or anything with its
-    ``feasible``/``hand`` and a ``config`` with ``to_units``/``to_degrees``): a command the
-    joint limits cannot reach leaves the arm where it is and is refused, as the kinematics
-    node does. ``coach`` (a
-    :class:`~.coach.CoachLoop`, its output unused) sees every state right after
-    the learner and answers it at once, as the coach node would a moment later. Returns the
-    loop and its trials. ``next_targets``: after ``trials`` trials for a target, the next
-    of them comes as a target_pose (``trials`` each; the coach is told too). ``log``: the
-    loop's log (level, text).
+    ``env`` is an :class:`InProcessArm`, or an :class:`~reach_rl_ros.envs.armar3.Armar3Arm`
+    (or anything with its ``feasible``/``hand`` and a ``config`` with
+    ``to_units``/``to_degrees``), driven as an :class:`EnvArm` from the loop's start posture:
+    a command the joint limits cannot reach leaves the arm where it is and is refused, as
+    the kinematics node does. ``coach`` (a :class:`~.coach.CoachLoop`, its output unused)
+    sees every state right after the learner and answers it at once, as the coach node
+    would a moment later. Returns the loop and its trials. ``next_targets``: after
+    ``trials`` trials for a target, the next of them comes as a target_pose (``trials``
+    each; the coach is told too). ``log``: the loop's log (level, text).
     """
     results: list[TrialResult] = []
     commands: list[np.ndarray] = []
     loop = LearnerLoop(config, commands.append, results.append, log=log)
-    to_units = env.config.to_units  # type: ignore[attr-defined]
-    state = np.radians(np.asarray(loop.config.start_deg, dtype=float))
+    arm: InProcessArm = (env if hasattr(env, "measure") and hasattr(env, "command")  # type: ignore[assignment]
+                         else EnvArm(env, np.radians(np.asarray(loop.config.start_deg,
+                                                                dtype=float))))
     now = 0.0
     if coach is not None:
         coach.set_target(target)
 
-    def measure(radians: np.ndarray) -> None:
-        units = to_units(np.degrees(radians))
-        loop.on_measurement(radians, env.hand(units[None])[0], now)  # type: ignore[attr-defined]
+    def measure() -> np.ndarray:
+        radians, hand = arm.measure()
+        loop.on_measurement(radians, hand, now)
         if coach is not None:
             step = coach.on_state(radians, now)
             if step is not None:
                 loop.on_coach_command(step, now)  # no stamps needed: nothing is in flight
+        return radians
 
     targets = [np.asarray(target, dtype=float), *map(np.asarray, next_targets)]
-    measure(state)
+    measure()
     loop.set_target(targets[0], now)
     aimed = 0
     while len(results) < trials * len(targets):
@@ -944,23 +979,20 @@ def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
             now += loop.config.settle_time_s + dt
             loop.on_tick(now)
             if coach is not None and not commands:
-                measure(state)  # the arm's next joint state (a coach may republish for it)
+                measure()  # the arm's next joint state (a coach may republish for it)
             continue
         wanted = commands.pop(0)
         now += dt
-        units = to_units(np.degrees(wanted))
-        inside = np.all((units >= 0.0) & (units <= 10000.0))
-        if inside and env.feasible(units[None], to_units(np.degrees(state))[None])[0]:  # type: ignore[attr-defined]
-            state = wanted
-        else:  # the kinematics node's refusal echo, then its latest state again
+        taken = arm.command(wanted)
+        if not taken:  # the kinematics node's refusal echo, then its latest state again
             loop.on_refused(wanted, now)
-        measure(state)
+        measured = measure()
         awaited = loop.awaited
         if (awaited is not None and np.array_equal(awaited, wanted)
-                and np.array_equal(state, wanted)):
+                and (taken or np.array_equal(measured, wanted))):
             loop.on_reached(wanted, now)  # the kinematics node's arrival echo, then a state
-            measure(state)
+            measure()
         if not commands:  # the arm stopped without reaching: let time pass
             now += loop.config.settle_time_s + dt
-            measure(state)
+            measure()
     return loop, results
