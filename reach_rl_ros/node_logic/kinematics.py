@@ -204,11 +204,11 @@ class NodeArm:
     (the forward kinematics of the joints its IK chose from the measured ones, starting at
     arm_sim's default posture, all joints zero, clamped to the limits).
 
-    So :func:`~reach_rl_ros.node_logic.learner_loop.drive_in_process` driven by it sees the
-    numbers the learner sees over DDS, to the last bit: the IK's answers depend on its seed
-    within its tolerance, and over hundreds of steps the learning carries such differences
-    on, so a reference through the environment's IK (seeded by posture) parts from the
-    graph in long constraint-heavy runs."""
+    So :func:`~reach_rl_ros.node_logic.learner_loop.drive_in_process` driven by it sees what
+    the learner sees over DDS: its trials of the any-target demo were the DDS ones on seeds
+    0, 8, 12 and 15. The IK's answers depend on its seed within its tolerance, and over
+    hundreds of steps the learning carries such differences on, so a reference through the
+    environment's IK (seeded by posture) parted from the graph on seeds 0, 8 and 15."""
 
     def __init__(self, config: KinematicsNodeConfig | None = None) -> None:
         config = KinematicsNodeConfig() if config is None else config
