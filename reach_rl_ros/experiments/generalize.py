@@ -422,8 +422,7 @@ def run_generalization(config: ExperimentConfig, gen: GeneralizeConfig, seeds: l
                "memory_bytes": int(runs[0]["memory_bytes"]),
                "per_target": summarise(runs, "per_target")}
     summary["posture_memory_bytes"] = int(runs[0]["posture_memory_bytes"])
-    for learner in ("field_remembered", "coach_alone", *COACHED, "remembered_else_coached",
-                    "nearest_trained"):
+    for learner in learners(config, gen)[2:]:  # after the field's and per_target's own
         if all(learner in row for run in runs for row in run["test"]):
             summary[learner] = summarise(runs, learner)
     summary["by_familiarity"] = by_familiarity(runs)

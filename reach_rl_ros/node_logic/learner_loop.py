@@ -53,7 +53,7 @@ from collections import OrderedDict, deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -893,6 +893,7 @@ class LearnerTopics:
         self.loop.on_reached(data, now, stamp)
 
 
+@runtime_checkable
 class InProcessArm(Protocol):
     """What :func:`drive_in_process` drives: measurements, and commands taken or refused
     (:class:`~reach_rl_ros.node_logic.kinematics.NodeArm`: the kinematics node's logic)."""
@@ -947,9 +948,8 @@ def drive_in_process(config: LearnerNodeConfig, env: object, target: np.ndarray,
     results: list[TrialResult] = []
     commands: list[np.ndarray] = []
     loop = LearnerLoop(config, commands.append, results.append, log=log)
-    arm: InProcessArm = (env if hasattr(env, "measure") and hasattr(env, "command")  # type: ignore[assignment]
-                         else EnvArm(env, np.radians(np.asarray(loop.config.start_deg,
-                                                                dtype=float))))
+    arm = (env if isinstance(env, InProcessArm)
+           else EnvArm(env, np.radians(np.asarray(loop.config.start_deg, dtype=float))))
     now = 0.0
     if coach is not None:
         coach.set_target(target)
